@@ -1,0 +1,47 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "mapdiff/core/point_cloud.hpp"
+
+namespace mapdiff {
+
+struct Cluster {
+    std::uint32_t id = 0;
+    bool appeared = true;  // false: disappeared (points of the reference)
+    Eigen::Vector3f box_min = Eigen::Vector3f::Zero();
+    Eigen::Vector3f box_max = Eigen::Vector3f::Zero();
+    std::uint32_t num_points = 0;
+    float score = 0.0f;
+};
+
+struct StageTime {
+    std::string stage;
+    double ms = 0.0;
+};
+
+// What a detector found. Both directions, each honest about what the scan observed:
+//  scan side:      one entry per input scan point, in input order;
+//  reference side: one entry per reference point, or per occupied reference voxel when the method
+//                  works on voxels (then reference_points holds their centres).
+struct ChangeResult {
+    std::vector<std::uint8_t> scan_change;  // 1: new in the scan
+    std::vector<float> scan_score;          // higher: more likely changed; NaN for NaN points
+
+    std::vector<std::uint8_t> reference_change;    // 1: gone from the reference
+    std::vector<float> reference_score;            // higher: more likely gone
+    std::vector<std::uint8_t> reference_observed;  // 1: the scan saw that place, so it can say
+    std::vector<Eigen::Vector3f> reference_points;  // empty: entries are the reference's points
+
+    std::vector<Field> scan_fields;  // extra per-scan-point outputs of a method (e.g. distances)
+    std::vector<Cluster> clusters;
+    std::vector<StageTime> timings;
+
+    std::size_t scan_changed_count() const;
+    std::size_t reference_changed_count() const;
+};
+
+}  // namespace mapdiff

@@ -1,0 +1,66 @@
+#pragma once
+// The one interface every change-detection method sits behind (DESIGN.md): a plain config
+// struct, a model built once from the reference, and a detect step over each scan. A Detector
+// object only carries its immutable config; all state lives in the Model it returns.
+
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "mapdiff/core/change_result.hpp"
+#include "mapdiff/core/context.hpp"
+#include "mapdiff/core/expected.hpp"
+#include "mapdiff/core/point_cloud.hpp"
+#include "mapdiff/methods/params.hpp"
+
+namespace mapdiff {
+
+class Model {
+public:
+    virtual ~Model() = default;
+};
+
+class Detector {
+public:
+    virtual ~Detector() = default;
+    virtual std::string_view name() const = 0;
+    virtual std::vector<ParamInfo> parameters() const = 0;  // the values in use
+    // The expensive, once-per-reference step.
+    virtual Expected<std::shared_ptr<const Model>> build(const PointCloud& reference,
+                                                         const RunContext& ctx) const = 0;
+    // `scan` must be expressed in the reference's frame and origin (see detect_change).
+    virtual Expected<ChangeResult> detect(const Model& model, const PointCloud& scan,
+                                          const RunContext& ctx) const = 0;
+};
+
+// Wraps a method written as free functions: M::Config, M::Model, M::kName, M::params(),
+// M::validate(cfg) -> std::string (empty when fine), M::build(ref, cfg, ctx), M::detect(model,
+// scan, cfg, ctx).
+template <class M>
+class MethodDetector final : public Detector {
+public:
+    explicit MethodDetector(typename M::Config config) : config_(std::move(config)) {}
+    std::string_view name() const override { return M::kName; }
+    std::vector<ParamInfo> parameters() const override { return describe(M::params(), config_); }
+    Expected<std::shared_ptr<const Model>> build(const PointCloud& reference,
+                                                 const RunContext& ctx) const override {
+        auto model = M::build(reference, config_, ctx);
+        if (!model) return model.error();
+        return std::shared_ptr<const Model>(
+            std::make_shared<typename M::Model>(std::move(model).value()));
+    }
+    Expected<ChangeResult> detect(const Model& model, const PointCloud& scan,
+                                  const RunContext& ctx) const override {
+        const auto* typed = dynamic_cast<const typename M::Model*>(&model);
+        if (!typed)
+            return make_error(std::string("model was not built by method ") + M::kName);
+        return M::detect(*typed, scan, config_, ctx);
+    }
+    const typename M::Config& config() const { return config_; }
+
+private:
+    typename M::Config config_;
+};
+
+}  // namespace mapdiff

@@ -1,0 +1,37 @@
+#pragma once
+// Maps method names to methods, for the CLI, the benchmarks and the bindings.
+
+#include <Eigen/Geometry>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "mapdiff/methods/detector.hpp"
+
+namespace mapdiff {
+
+struct MethodEntry {
+    std::string name;
+    std::string summary;
+    std::string source;  // the paper or tool it follows
+    std::vector<ParamInfo> defaults;
+    std::function<Expected<std::unique_ptr<Detector>>(const Settings&)> make;
+};
+
+const std::vector<MethodEntry>& method_registry();
+const MethodEntry* find_method(std::string_view name);
+Expected<std::unique_ptr<Detector>> make_detector(std::string_view name, const Settings& settings);
+
+// The whole job for one scan: moves the scan into the reference frame by `scan_pose` (scan ->
+// reference, in world coordinates, double precision), checks both clouds, builds the model and
+// detects. Errors say "reference" or "scan" so the caller can prefix the file name.
+Expected<ChangeResult> detect_change(const Detector& detector, const PointCloud& reference,
+                                     const PointCloud& scan, const Eigen::Isometry3d& scan_pose,
+                                     const RunContext& ctx);
+
+// Checks a cloud a method is about to use: not empty, has finite points, consistent fields.
+std::string check_input(const PointCloud& cloud);
+
+}  // namespace mapdiff

@@ -1,0 +1,18 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Every tests/test_*.cpp is one test binary; tests find the real data through this path and skip
+# with a message when it is absent.
+get_filename_component(MAPDIFF_REAL_DATA ${PROJECT_SOURCE_DIR}/../shared/data/real ABSOLUTE)
+file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(src ${test_sources})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_compile_options(${name} PRIVATE ${MAPDIFF_WARNINGS})
+  target_compile_definitions(${name} PRIVATE MAPDIFF_REAL_DATA="${MAPDIFF_REAL_DATA}"
+                                             MAPDIFF_CLI="$<TARGET_FILE:mapdiff>")
+  target_link_libraries(${name} PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
+                                        GTest::gtest_main nlohmann_json::nlohmann_json)
+  add_dependencies(${name} mapdiff)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endforeach()
