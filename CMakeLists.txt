@@ -23,10 +23,19 @@ find_package(nanoflann REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_path(TSL_HOPSCOTCH_INCLUDE_DIR tsl/hopscotch_map.h REQUIRED)
+# liblzf (Debian liblzf-dev) is the LZF codec PCD's binary_compressed uses.
+find_path(LZF_INCLUDE_DIR lzf.h PATH_SUFFIXES liblzf REQUIRED)
+find_library(LZF_LIBRARY lzf REQUIRED)
 
 set(MAPDIFF_WARNINGS -Wall -Wextra -Wpedantic)
 if(MAPDIFF_WERROR)
   list(APPEND MAPDIFF_WARNINGS -Werror)
+endif()
+
+if(MAPDIFF_BUILD_FUZZ)
+  # Instrument every layer for coverage and memory errors, not only the fuzz drivers.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -g)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 # One static library per layer; dependencies point inward (DESIGN.md).
@@ -45,6 +54,8 @@ mapdiff_layer(core DEPS Eigen3::Eigen TBB::tbb)
 target_include_directories(mapdiff_core SYSTEM PUBLIC ${TSL_HOPSCOTCH_INCLUDE_DIR})
 target_link_libraries(mapdiff_core PRIVATE nanoflann::nanoflann)
 mapdiff_layer(io DEPS mapdiff::core)
+target_include_directories(mapdiff_io SYSTEM PRIVATE ${LZF_INCLUDE_DIR})
+target_link_libraries(mapdiff_io PRIVATE ${LZF_LIBRARY})
 mapdiff_layer(eval DEPS mapdiff::core)
 mapdiff_layer(methods DEPS mapdiff::core)
 mapdiff_layer(sim DEPS mapdiff::core)

@@ -1,0 +1,1 @@
+#include "mapdiff/core/point_cloud.hpp"
