@@ -13,6 +13,8 @@ foreach(src ${test_sources})
                                              MAPDIFF_CLI="$<TARGET_FILE:mapdiff>")
   target_link_libraries(${name} PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
                                         GTest::gtest_main nlohmann_json::nlohmann_json)
-  add_dependencies(${name} mapdiff)
+  if(name MATCHES "^test_cli")
+    add_dependencies(${name} mapdiff)  # these run the built CLI
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endforeach()

@@ -31,9 +31,9 @@ struct ChangeResult {
     std::vector<std::uint8_t> scan_change;  // 1: new in the scan
     std::vector<float> scan_score;          // higher: more likely changed; NaN for NaN points
 
-    std::vector<std::uint8_t> reference_change;    // 1: gone from the reference
-    std::vector<float> reference_score;            // higher: more likely gone
-    std::vector<std::uint8_t> reference_observed;  // 1: the scan saw that place, so it can say
+    std::vector<std::uint8_t> reference_change;     // 1: gone from the reference
+    std::vector<float> reference_score;             // higher: more likely gone
+    std::vector<std::uint8_t> reference_observed;   // 1: the scan saw that place, so it can say
     std::vector<Eigen::Vector3f> reference_points;  // empty: entries are the reference's points
 
     std::vector<Field> scan_fields;  // extra per-scan-point outputs of a method (e.g. distances)

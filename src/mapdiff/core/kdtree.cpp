@@ -21,12 +21,14 @@ struct Adaptor {
 };
 
 using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>,
-                                                 Adaptor, 3, std::uint32_t>;
+                                                 Adaptor,
+                                                 3,
+                                                 std::uint32_t>;
 
 // Keeps only the closest point and shrinks the search ball as it goes; starting from a finite
 // radius prunes most of the tree when the answer is "nothing near".
 class NearestWithin {
-public:
+  public:
     explicit NearestWithin(float max_distance_sq) : best_dist_(max_distance_sq) {}
     void init() {}
     std::size_t size() const { return best_ != kNone; }
@@ -43,7 +45,7 @@ public:
     float best_dist() const { return best_dist_; }
     static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
 
-private:
+  private:
     float best_dist_;
     std::uint32_t best_ = kNone;
 };
@@ -71,12 +73,14 @@ KdTree::~KdTree() = default;
 KdTree::KdTree(KdTree&&) noexcept = default;
 KdTree& KdTree::operator=(KdTree&&) noexcept = default;
 
-std::size_t KdTree::size() const { return impl_->adaptor.ids.size(); }
+std::size_t KdTree::size() const {
+    return impl_->adaptor.ids.size();
+}
 
 Neighbor KdTree::nearest(const Eigen::Vector3f& query, float max_distance) const {
     if (size() == 0) return {};
-    const float r2 = std::isinf(max_distance) ? std::numeric_limits<float>::max()
-                                              : max_distance * max_distance;
+    const float r2 =
+        std::isinf(max_distance) ? std::numeric_limits<float>::max() : max_distance * max_distance;
     NearestWithin result(r2);
     impl_->tree->findNeighbors(result, query.data(), nanoflann::SearchParams());
     if (result.best() == NearestWithin::kNone) return {};

@@ -17,7 +17,7 @@ struct Neighbor {
 };
 
 class KdTree {
-public:
+  public:
     // Non-finite points are skipped (never returned).
     explicit KdTree(std::span<const Eigen::Vector3f> points, int leaf_size = 16);
     ~KdTree();
@@ -33,7 +33,7 @@ public:
     // Every point closer than radius, closest first.
     void radius(const Eigen::Vector3f& query, float radius, std::vector<Neighbor>& out) const;
 
-private:
+  private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };

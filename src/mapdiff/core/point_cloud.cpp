@@ -7,31 +7,45 @@ namespace mapdiff {
 std::size_t scalar_size(ScalarType type) {
     switch (type) {
         case ScalarType::Int8:
-        case ScalarType::UInt8: return 1;
+        case ScalarType::UInt8:
+            return 1;
         case ScalarType::Int16:
-        case ScalarType::UInt16: return 2;
+        case ScalarType::UInt16:
+            return 2;
         case ScalarType::Int32:
         case ScalarType::UInt32:
-        case ScalarType::Float32: return 4;
+        case ScalarType::Float32:
+            return 4;
         case ScalarType::Int64:
         case ScalarType::UInt64:
-        case ScalarType::Float64: return 8;
+        case ScalarType::Float64:
+            return 8;
     }
     return 1;
 }
 
 std::string_view scalar_name(ScalarType type) {
     switch (type) {
-        case ScalarType::Int8: return "int8";
-        case ScalarType::UInt8: return "uint8";
-        case ScalarType::Int16: return "int16";
-        case ScalarType::UInt16: return "uint16";
-        case ScalarType::Int32: return "int32";
-        case ScalarType::UInt32: return "uint32";
-        case ScalarType::Int64: return "int64";
-        case ScalarType::UInt64: return "uint64";
-        case ScalarType::Float32: return "float32";
-        case ScalarType::Float64: return "float64";
+        case ScalarType::Int8:
+            return "int8";
+        case ScalarType::UInt8:
+            return "uint8";
+        case ScalarType::Int16:
+            return "int16";
+        case ScalarType::UInt16:
+            return "uint16";
+        case ScalarType::Int32:
+            return "int32";
+        case ScalarType::UInt32:
+            return "uint32";
+        case ScalarType::Int64:
+            return "int64";
+        case ScalarType::UInt64:
+            return "uint64";
+        case ScalarType::Float32:
+            return "float32";
+        case ScalarType::Float64:
+            return "float64";
     }
     return "?";
 }
@@ -56,16 +70,26 @@ void store(std::byte* p, double value) {
 double Field::get(std::size_t i) const {
     const std::byte* p = bytes.data() + i * scalar_size(type);
     switch (type) {
-        case ScalarType::Int8: return load<std::int8_t>(p);
-        case ScalarType::UInt8: return load<std::uint8_t>(p);
-        case ScalarType::Int16: return load<std::int16_t>(p);
-        case ScalarType::UInt16: return load<std::uint16_t>(p);
-        case ScalarType::Int32: return load<std::int32_t>(p);
-        case ScalarType::UInt32: return load<std::uint32_t>(p);
-        case ScalarType::Int64: return static_cast<double>(load<std::int64_t>(p));
-        case ScalarType::UInt64: return static_cast<double>(load<std::uint64_t>(p));
-        case ScalarType::Float32: return load<float>(p);
-        case ScalarType::Float64: return load<double>(p);
+        case ScalarType::Int8:
+            return load<std::int8_t>(p);
+        case ScalarType::UInt8:
+            return load<std::uint8_t>(p);
+        case ScalarType::Int16:
+            return load<std::int16_t>(p);
+        case ScalarType::UInt16:
+            return load<std::uint16_t>(p);
+        case ScalarType::Int32:
+            return load<std::int32_t>(p);
+        case ScalarType::UInt32:
+            return load<std::uint32_t>(p);
+        case ScalarType::Int64:
+            return static_cast<double>(load<std::int64_t>(p));
+        case ScalarType::UInt64:
+            return static_cast<double>(load<std::uint64_t>(p));
+        case ScalarType::Float32:
+            return load<float>(p);
+        case ScalarType::Float64:
+            return load<double>(p);
     }
     return 0.0;
 }
@@ -73,16 +97,36 @@ double Field::get(std::size_t i) const {
 void Field::set(std::size_t i, double value) {
     std::byte* p = bytes.data() + i * scalar_size(type);
     switch (type) {
-        case ScalarType::Int8: store<std::int8_t>(p, value); break;
-        case ScalarType::UInt8: store<std::uint8_t>(p, value); break;
-        case ScalarType::Int16: store<std::int16_t>(p, value); break;
-        case ScalarType::UInt16: store<std::uint16_t>(p, value); break;
-        case ScalarType::Int32: store<std::int32_t>(p, value); break;
-        case ScalarType::UInt32: store<std::uint32_t>(p, value); break;
-        case ScalarType::Int64: store<std::int64_t>(p, value); break;
-        case ScalarType::UInt64: store<std::uint64_t>(p, value); break;
-        case ScalarType::Float32: store<float>(p, value); break;
-        case ScalarType::Float64: store<double>(p, value); break;
+        case ScalarType::Int8:
+            store<std::int8_t>(p, value);
+            break;
+        case ScalarType::UInt8:
+            store<std::uint8_t>(p, value);
+            break;
+        case ScalarType::Int16:
+            store<std::int16_t>(p, value);
+            break;
+        case ScalarType::UInt16:
+            store<std::uint16_t>(p, value);
+            break;
+        case ScalarType::Int32:
+            store<std::int32_t>(p, value);
+            break;
+        case ScalarType::UInt32:
+            store<std::uint32_t>(p, value);
+            break;
+        case ScalarType::Int64:
+            store<std::int64_t>(p, value);
+            break;
+        case ScalarType::UInt64:
+            store<std::uint64_t>(p, value);
+            break;
+        case ScalarType::Float32:
+            store<float>(p, value);
+            break;
+        case ScalarType::Float64:
+            store<double>(p, value);
+            break;
     }
 }
 
@@ -144,8 +188,7 @@ std::string check_consistency(const PointCloud& cloud) {
         if (f.size() != cloud.size())
             return "field '" + f.name + "' has " + std::to_string(f.size()) + " values for " +
                    std::to_string(cloud.size()) + " points";
-    if (cloud.organized() &&
-        static_cast<std::size_t>(cloud.width) * cloud.height != cloud.size())
+    if (cloud.organized() && static_cast<std::size_t>(cloud.width) * cloud.height != cloud.size())
         return "organized shape " + std::to_string(cloud.width) + "x" +
                std::to_string(cloud.height) + " does not match " + std::to_string(cloud.size()) +
                " points";

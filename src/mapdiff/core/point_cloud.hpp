@@ -8,10 +8,10 @@
 #include <cstdint>
 #include <cstring>
 #include <optional>
-#include <utility>
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace mapdiff {
@@ -34,16 +34,46 @@ std::string_view scalar_name(ScalarType type);  // "int8" ... "float64"
 
 template <class T>
 constexpr ScalarType scalar_type_of();
-template <> constexpr ScalarType scalar_type_of<std::int8_t>() { return ScalarType::Int8; }
-template <> constexpr ScalarType scalar_type_of<std::uint8_t>() { return ScalarType::UInt8; }
-template <> constexpr ScalarType scalar_type_of<std::int16_t>() { return ScalarType::Int16; }
-template <> constexpr ScalarType scalar_type_of<std::uint16_t>() { return ScalarType::UInt16; }
-template <> constexpr ScalarType scalar_type_of<std::int32_t>() { return ScalarType::Int32; }
-template <> constexpr ScalarType scalar_type_of<std::uint32_t>() { return ScalarType::UInt32; }
-template <> constexpr ScalarType scalar_type_of<std::int64_t>() { return ScalarType::Int64; }
-template <> constexpr ScalarType scalar_type_of<std::uint64_t>() { return ScalarType::UInt64; }
-template <> constexpr ScalarType scalar_type_of<float>() { return ScalarType::Float32; }
-template <> constexpr ScalarType scalar_type_of<double>() { return ScalarType::Float64; }
+template <>
+constexpr ScalarType scalar_type_of<std::int8_t>() {
+    return ScalarType::Int8;
+}
+template <>
+constexpr ScalarType scalar_type_of<std::uint8_t>() {
+    return ScalarType::UInt8;
+}
+template <>
+constexpr ScalarType scalar_type_of<std::int16_t>() {
+    return ScalarType::Int16;
+}
+template <>
+constexpr ScalarType scalar_type_of<std::uint16_t>() {
+    return ScalarType::UInt16;
+}
+template <>
+constexpr ScalarType scalar_type_of<std::int32_t>() {
+    return ScalarType::Int32;
+}
+template <>
+constexpr ScalarType scalar_type_of<std::uint32_t>() {
+    return ScalarType::UInt32;
+}
+template <>
+constexpr ScalarType scalar_type_of<std::int64_t>() {
+    return ScalarType::Int64;
+}
+template <>
+constexpr ScalarType scalar_type_of<std::uint64_t>() {
+    return ScalarType::UInt64;
+}
+template <>
+constexpr ScalarType scalar_type_of<float>() {
+    return ScalarType::Float32;
+}
+template <>
+constexpr ScalarType scalar_type_of<double>() {
+    return ScalarType::Float64;
+}
 
 // One scalar per point, stored in the type the source file used so that a round trip is exact.
 // Conventional names: intensity, rgb (packed, as PCD), red/green/blue, time, ring,
@@ -72,13 +102,14 @@ struct Field {
 };
 
 struct PointCloud {
-    std::vector<Eigen::Vector3f> points;  // relative to origin
+    std::vector<Eigen::Vector3f> points;               // relative to origin
     Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // world = origin + point, in double
     std::vector<Field> fields;
     std::optional<Eigen::Isometry3d> sensor_pose;  // sensor frame -> world frame, when known
     std::uint32_t width = 0;   // organized clouds: width x height == size(), NaN points kept
     std::uint32_t height = 1;  // in place; unorganized clouds have height 1
-    // Format details a writer may reuse for a faithful round trip (e.g. "las.scale", "las.version").
+    // Format details a writer may reuse for a faithful round trip (e.g. "las.scale",
+    // "las.version").
     std::vector<std::pair<std::string, std::string>> metadata;
 
     std::size_t size() const { return points.size(); }

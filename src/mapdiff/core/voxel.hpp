@@ -54,7 +54,7 @@ inline const std::vector<VoxelKey>& neighbourhood27() {
 
 template <class Cell>
 class VoxelMap {
-public:
+  public:
     explicit VoxelMap(double voxel_size_m) : voxel_size_m_(voxel_size_m) {}
 
     double voxel_size_m() const { return voxel_size_m_; }
@@ -98,7 +98,7 @@ public:
     const std::vector<Cell>& cells() const { return cells_; }
     std::vector<Cell>& cells() { return cells_; }
 
-private:
+  private:
     double voxel_size_m_;
     tsl::hopscotch_map<VoxelKey, std::uint32_t, VoxelKeyHash> index_;
     std::vector<VoxelKey> keys_;

@@ -1,11 +1,12 @@
 #include "mapdiff/io/cloud_io.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <fstream>
 #include <system_error>
-#include <unistd.h>
 
 namespace mapdiff::io {
 
@@ -28,7 +29,8 @@ Format format_from_path(const fs::path& path) {
 Expected<std::string> read_file(const fs::path& path) {
     std::error_code ec;
     if (!fs::exists(path, ec)) return make_error(path.string() + ": no such file");
-    if (fs::is_directory(path, ec)) return make_error(path.string() + ": is a directory, not a file");
+    if (fs::is_directory(path, ec))
+        return make_error(path.string() + ": is a directory, not a file");
     std::ifstream in(path, std::ios::binary);
     if (!in) return make_error(path.string() + ": cannot open for reading");
     std::string data;
@@ -70,8 +72,9 @@ Expected<PointCloud> read_cloud(const fs::path& path) {
     const std::string name = path.string();
     const Format format = format_from_path(path);
     if (format == Format::Laz)
-        return make_error(name + ": LAZ (compressed LAS) is not supported; decompress it to .las "
-                                 "first (e.g. with laszip or pdal translate)");
+        return make_error(name +
+                          ": LAZ (compressed LAS) is not supported; decompress it to .las "
+                          "first (e.g. with laszip or pdal translate)");
     if (format == Format::Unknown)
         return make_error(name + ": unknown file extension '" + path.extension().string() +
                           "' (expected .pcd .ply .las .xyz .txt .csv .asc .pts .bin)");
@@ -79,12 +82,18 @@ Expected<PointCloud> read_cloud(const fs::path& path) {
     if (!data) return data.error();
     Expected<PointCloud> cloud = [&]() -> Expected<PointCloud> {
         switch (format) {
-            case Format::Pcd: return parse_pcd(*data, name);
-            case Format::Ply: return parse_ply(*data, name);
-            case Format::Las: return parse_las(*data, name);
-            case Format::Text: return parse_text(*data, name);
-            case Format::KittiBin: return parse_kitti_bin(*data, name);
-            default: return make_error(name + ": unsupported format");
+            case Format::Pcd:
+                return parse_pcd(*data, name);
+            case Format::Ply:
+                return parse_ply(*data, name);
+            case Format::Las:
+                return parse_las(*data, name);
+            case Format::Text:
+                return parse_text(*data, name);
+            case Format::KittiBin:
+                return parse_kitti_bin(*data, name);
+            default:
+                return make_error(name + ": unsupported format");
         }
     }();
     if (!cloud) return cloud;
@@ -93,23 +102,30 @@ Expected<PointCloud> read_cloud(const fs::path& path) {
     return cloud;
 }
 
-Expected<void> write_cloud(const fs::path& path, const PointCloud& cloud,
+Expected<void> write_cloud(const fs::path& path,
+                           const PointCloud& cloud,
                            const WriteOptions& options) {
     const std::string name = path.string();
     if (std::string problem = check_consistency(cloud); !problem.empty())
         return make_error(name + ": cannot write, " + problem);
     Expected<std::string> bytes = [&]() -> Expected<std::string> {
         switch (format_from_path(path)) {
-            case Format::Pcd: return encode_pcd(cloud, options.encoding);
-            case Format::Ply: return encode_ply(cloud, options.encoding);
-            case Format::Las: return encode_las(cloud);
+            case Format::Pcd:
+                return encode_pcd(cloud, options.encoding);
+            case Format::Ply:
+                return encode_ply(cloud, options.encoding);
+            case Format::Las:
+                return encode_las(cloud);
             case Format::Text: {
                 const bool csv = path.extension() == ".csv";
                 return encode_text(cloud, csv ? ',' : ' ', options.ascii_precision);
             }
-            case Format::KittiBin: return encode_kitti_bin(cloud);
-            case Format::Laz: return make_error("LAZ output is not supported; write .las");
-            case Format::Unknown: break;
+            case Format::KittiBin:
+                return encode_kitti_bin(cloud);
+            case Format::Laz:
+                return make_error("LAZ output is not supported; write .las");
+            case Format::Unknown:
+                break;
         }
         return make_error("unknown output extension '" + path.extension().string() +
                           "' (expected .pcd .ply .las .xyz .txt .csv .bin)");

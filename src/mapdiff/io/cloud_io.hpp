@@ -20,12 +20,14 @@ Format format_from_path(const std::filesystem::path& path);
 enum class Encoding { Ascii, Binary, BinaryCompressed, BinaryBigEndian };
 
 struct WriteOptions {
-    Encoding encoding = Encoding::Binary;  // PCD: all three; PLY: ascii, binary (little), big endian
-    int ascii_precision = 9;               // significant digits for float32 in text formats
+    Encoding encoding =
+        Encoding::Binary;     // PCD: all three; PLY: ascii, binary (little), big endian
+    int ascii_precision = 9;  // significant digits for float32 in text formats
 };
 
 Expected<PointCloud> read_cloud(const std::filesystem::path& path);
-Expected<void> write_cloud(const std::filesystem::path& path, const PointCloud& cloud,
+Expected<void> write_cloud(const std::filesystem::path& path,
+                           const PointCloud& cloud,
                            const WriteOptions& options = {});
 
 // Per format, from and to memory. `name` is the file name used in error messages.

@@ -17,12 +17,12 @@
 namespace mapdiff {
 
 class Model {
-public:
+  public:
     virtual ~Model() = default;
 };
 
 class Detector {
-public:
+  public:
     virtual ~Detector() = default;
     virtual std::string_view name() const = 0;
     virtual std::vector<ParamInfo> parameters() const = 0;  // the values in use
@@ -30,7 +30,8 @@ public:
     virtual Expected<std::shared_ptr<const Model>> build(const PointCloud& reference,
                                                          const RunContext& ctx) const = 0;
     // `scan` must be expressed in the reference's frame and origin (see detect_change).
-    virtual Expected<ChangeResult> detect(const Model& model, const PointCloud& scan,
+    virtual Expected<ChangeResult> detect(const Model& model,
+                                          const PointCloud& scan,
                                           const RunContext& ctx) const = 0;
 };
 
@@ -39,7 +40,7 @@ public:
 // scan, cfg, ctx).
 template <class M>
 class MethodDetector final : public Detector {
-public:
+  public:
     explicit MethodDetector(typename M::Config config) : config_(std::move(config)) {}
     std::string_view name() const override { return M::kName; }
     std::vector<ParamInfo> parameters() const override { return describe(M::params(), config_); }
@@ -47,19 +48,23 @@ public:
                                                  const RunContext& ctx) const override {
         auto model = M::build(reference, config_, ctx);
         if (!model) return model.error();
-        return std::shared_ptr<const Model>(
-            std::make_shared<typename M::Model>(std::move(model).value()));
+        return std::shared_ptr<const Model>(std::make_shared<Held>(std::move(model).value()));
     }
-    Expected<ChangeResult> detect(const Model& model, const PointCloud& scan,
+    Expected<ChangeResult> detect(const Model& model,
+                                  const PointCloud& scan,
                                   const RunContext& ctx) const override {
-        const auto* typed = dynamic_cast<const typename M::Model*>(&model);
-        if (!typed)
-            return make_error(std::string("model was not built by method ") + M::kName);
-        return M::detect(*typed, scan, config_, ctx);
+        const auto* held = dynamic_cast<const Held*>(&model);
+        if (!held) return make_error(std::string("model was not built by method ") + M::kName);
+        return M::detect(held->value, scan, config_, ctx);
     }
     const typename M::Config& config() const { return config_; }
 
-private:
+  private:
+    // The method's own model type needs no base class; it is wrapped here.
+    struct Held final : Model {
+        explicit Held(typename M::Model m) : value(std::move(m)) {}
+        typename M::Model value;
+    };
     typename M::Config config_;
 };
 

@@ -42,4 +42,8 @@ Expected<bool> parse_bool(std::string_view text) {
     return quoted_error(text, "is not a boolean (true/false)");
 }
 
+void assign_string(std::string& target, const std::string& value) {
+    target = value;
+}
+
 }  // namespace mapdiff::detail

@@ -20,7 +20,7 @@ using Settings = std::vector<std::pair<std::string, std::string>>;
 
 struct ParamInfo {
     std::string key;
-    std::string type;  // "float", "int", "bool", "string"
+    std::string type;   // "float", "int", "bool", "string"
     std::string value;  // default (from a method's table) or the value in use (from a detector)
     std::string unit;
     std::string help;
@@ -39,6 +39,9 @@ std::string format_double(double v);
 Expected<double> parse_double(std::string_view text);
 Expected<int> parse_int(std::string_view text);
 Expected<bool> parse_bool(std::string_view text);
+// Out of line on purpose: inlined into a visit over a config without string members, GCC 12
+// reports a false -Warray-bounds on the (never taken) string branch.
+void assign_string(std::string& target, const std::string& value);
 }  // namespace detail
 
 template <class Config>
@@ -61,7 +64,7 @@ std::vector<ParamInfo> describe(const std::vector<Param<Config>>& table, const C
                     info.value = v ? "true" : "false";
                 } else {
                     info.type = "string";
-                    info.value = v;
+                    detail::assign_string(info.value, v);
                 }
             },
             p.member);
@@ -72,8 +75,10 @@ std::vector<ParamInfo> describe(const std::vector<Param<Config>>& table, const C
 
 // Applies settings over the defaults; an unknown key or a malformed value is an error naming it.
 template <class Config>
-Expected<Config> configure(const std::vector<Param<Config>>& table, const Settings& settings,
-                           std::string_view method, Config config = {}) {
+Expected<Config> configure(const std::vector<Param<Config>>& table,
+                           const Settings& settings,
+                           std::string_view method,
+                           Config config = {}) {
     for (const auto& [key, text] : settings) {
         const Param<Config>* param = nullptr;
         for (const auto& p : table)
@@ -90,15 +95,24 @@ Expected<Config> configure(const std::vector<Param<Config>>& table, const Settin
                 using T = std::decay_t<decltype(config.*member)>;
                 if constexpr (std::is_same_v<T, double>) {
                     auto v = detail::parse_double(text);
-                    if (v) config.*member = *v; else problem = v.error().message;
+                    if (v)
+                        config.*member = *v;
+                    else
+                        problem = v.error().message;
                 } else if constexpr (std::is_same_v<T, int>) {
                     auto v = detail::parse_int(text);
-                    if (v) config.*member = *v; else problem = v.error().message;
+                    if (v)
+                        config.*member = *v;
+                    else
+                        problem = v.error().message;
                 } else if constexpr (std::is_same_v<T, bool>) {
                     auto v = detail::parse_bool(text);
-                    if (v) config.*member = *v; else problem = v.error().message;
+                    if (v)
+                        config.*member = *v;
+                    else
+                        problem = v.error().message;
                 } else {
-                    config.*member = text;
+                    detail::assign_string(config.*member, text);
                 }
             },
             param->member);

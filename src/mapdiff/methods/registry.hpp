@@ -27,9 +27,16 @@ Expected<std::unique_ptr<Detector>> make_detector(std::string_view name, const S
 // The whole job for one scan: moves the scan into the reference frame by `scan_pose` (scan ->
 // reference, in world coordinates, double precision), checks both clouds, builds the model and
 // detects. Errors say "reference" or "scan" so the caller can prefix the file name.
-Expected<ChangeResult> detect_change(const Detector& detector, const PointCloud& reference,
-                                     const PointCloud& scan, const Eigen::Isometry3d& scan_pose,
+Expected<ChangeResult> detect_change(const Detector& detector,
+                                     const PointCloud& reference,
+                                     const PointCloud& scan,
+                                     const Eigen::Isometry3d& scan_pose,
                                      const RunContext& ctx);
+
+// Empty when the result has one entry per scan point and either none or one per reference entry.
+std::string check_result(const ChangeResult& result,
+                         std::size_t reference_size,
+                         std::size_t scan_size);
 
 // Checks a cloud a method is about to use: not empty, has finite points, consistent fields.
 std::string check_input(const PointCloud& cloud);

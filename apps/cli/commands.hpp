@@ -1,0 +1,15 @@
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
+
+namespace mapdiff::cli {
+
+// Each adds its subcommand to `app` and returns the function that runs it (exit code).
+std::function<int()> add_detect(CLI::App& app);
+std::function<int()> add_eval(CLI::App& app);
+std::function<int()> add_info(CLI::App& app);
+std::function<int()> add_methods(CLI::App& app);
+std::function<int()> add_demo(CLI::App& app);
+
+}  // namespace mapdiff::cli

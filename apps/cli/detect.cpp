@@ -1,0 +1,114 @@
+// mapdiff detect: the main job on the user's files.
+
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "common.hpp"
+#include "mapdiff/core/transform.hpp"
+#include "mapdiff/io/pose_io.hpp"
+#include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/registry.hpp"
+#include "report.hpp"
+
+namespace mapdiff::cli {
+
+namespace {
+
+struct DetectOptions {
+    std::string method;
+    std::vector<std::string> references;
+    std::string scan;
+    std::string scan_pose;
+    std::vector<std::string> sets;
+    std::string config;
+    std::string output;
+    std::string removed;
+    std::string report;
+    int threads = 0;
+};
+
+PointCloud load_references(const std::vector<std::string>& paths, Progress& progress) {
+    std::vector<PointCloud> clouds;
+    for (const auto& p : paths) {
+        progress.stage("reading " + p);
+        clouds.push_back(load_cloud(p));
+    }
+    if (clouds.size() == 1) return std::move(clouds.front());
+    std::vector<std::string> dropped;
+    PointCloud merged = concatenate(clouds, &dropped);
+    for (const auto& name : dropped)
+        std::fprintf(stderr,
+                     "mapdiff: reference field '%s' is not in every reference file; "
+                     "not carried into --removed\n",
+                     name.c_str());
+    return merged;
+}
+
+int run_detect(const DetectOptions& o) {
+    Progress progress;
+    auto detector = make_detector(o.method, collect_settings(o.sets, o.config));
+    if (!detector) throw Failure(detector.error().message);
+
+    const PointCloud reference = load_references(o.references, progress);
+    progress.stage("reading " + o.scan);
+    const PointCloud scan = load_cloud(o.scan);
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    if (!o.scan_pose.empty()) {
+        auto parsed = io::parse_pose(o.scan_pose);
+        if (!parsed) throw Failure("--scan-pose: " + parsed.error().message);
+        pose = *parsed;
+    }
+    const std::string ref_name = o.references.size() == 1 ? o.references[0] : "references";
+    if (std::string p = check_input(reference); !p.empty()) throw Failure(ref_name + ": " + p);
+    if (std::string p = check_input(scan); !p.empty()) throw Failure(o.scan + ": " + p);
+    if (std::size_t bad = count_nonfinite(scan))
+        std::fprintf(stderr, "mapdiff: %s: %zu non-finite points kept in place, marked unchanged\n",
+                     o.scan.c_str(), bad);
+
+    progress.stage("detecting with " + o.method);
+    RunContext ctx = progress.context(o.threads);
+    auto result = detect_change(**detector, reference, scan, pose, ctx);
+    if (!result) throw Failure(o.method + ": " + result.error().message);
+    if (!o.removed.empty() && result->reference_change.empty())
+        throw Failure("--removed: method " + o.method +
+                      " computed no reference side (removed=false?)");
+
+    progress.stage("writing");
+    // Everything is computed before the first file is written, and each file is written
+    // atomically, so a failure leaves no partial output.
+    Stopwatch write_clock;
+    save_cloud(o.output, annotate_scan(scan, *result));
+    if (!o.removed.empty()) save_cloud(o.removed, annotate_reference(reference, *result));
+    result->timings.push_back({"write", write_clock.ms()});
+
+    nlohmann::json report = detection_report(**detector, reference, scan, *result);
+    report["reference_files"] = o.references;
+    report["scan_file"] = o.scan;
+    if (!o.report.empty()) save_text(o.report, report.dump(2) + "\n");
+    print_summary(stderr, report);
+    return 0;
+}
+
+}  // namespace
+
+std::function<int()> add_detect(CLI::App& app) {
+    auto o = std::make_shared<DetectOptions>();
+    CLI::App* cmd =
+        app.add_subcommand("detect", "find what changed between a reference and a scan");
+    cmd->add_option("--method", o->method, "method name (see `mapdiff methods`)")->required();
+    cmd->add_option("--reference", o->references, "reference cloud; repeat to merge several")
+        ->required();
+    cmd->add_option("--scan", o->scan, "the new scan")->required();
+    cmd->add_option("--scan-pose", o->scan_pose,
+                    "scan -> reference pose: 'x y z qx qy qz qw' or a file with a 4x4 matrix");
+    cmd->add_option("--set", o->sets, "method parameter key=value (repeatable)");
+    cmd->add_option("--config", o->config, "JSON file of method parameters");
+    cmd->add_option("--output", o->output, "scan points with change and score fields")->required();
+    cmd->add_option("--removed", o->removed, "reference points with change = 1 where gone");
+    cmd->add_option("--report", o->report, "JSON report: parameters, counts, timings");
+    cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
+        ->check(CLI::Range(0, 1024));
+    return [o] { return run_detect(*o); };
+}
+
+}  // namespace mapdiff::cli

@@ -1,0 +1,138 @@
+#include "mapdiff/methods/registry.hpp"
+
+#include "mapdiff/core/transform.hpp"
+#include "mapdiff/methods/c2c.hpp"
+#include "mapdiff/methods/xor.hpp"
+
+namespace mapdiff {
+
+namespace {
+
+// Adapts a method namespace to MethodDetector. Each trait names the method and its defaults.
+struct C2CMethod {
+    using Config = c2c::Config;
+    using Model = c2c::Model;
+    static constexpr const char* kName = "c2c";
+    static Config defaults() { return {}; }
+    static const auto& params() { return c2c::params(); }
+    static std::string validate(const Config& c) { return c2c::validate(c); }
+    static auto build(const PointCloud& r, const Config& c, const RunContext& x) {
+        return c2c::build(r, c, x);
+    }
+    static auto detect(const Model& m, const PointCloud& s, const Config& c, const RunContext& x) {
+        return c2c::detect(m, s, c, x);
+    }
+};
+
+template <bool kOverlap>
+struct XorMethod {
+    using Config = xor_::Config;
+    using Model = xor_::Model;
+    static constexpr const char* kName = kOverlap ? "xor-overlap" : "xor";
+    static Config defaults() {
+        Config c;
+        c.overlap = kOverlap;
+        return c;
+    }
+    static const auto& params() { return xor_::params(); }
+    static std::string validate(const Config& c) { return xor_::validate(c); }
+    static auto build(const PointCloud& r, const Config& c, const RunContext& x) {
+        return xor_::build(r, c, x);
+    }
+    static auto detect(const Model& m, const PointCloud& s, const Config& c, const RunContext& x) {
+        return xor_::detect(m, s, c, x);
+    }
+};
+
+template <class M>
+MethodEntry entry(std::string summary, std::string source) {
+    MethodEntry e;
+    e.name = M::kName;
+    e.summary = std::move(summary);
+    e.source = std::move(source);
+    e.defaults = describe(M::params(), M::defaults());
+    e.make = [](const Settings& settings) -> Expected<std::unique_ptr<Detector>> {
+        auto config = configure(M::params(), settings, M::kName, M::defaults());
+        if (!config) return config.error();
+        if (std::string problem = M::validate(*config); !problem.empty())
+            return make_error(std::string("method ") + M::kName + ": " + problem);
+        return std::unique_ptr<Detector>(std::make_unique<MethodDetector<M>>(*config));
+    };
+    return e;
+}
+
+}  // namespace
+
+std::string check_result(const ChangeResult& r, std::size_t reference_size, std::size_t scan_size) {
+    const auto n = std::to_string(scan_size);
+    if (r.scan_change.size() != scan_size || r.scan_score.size() != scan_size)
+        return "scan change/score sizes differ from the " + n + " scan points";
+    for (const Field& f : r.scan_fields)
+        if (f.size() != scan_size) return "extra field '" + f.name + "' has the wrong size";
+    const std::size_t m = r.reference_points.empty() ? reference_size : r.reference_points.size();
+    const std::size_t got = r.reference_change.size();
+    if (got != 0 && got != m) return "reference change size differs from the reference";
+    if (r.reference_score.size() != got || r.reference_observed.size() != got)
+        return "reference change/score/observed sizes differ";
+    return {};
+}
+
+const std::vector<MethodEntry>& method_registry() {
+    static const std::vector<MethodEntry> registry{
+        entry<C2CMethod>("cloud-to-cloud nearest-neighbour distance, thresholded",
+                         "Girardeau-Montaut et al. 2005 (CloudCompare C2C)"),
+        entry<XorMethod<false>>("occupied-voxel XOR", "baseline in Katsura et al. 2019"),
+        entry<XorMethod<true>>("occupied-voxel XOR, matched against the 27 neighbouring voxels",
+                               "baseline in Katsura et al. 2019"),
+    };
+    return registry;
+}
+
+const MethodEntry* find_method(std::string_view name) {
+    for (const auto& e : method_registry())
+        if (e.name == name) return &e;
+    return nullptr;
+}
+
+Expected<std::unique_ptr<Detector>> make_detector(std::string_view name, const Settings& settings) {
+    const MethodEntry* e = find_method(name);
+    if (!e) {
+        std::string known;
+        for (const auto& m : method_registry()) known += (known.empty() ? "" : ", ") + m.name;
+        return make_error("unknown method '" + std::string(name) + "' (known: " + known + ")");
+    }
+    return e->make(settings);
+}
+
+std::string check_input(const PointCloud& cloud) {
+    if (cloud.empty()) return "cloud is empty";
+    if (std::string problem = check_consistency(cloud); !problem.empty()) return problem;
+    if (count_nonfinite(cloud) == cloud.size()) return "cloud has no finite points";
+    return {};
+}
+
+Expected<ChangeResult> detect_change(const Detector& detector,
+                                     const PointCloud& reference,
+                                     const PointCloud& scan,
+                                     const Eigen::Isometry3d& scan_pose,
+                                     const RunContext& ctx) {
+    if (std::string p = check_input(reference); !p.empty()) return make_error("reference: " + p);
+    if (std::string p = check_input(scan); !p.empty()) return make_error("scan: " + p);
+    Stopwatch frame_clock;
+    const PointCloud aligned = transform_to_origin(scan, scan_pose, reference.origin);
+    const double frame_ms = frame_clock.ms();
+
+    Stopwatch build_clock;
+    auto model = detector.build(reference, ctx);
+    if (!model) return make_error("reference: " + model.error().message);
+    const double build_ms = build_clock.ms();
+
+    auto result = detector.detect(**model, aligned, ctx);
+    if (!result) return make_error("scan: " + result.error().message);
+    if (std::string p = check_result(*result, reference.size(), scan.size()); !p.empty())
+        return make_error(std::string(detector.name()) + " broke its contract: " + p);
+    result->timings.insert(result->timings.begin(), {{"frame", frame_ms}, {"build", build_ms}});
+    return result;
+}
+
+}  // namespace mapdiff
