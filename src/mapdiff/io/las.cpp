@@ -391,10 +391,11 @@ void keep_header_metadata(std::string_view data, const Header& h, PointCloud& cl
     cloud.set_meta("las.creation_year", num(std::uint64_t{load<std::uint16_t>(p + 92)}));
 }
 
-void read_points(std::string_view data,
-                 const Header& h,
-                 const std::vector<ExtraField>& extras,
-                 PointCloud& cloud) {
+// Returns an empty string or the problem.
+std::string read_points(std::string_view data,
+                        const Header& h,
+                        const std::vector<ExtraField>& extras,
+                        PointCloud& cloud) {
     const std::size_t n = static_cast<std::size_t>(h.count);
     const char* base = data.data() + h.point_offset;
     const std::size_t rl = h.record_length;
@@ -410,6 +411,8 @@ void read_points(std::string_view data,
             hi[a] = std::max(hi[a], w);
         }
     }
+    if (n && !(lo.allFinite() && hi.allFinite()))
+        return "coordinates overflow (scale or offset too large)";
     cloud.origin = n ? choose_origin(lo, hi) : Eigen::Vector3d::Zero();
 
     // Pass 2: positions relative to the origin, and every attribute.
@@ -465,6 +468,7 @@ void read_points(std::string_view data,
     }
     cloud.width = static_cast<std::uint32_t>(n);
     cloud.height = 1;
+    return {};
 }
 
 }  // namespace
@@ -494,7 +498,9 @@ Expected<PointCloud> parse_las(std::string_view data, const std::string& name) {
         cloud.set_meta(key + ".data", to_hex(v.payload));
     }
     const std::size_t standard = kStandardRecordLength[h.format];
-    read_points(data, h, extra_fields(descriptors, standard, h.record_length - standard), cloud);
+    const auto extras = extra_fields(descriptors, standard, h.record_length - standard);
+    if (std::string problem = read_points(data, h, extras, cloud); !problem.empty())
+        return fail(name, problem);
     return cloud;
 }
 
