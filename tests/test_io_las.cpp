@@ -586,6 +586,20 @@ TEST(Las, MalformedInputIsAnError) {
     expect_error(big.bytes(), "points but the file holds only 1");
 }
 
+TEST(Las, ThousandsOfRawExtraBytes) {
+    LasFile f;
+    f.format = 0;
+    f.record_length = 20 + 5000;
+    for (int i = 0; i < 3; ++i) f.add(make_point(i, 0));
+    const auto t0 = std::chrono::steady_clock::now();
+    const PointCloud c = parse_ok(f.bytes());
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(1));
+    EXPECT_NE(c.field("extra_4999"), nullptr);
+    auto encoded = encode_las(c);
+    ASSERT_FALSE(encoded.ok());
+    EXPECT_NE(encoded.error().message.find("too many fields"), std::string::npos);
+}
+
 TEST(Las, CorruptedFilesNeverCrash) {
     LasFile f;
     f.minor = 4;

@@ -27,6 +27,7 @@
 #include <limits>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 #include <vector>
 
 #include "mapdiff/io/cloud_io.hpp"
@@ -427,20 +428,26 @@ std::string read_points(std::string_view data,
     std::vector<Column> columns;
     for (const Slot& s : slots_for(h.format))
         columns.push_back({s.name, s.type, s.offset, s.shift, s.bits ? (1 << s.bits) - 1 : 0});
+    // Up to 65535 extra fields: look names up in a hash map, not by scanning.
+    std::unordered_map<std::string, std::size_t> index;
+    for (std::size_t c = 0; c < columns.size(); ++c) index.emplace(columns[c].name, c);
     const std::size_t standard_count = columns.size();
     for (const ExtraField& e : extras) {
-        auto same = std::find_if(columns.begin(), columns.end(),
-                                 [&](const Column& c) { return c.name == e.name; });
         std::string name = e.name;
-        if (same != columns.end() && same - columns.begin() < std::ptrdiff_t(standard_count)) {
-            // An extra-bytes field named like a standard one holds what the standard slot
-            // could not (our writer puts it there): it replaces the standard field.
-            same->name.clear();
-        } else if (same != columns.end()) {
-            name.append("_").append(std::to_string(e.offset));
+        if (auto same = index.find(name); same != index.end()) {
+            if (same->second < standard_count) {
+                // An extra-bytes field named like a standard one holds what the standard slot
+                // could not (our writer puts it there): it replaces the standard field.
+                columns[same->second].name.clear();
+                index.erase(same);
+            } else {
+                name.append("_").append(std::to_string(e.offset));
+                while (index.count(name)) name.append("_");
+            }
         }
-        if (e.scaled) cloud.set_meta("las.extra." + name + ".scale", num(e.scale));
-        if (e.offset_set) cloud.set_meta("las.extra." + name + ".offset", num(e.add));
+        if (e.scaled) cloud.metadata.emplace_back("las.extra." + name + ".scale", num(e.scale));
+        if (e.offset_set) cloud.metadata.emplace_back("las.extra." + name + ".offset", num(e.add));
+        index.emplace(name, columns.size());
         columns.push_back({std::move(name), e.type, e.offset});
     }
     std::erase_if(columns, [](const Column& c) { return c.name.empty(); });
@@ -711,6 +718,9 @@ Expected<std::string> encode_las(const PointCloud& cloud) {
             extras.push_back(&cloud.fields[k]);
             extra_size += scalar_size(cloud.fields[k].type);
         }
+    if (extras.size() * kExtraBytesEntry > 65535)  // the VLR length is a uint16
+        return make_error("too many fields for LAS: at most 341 beyond the standard ones, got " +
+                          std::to_string(extras.size()));
     const std::size_t standard = kStandardRecordLength[layout.format];
     const std::size_t rl = standard + extra_size;
     if (rl > 65535) return make_error("too many fields for one LAS point record (65535 bytes)");

@@ -230,6 +230,10 @@ Expected<PointCloud> parse_text(std::string_view data, const std::string& name) 
     Rows rows;
     std::vector<std::string_view> tokens;
     const bool pts = has_extension(name, ".pts");
+    // One point per line at most: reserving avoids re-copying the columns as they grow.
+    const auto lines = static_cast<std::size_t>(std::count(data.begin(), data.end(), '\n')) + 1;
+    rows.world.reserve(3 * lines);
+    rows.small.reserve(3 * lines);
 
     std::size_t pos = 0, line_number = 0;
     while (pos < data.size()) {
@@ -287,6 +291,7 @@ Expected<PointCloud> parse_text(std::string_view data, const std::string& name) 
             rows.world.push_back(d);
             rows.small.push_back(f);
         }
+        if (rows.values.empty()) rows.values.reserve(cols.field_columns.size() * lines);
         for (std::size_t k : cols.field_columns) {
             float v = 0;
             if (!parse_number(tokens[k], v))
@@ -339,7 +344,7 @@ void append_number(std::string& out, T v, int precision) {
     } else {
         r = std::to_chars(buf, buf + sizeof(buf), v);
     }
-    out.append(buf, r.ptr);
+    out.append(buf, static_cast<std::size_t>(r.ptr - buf));
 }
 
 void append_field(std::string& out, const Field& f, std::size_t i, int precision) {
