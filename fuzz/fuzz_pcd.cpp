@@ -16,7 +16,7 @@ bool same_bytes(const mapdiff::PointCloud& a, const mapdiff::PointCloud& b) {
     for (std::size_t j = 0; j < a.fields.size(); ++j)
         if (a.fields[j].name != b.fields[j].name || a.fields[j].bytes != b.fields[j].bytes)
             return false;
-    return a.origin != Eigen::Vector3d::Zero() ||
+    return a.origin != Eigen::Vector3d::Zero() || a.empty() ||
            std::memcmp(a.points.data(), b.points.data(), a.size() * sizeof(a.points[0])) == 0;
 }
 

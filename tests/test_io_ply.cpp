@@ -236,6 +236,8 @@ TEST(PlyMalformed, FailsWithTheFileNameAndTheProblem) {
         "end_header\n1 2\n",
         "is a list");
     expect_error("ply\nformat zip 1.0\n", "unknown format 'zip'");
+    // A line of only a vertical tab once crashed the header parser (found by fuzz_ply).
+    expect_error("ply\nformat ascii 1.0\n\v\nend_header\n", "no 'element vertex'");
     expect_error("ply\nformat ascii 1.0\nhello\n", "unexpected header line starting 'hello'");
     expect_error(header("binary_little_endian", "10") + std::string(100, 'a'),
                  "truncated: element 'vertex' promises 10 rows of 12 bytes, file has 100 bytes");

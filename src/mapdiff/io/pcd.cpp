@@ -268,6 +268,10 @@ std::string truncated(const PcdHeader& h, std::size_t available) {
                " bytes, file has ", available, " bytes of data");
 }
 
+bool is_blank(std::string_view line) {
+    return next_token(line).empty();
+}
+
 Expected<std::vector<Field>> read_ascii(const PcdHeader& h,
                                         const std::vector<PcdColumn>& cols,
                                         std::string_view body) {
@@ -279,7 +283,7 @@ Expected<std::vector<Field>> read_ascii(const PcdHeader& h,
     std::vector<Field> fields = allocate(cols, h.points);
     for (std::uint64_t i = 0; i < h.points; ++i) {
         std::string_view line;
-        while (line.find_first_not_of(" \t\r") == std::string_view::npos) {
+        while (is_blank(line)) {
             if (body.empty())
                 return make_error(cat("truncated: header promises ", h.points,
                                       " points, the ascii data ends after ", i));
@@ -485,7 +489,7 @@ std::vector<std::byte> scatter(const std::vector<ColumnView>& cols,
         const std::size_t size = scalar_size(cols[f.first].type);
         for (std::size_t k = 0; k < f.count; ++k) {
             const ColumnView& c = cols[f.first + k];
-            std::byte* dst = buf.data() + (blocks ? n * f.offset : f.offset) + k * size;
+            std::byte* dst = advance(buf.data(), (blocks ? n * f.offset : f.offset) + k * size);
             copy_strided(dst, blocks ? f.count * size : stride, c.data, c.stride, size, n);
         }
     }

@@ -185,8 +185,8 @@ Expected<PlyHeader> parse_header(std::string_view data) {
             first = false;
             continue;
         }
-        if (line.find_first_not_of(" \t") != std::string_view::npos &&
-            split_tokens(line)[0] == "end_header") {
+        std::string_view rest = line;
+        if (next_token(rest) == "end_header") {
             if (!h.format) return make_error("header has no format line");
             h.data_begin = pos;
             return h;
@@ -408,7 +408,7 @@ void write_binary(std::string& out, const std::vector<ColumnView>& cols, std::si
     std::size_t offset = 0;
     for (const ColumnView& c : cols) {
         const std::size_t size = scalar_size(c.type);
-        copy_strided(rows.data() + offset, stride, c.data, c.stride, size, n);
+        copy_strided(advance(rows.data(), offset), stride, c.data, c.stride, size, n);
         if (big)
             for (std::size_t i = 0; i < n; ++i)
                 byteswap_values(rows.data() + i * stride + offset, size, 1);

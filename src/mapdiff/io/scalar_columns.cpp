@@ -58,12 +58,12 @@ Expected<WriteColumns> write_columns(const PointCloud& cloud) {
         const auto* base = reinterpret_cast<const std::byte*>(out.world.data());
         for (int k = 0; k < 3; ++k)
             out.columns.push_back({std::string(1, static_cast<char>('x' + k)), ScalarType::Float64,
-                                   base + k * n * sizeof(double), sizeof(double)});
+                                   advance(base, k * n * sizeof(double)), sizeof(double)});
     } else {
         const auto* base = reinterpret_cast<const std::byte*>(cloud.points.data());
         for (int k = 0; k < 3; ++k)
             out.columns.push_back({std::string(1, static_cast<char>('x' + k)), ScalarType::Float32,
-                                   base + k * sizeof(float), sizeof(Eigen::Vector3f)});
+                                   advance(base, k * sizeof(float)), sizeof(Eigen::Vector3f)});
     }
     for (const Field& f : cloud.fields) {
         if (std::string problem = check_field_name(f.name); !problem.empty())
@@ -132,8 +132,8 @@ Expected<PointCloud> cloud_from_columns(std::vector<Field> columns,
     if (!wide) {
         // Float32 coordinates are the points, bit for bit.
         for (int k = 0; k < 3; ++k)
-            copy_strided(dst + k * sizeof(float), sizeof(Eigen::Vector3f), axis[k]->bytes.data(),
-                         sizeof(float), sizeof(float), n);
+            copy_strided(advance(dst, k * sizeof(float)), sizeof(Eigen::Vector3f),
+                         axis[k]->bytes.data(), sizeof(float), sizeof(float), n);
     } else {
         cloud.origin = origin ? *origin : rounded_center(axis, n);
         for (std::size_t i = 0; i < n; ++i)

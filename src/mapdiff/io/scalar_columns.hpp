@@ -70,6 +70,12 @@ bool has_origin(const PointCloud& cloud);
 Expected<PointCloud> cloud_from_columns(std::vector<Field> columns,
                                         const std::optional<Eigen::Vector3d>& origin);
 
+// p + k, except that an empty buffer's null data() stays null (null + k is undefined).
+template <class Byte>
+Byte* advance(Byte* p, std::size_t k) {
+    return p ? p + k : p;
+}
+
 // Copies n values of `size` bytes from src (stride src_stride) to dst (stride dst_stride).
 void copy_strided(std::byte* dst,
                   std::size_t dst_stride,
