@@ -17,7 +17,7 @@ using namespace mapdiff;
 
 namespace {
 
-struct Run {
+struct CliRun {
     int exit_code = -1;
     std::string out, err;
 };
@@ -40,12 +40,12 @@ class Cli : public ::testing::Test {
     }
     void TearDown() override { fs::remove_all(dir_); }
 
-    Run run(const std::string& args) {
+    CliRun run(const std::string& args) {
         const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
         const std::string cmd =
             std::string(MAPDIFF_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
         const int status = std::system(cmd.c_str());
-        Run r;
+        CliRun r;
         r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
         r.out = slurp(out);
         r.err = slurp(err);
@@ -77,7 +77,7 @@ int lines(const std::string& s) {
 }  // namespace
 
 TEST_F(Cli, MethodsListsTheBaselinesWithDefaults) {
-    const Run r = run("methods --json");
+    const CliRun r = run("methods --json");
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const auto j = nlohmann::json::parse(r.out);
     std::vector<std::string> names;
@@ -89,7 +89,7 @@ TEST_F(Cli, MethodsListsTheBaselinesWithDefaults) {
 
 TEST_F(Cli, DetectKeepsEveryPointInOrderAndReports) {
     write_pair();
-    const Run r =
+    const CliRun r =
         run("detect --method c2c --reference " + path("ref.ply") + " --scan " + path("scan.ply") +
             " --output " + path("out.ply") + " --removed " + path("removed.ply") + " --report " +
             path("report.json") + " --set threshold_m=0.15");
@@ -124,7 +124,7 @@ TEST_F(Cli, EvalPrintsTheMetrics) {
                   path("scan.ply") + " --output " + path("out.ply"))
                   .exit_code,
               0);
-    const Run r = run("eval --prediction " + path("out.ply") + " --truth " + path("out.ply") +
+    const CliRun r = run("eval --prediction " + path("out.ply") + " --truth " + path("out.ply") +
                       " --truth-field truth");
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const auto j = nlohmann::json::parse(r.out);
@@ -138,7 +138,7 @@ TEST_F(Cli, EvalPrintsTheMetrics) {
 
 TEST_F(Cli, InfoDescribesAFile) {
     write_pair();
-    const Run r = run("info --json " + path("scan.ply"));
+    const CliRun r = run("info --json " + path("scan.ply"));
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_EQ(j["points"], scan_size_);
@@ -146,7 +146,7 @@ TEST_F(Cli, InfoDescribesAFile) {
 }
 
 TEST_F(Cli, DemoRuns) {
-    const Run r = run("demo --method c2c");
+    const CliRun r = run("demo --method c2c");
     ASSERT_EQ(r.exit_code, 0) << r.err;
     EXPECT_NE(r.out.find("box (added)"), std::string::npos);
     EXPECT_NE(r.out.find("kappa"), std::string::npos);
@@ -190,7 +190,7 @@ TEST_F(Cli, BadInputGivesOneLineAndNoOutput) {
         {"eval --prediction " + path("scan.ply") + " --truth " + path("ref.ply"), "scan.ply"},
     };
     for (const auto& c : cases) {
-        const Run r = run(c.args);
+        const CliRun r = run(c.args);
         EXPECT_NE(r.exit_code, 0) << c.args;
         EXPECT_EQ(lines(r.err), 1) << c.args << "\n" << r.err;
         EXPECT_NE(r.err.find(c.must_name), std::string::npos) << c.args << "\n" << r.err;
