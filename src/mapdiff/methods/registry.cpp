@@ -84,6 +84,7 @@ const std::vector<MethodEntry>& method_registry() {
         entry<XorMethod<false>>("occupied-voxel XOR", "baseline in Katsura et al. 2019"),
         entry<XorMethod<true>>("occupied-voxel XOR, matched against the 27 neighbouring voxels",
                                "baseline in Katsura et al. 2019"),
+        // New methods register here, one entry each.
     };
     return registry;
 }
