@@ -3,7 +3,6 @@
 
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -179,7 +178,8 @@ TEST(Pcd, WriteRejectsWhatAHeaderCannotHold) {
     for (Encoding e : kEncodings) EXPECT_EQ(round_trip(empty, e).size(), 0u);
 }
 
-TEST(Pcd, MillionPointsReadFast) {
+// Speed is measured in bench/bench_io.cpp; here only that a large cloud survives intact.
+TEST(Pcd, MillionPointsRoundTrip) {
     PointCloud c;
     c.resize(1'000'000);
     Field& intensity = c.add_field("intensity", ScalarType::Float32);
@@ -189,12 +189,7 @@ TEST(Pcd, MillionPointsReadFast) {
     }
     for (Encoding e : kEncodings) {
         const std::string file = *io::encode_pcd(c, e);
-        const auto t0 = std::chrono::steady_clock::now();
         const PointCloud back = parse_ok(file);
-        const double s =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::cout << "parse 1M points, encoding " << int(e) << ": " << s * 1e3 << " ms\n";
-        EXPECT_LT(s, 2.0);  // generous: the machine is shared; typical is far below
         expect_same(c, back);
     }
 }
@@ -258,7 +253,7 @@ TEST(PcdMalformed, FailsWithTheFileNameAndTheProblem) {
 }
 
 TEST(PcdMalformed, AbsurdCountsFailFast) {
-    const auto t0 = std::chrono::steady_clock::now();
+    // A hang or a huge allocation here would show as a CTest timeout or a bad_alloc.
     const std::string head =
         "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 4000000000\nHEIGHT 1\nPOINTS "
         "4000000000\n";
@@ -271,7 +266,6 @@ TEST(PcdMalformed, AbsurdCountsFailFast) {
     expect_error(lying, "expands to 4000000000 bytes, but the header promises 4000000000 points");
     expect_error("VERSION 0.7\nFIELDS x y z\nWIDTH 4294967295\nHEIGHT 4294967295\nDATA binary\n",
                  "truncated");
-    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 0.5);
 }
 
 TEST(PcdMalformed, CorruptCompressedData) {

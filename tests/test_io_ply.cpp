@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <bit>
-#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -164,7 +163,8 @@ TEST(Ply, WriteErrors) {
     for (Encoding e : kEncodings) EXPECT_EQ(round_trip(empty, e).size(), 0u);
 }
 
-TEST(Ply, MillionPointsReadFast) {
+// Speed is measured in bench/bench_io.cpp; here only that a large cloud survives intact.
+TEST(Ply, MillionPointsRoundTrip) {
     PointCloud c;
     c.resize(1'000'000);
     Field& red = c.add_field("red", ScalarType::UInt8);
@@ -174,12 +174,7 @@ TEST(Ply, MillionPointsReadFast) {
     }
     for (Encoding e : kEncodings) {
         const std::string file = *io::encode_ply(c, e);
-        const auto t0 = std::chrono::steady_clock::now();
         const PointCloud back = parse_ok(file);
-        const double s =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::cout << "parse 1M points, encoding " << int(e) << ": " << s * 1e3 << " ms\n";
-        EXPECT_LT(s, 2.0);  // generous: the machine is shared
         expect_same(c, back);
     }
 }
