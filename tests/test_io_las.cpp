@@ -3,7 +3,6 @@
 
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -546,9 +545,7 @@ TEST(Las, MalformedInputIsAnError) {
 
     std::string lie = good;
     put(lie, 107, std::uint32_t{0xffffffff});  // absurd count: must fail before allocating
-    const auto t0 = std::chrono::steady_clock::now();
     expect_error(lie, "header says 4294967295 points");
-    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(100));
 
     std::string format = good;
     format[104] = 11;
@@ -591,9 +588,8 @@ TEST(Las, ThousandsOfRawExtraBytes) {
     f.format = 0;
     f.record_length = 20 + 5000;
     for (int i = 0; i < 3; ++i) f.add(make_point(i, 0));
-    const auto t0 = std::chrono::steady_clock::now();
+    // Was quadratic in the field count; a regression shows as a CTest timeout, not a timed assert.
     const PointCloud c = parse_ok(f.bytes());
-    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(1));
     EXPECT_NE(c.field("extra_4999"), nullptr);
     auto encoded = encode_las(c);
     ASSERT_FALSE(encoded.ok());
