@@ -1,6 +1,7 @@
 #pragma once
-// Nearest-neighbour and radius search over a span of points, through nanoflann. The tree never
-// owns the points: they must outlive it and stay unchanged.
+// Nearest-neighbour, k-nearest and radius search over a span of points. The tree keeps its own
+// copy of the finite points (in tree order, for cache locality), so the span may change or go
+// away after construction.
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -18,8 +19,9 @@ struct Neighbor {
 
 class KdTree {
   public:
-    // Non-finite points are skipped (never returned).
-    explicit KdTree(std::span<const Eigen::Vector3f> points, int leaf_size = 16);
+    // Non-finite points are skipped (never returned). Large trees build on up to `threads` threads
+    // (0: all cores); the tree is the same for any thread count.
+    explicit KdTree(std::span<const Eigen::Vector3f> points, int leaf_size = 16, int threads = 0);
     ~KdTree();
     KdTree(KdTree&&) noexcept;
     KdTree& operator=(KdTree&&) noexcept;
@@ -28,6 +30,14 @@ class KdTree {
     // The nearest point closer than max_distance (exclusive), or index -1.
     Neighbor nearest(const Eigen::Vector3f& query,
                      float max_distance = std::numeric_limits<float>::infinity()) const;
+    // nearest() for every query (an index of -1 for non-finite ones), on up to `threads` threads.
+    // Faster than a loop over nearest(): queries run in spatial order, each starting from the
+    // previous one's answer. Distances do not depend on the thread count; among points at exactly
+    // the same distance, which index is returned may.
+    void nearest_all(std::span<const Eigen::Vector3f> queries,
+                     float max_distance,
+                     std::span<Neighbor> out,
+                     int threads = 0) const;
     // The k nearest points, closest first (fewer when the cloud is smaller).
     void knn(const Eigen::Vector3f& query, std::size_t k, std::vector<Neighbor>& out) const;
     // Every point closer than radius, closest first.

@@ -27,10 +27,16 @@ struct VoxelKeyHash {
     }
 };
 
+// floor() for values in int32 range, in three instructions: without SSE4.1 std::floor is a
+// library call, and voxel keys are computed for every point.
+inline std::int32_t floor_to_int(float v) {
+    const auto i = static_cast<std::int32_t>(v);  // rounds toward zero
+    return i - static_cast<std::int32_t>(v < static_cast<float>(i));
+}
+
 inline VoxelKey voxel_key(const Eigen::Vector3f& p, float inv_voxel_size) {
-    return {static_cast<std::int32_t>(std::floor(p.x() * inv_voxel_size)),
-            static_cast<std::int32_t>(std::floor(p.y() * inv_voxel_size)),
-            static_cast<std::int32_t>(std::floor(p.z() * inv_voxel_size))};
+    return {floor_to_int(p.x() * inv_voxel_size), floor_to_int(p.y() * inv_voxel_size),
+            floor_to_int(p.z() * inv_voxel_size)};
 }
 
 inline Eigen::Vector3f voxel_center(const VoxelKey& k, float voxel_size) {
@@ -69,15 +75,19 @@ class VoxelMap {
 
     VoxelKey key_of(const Eigen::Vector3f& p) const { return voxel_key(p, inv_voxel_size()); }
 
-    // The cell of key, default-constructed on first use.
-    Cell& operator[](const VoxelKey& key) {
+    // The index of key in keys()/cells(), its cell default-constructed on first use. One hash
+    // probe, where operator[] followed by index_of would take two.
+    std::uint32_t insert(const VoxelKey& key) {
         auto [it, inserted] = index_.try_emplace(key, static_cast<std::uint32_t>(cells_.size()));
         if (inserted) {
             keys_.push_back(key);
             cells_.emplace_back();
         }
-        return cells_[it->second];
+        return it->second;
     }
+
+    // The cell of key, default-constructed on first use.
+    Cell& operator[](const VoxelKey& key) { return cells_[insert(key)]; }
 
     const Cell* find(const VoxelKey& key) const {
         auto it = index_.find(key);

@@ -28,10 +28,10 @@ std::string validate(const Config& c) {
     return {};
 }
 
-Expected<Model> build(const PointCloud& reference, const Config&, const RunContext&) {
+Expected<Model> build(const PointCloud& reference, const Config&, const RunContext& ctx) {
     Model model;
     model.points = reference.points;
-    model.tree = std::make_unique<KdTree>(model.points);
+    model.tree = std::make_unique<KdTree>(model.points, 16, ctx.threads);
     return model;
 }
 
@@ -43,17 +43,13 @@ std::vector<float> clipped_distances(const KdTree& tree,
                                      std::span<const Eigen::Vector3f> queries,
                                      float max_distance,
                                      int threads) {
+    std::vector<Neighbor> nearest(queries.size());
+    tree.nearest_all(queries, max_distance, nearest, threads);
     std::vector<float> dist(queries.size());
-    parallel_for_chunks(queries.size(), threads, [&](std::size_t begin, std::size_t end) {
-        for (std::size_t i = begin; i < end; ++i) {
-            if (!is_finite(queries[i])) {
-                dist[i] = std::numeric_limits<float>::quiet_NaN();
-                continue;
-            }
-            const Neighbor n = tree.nearest(queries[i], max_distance);
-            dist[i] = n.index < 0 ? max_distance : std::sqrt(n.distance_sq);
-        }
-    });
+    for (std::size_t i = 0; i < queries.size(); ++i)
+        dist[i] = !is_finite(queries[i]) ? std::numeric_limits<float>::quiet_NaN()
+                  : nearest[i].index < 0 ? max_distance
+                                         : std::sqrt(nearest[i].distance_sq);
     return dist;
 }
 
@@ -76,7 +72,7 @@ Expected<ChangeResult> detect(const Model& model,
     if (!config.removed) return result;
 
     Stopwatch removed_clock;
-    const KdTree scan_tree(scan.points);
+    const KdTree scan_tree(scan.points, 16, ctx.threads);
     const auto search =
         static_cast<float>(std::max(config.max_distance_m, config.observed_radius_m));
     std::vector<float> dist = clipped_distances(scan_tree, model.points, search, ctx.threads);

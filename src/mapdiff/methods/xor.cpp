@@ -30,17 +30,18 @@ namespace {
 VoxelMap<std::uint32_t> count_points(const PointCloud& cloud,
                                      double voxel_size_m,
                                      std::vector<std::int32_t>& point_voxel) {
+    // No reserve: surfaces occupy far fewer voxels than points/8, and a table sized for that many
+    // falls out of cache; growing it costs less.
     VoxelMap<std::uint32_t> grid(voxel_size_m);
-    grid.reserve(cloud.size() / 8 + 16);
     point_voxel.resize(cloud.size());
     for (std::size_t i = 0; i < cloud.size(); ++i) {
-        if (!is_finite(cloud.points[i])) {
+        if (!cloud.points[i].allFinite()) {  // inline, unlike is_finite: this runs per point
             point_voxel[i] = -1;
             continue;
         }
-        const VoxelKey key = grid.key_of(cloud.points[i]);
-        ++grid[key];
-        point_voxel[i] = static_cast<std::int32_t>(grid.index_of(key));
+        const std::uint32_t v = grid.insert(grid.key_of(cloud.points[i]));
+        ++grid.cells()[v];
+        point_voxel[i] = static_cast<std::int32_t>(v);
     }
     return grid;
 }
