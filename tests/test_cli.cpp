@@ -125,7 +125,7 @@ TEST_F(Cli, EvalPrintsTheMetrics) {
                   .exit_code,
               0);
     const CliRun r = run("eval --prediction " + path("out.ply") + " --truth " + path("out.ply") +
-                      " --truth-field truth");
+                         " --truth-field truth");
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const auto j = nlohmann::json::parse(r.out);
     for (const char* key : {"kappa", "precision", "recall", "f1", "iou", "accuracy", "sa", "da",
@@ -200,4 +200,37 @@ TEST_F(Cli, BadInputGivesOneLineAndNoOutput) {
     // Nothing half-written is left behind either (temporary names are removed).
     for (const auto& entry : fs::directory_iterator(dir_))
         EXPECT_EQ(entry.path().filename().string().find(".tmp"), std::string::npos) << entry.path();
+}
+
+// m3c2 on the real two-epoch pair at given core points: one output point per core, with the
+// M3C2 fields; --removed is an error (m3c2 has no reference side) and writes nothing.
+TEST_F(Cli, M3C2AtCorePointsAndNoRemovedSide) {
+    const std::string dir = std::string(MAPDIFF_REAL_DATA) + "/pdal-autzen/";
+    if (!fs::exists(dir + "autzen-bmx-2010.las")) GTEST_SKIP() << "real data absent: " << dir;
+    const std::string args = "detect --method m3c2 --reference " + dir + "autzen-bmx-2010.las" +
+                             " --scan " + dir + "autzen-bmx-2023.las --cores " + dir +
+                             "autzen-bmx-largersample.txt --set normal_radius_m=1.390432" +
+                             " --set cylinder_radius_m=2.890432 --set cylinder_half_length_m=5.5";
+    const CliRun r = run(args + " --output " + path("cores.ply"));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    auto out = io::read_cloud(path("cores.ply"));
+    ASSERT_TRUE(out.ok());
+    EXPECT_EQ(out->size(), 103u);
+    for (const char* name : {"change", "score", "m3c2_distance", "m3c2_uncertainty",
+                             "m3c2_significant", "m3c2_count1", "normal_z"})
+        EXPECT_TRUE(out->field(name)) << name;
+    EXPECT_NEAR(out->field("m3c2_distance")->get(1), 2.637, 0.001);  // PDAL and CloudCompare
+
+    const CliRun bad = run(args + " --output " + path("o.ply") + " --removed " + path("g.ply"));
+    EXPECT_NE(bad.exit_code, 0);
+    EXPECT_EQ(lines(bad.err), 1) << bad.err;
+    EXPECT_NE(bad.err.find("--removed"), std::string::npos) << bad.err;
+    EXPECT_FALSE(fs::exists(path("o.ply")));
+    EXPECT_FALSE(fs::exists(path("g.ply")));
+
+    const CliRun c2c = run("detect --method c2c --reference " + dir + "autzen-bmx-2010.las" +
+                           " --scan " + dir + "autzen-bmx-2023.las --cores " + dir +
+                           "autzen-bmx-cores.txt --output " + path("o.ply"));
+    EXPECT_NE(c2c.exit_code, 0);
+    EXPECT_NE(c2c.err.find("does not take core points"), std::string::npos) << c2c.err;
 }

@@ -1,6 +1,7 @@
 // mapdiff detect: the main job on the user's files.
 
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "commands.hpp"
 #include "common.hpp"
@@ -19,6 +20,7 @@ struct DetectOptions {
     std::vector<std::string> references;
     std::string scan;
     std::string scan_pose;
+    std::string cores;
     std::vector<std::string> sets;
     std::string config;
     std::string output;
@@ -61,17 +63,28 @@ int run_detect(const DetectOptions& o) {
     const std::string ref_name = o.references.size() == 1 ? o.references[0] : "references";
     if (std::string p = check_input(reference); !p.empty()) throw Failure(ref_name + ": " + p);
     if (std::string p = check_input(scan); !p.empty()) throw Failure(o.scan + ": " + p);
+    std::optional<PointCloud> cores;
+    if (!o.cores.empty()) {
+        progress.stage("reading " + o.cores);
+        cores = load_cloud(o.cores);
+        if (std::string p = check_input(*cores); !p.empty()) throw Failure(o.cores + ": " + p);
+    }
     if (std::size_t bad = count_nonfinite(scan))
         std::fprintf(stderr, "mapdiff: %s: %zu non-finite points kept in place, marked unchanged\n",
                      o.scan.c_str(), bad);
 
     progress.stage("detecting with " + o.method);
     RunContext ctx = progress.context(o.threads);
-    auto result = detect_change(**detector, reference, scan, pose, ctx);
+    auto result = detect_change(**detector, reference, scan, pose, ctx, cores ? &*cores : nullptr);
     if (!result) throw Failure(o.method + ": " + result.error().message);
-    if (!o.removed.empty() && result->reference_change.empty())
-        throw Failure("--removed: method " + o.method +
-                      " computed no reference side (removed=false?)");
+    if (!o.removed.empty() && result->reference_change.empty()) {
+        // m3c2 measures a symmetric distance at core points: it has no "gone" set at all.
+        bool has_switch = false;
+        for (const ParamInfo& p : (*detector)->parameters()) has_switch |= p.key == "removed";
+        throw Failure("--removed: method " + o.method + " computed no reference side" +
+                      (has_switch ? " (removed=false?)"
+                                  : " (it has none: it reports at the scan or core points only)"));
+    }
 
     progress.stage("writing");
     // Everything is computed before the first file is written, and each file is written
@@ -101,6 +114,9 @@ std::function<int()> add_detect(CLI::App& app) {
     cmd->add_option("--scan", o->scan, "the new scan")->required();
     cmd->add_option("--scan-pose", o->scan_pose,
                     "scan -> reference pose: 'x y z qx qy qz qw' or a file with a 4x4 matrix");
+    cmd->add_option("--cores", o->cores,
+                    "points to report at instead of the scan's (methods that take core points: "
+                    "m3c2); in the scan's frame");
     cmd->add_option("--set", o->sets, "method parameter key=value (repeatable)");
     cmd->add_option("--config", o->config, "JSON file of method parameters");
     cmd->add_option("--output", o->output, "scan points with change and score fields")->required();

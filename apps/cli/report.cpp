@@ -28,6 +28,7 @@ nlohmann::json detection_report(const Detector& detector,
     r["scan_points"] = scan.size();
     r["scan_nonfinite_points"] = count_nonfinite(scan);
     r["scan_changed"] = result.scan_changed_count();
+    if (result.output_points) r["output_points"] = result.output_points->size();
     if (!result.reference_change.empty()) {
         std::size_t observed = 0;
         for (auto v : result.reference_observed) observed += v;
@@ -57,8 +58,11 @@ nlohmann::json detection_report(const Detector& detector,
 }
 
 void print_summary(std::FILE* out, const nlohmann::json& r) {
-    std::fprintf(out, "%s: %zu of %zu scan points new", r["method"].get<std::string>().c_str(),
-                 r["scan_changed"].get<std::size_t>(), r["scan_points"].get<std::size_t>());
+    const bool at_outputs = r.contains("output_points");  // e.g. m3c2's core points
+    std::fprintf(out, "%s: %zu of %zu %s", r["method"].get<std::string>().c_str(),
+                 r["scan_changed"].get<std::size_t>(),
+                 r[at_outputs ? "output_points" : "scan_points"].get<std::size_t>(),
+                 at_outputs ? "output points changed" : "scan points new");
     if (r.contains("reference_changed"))
         std::fprintf(out, "; %zu of %zu reference %s gone (%zu observed)",
                      r["reference_changed"].get<std::size_t>(),

@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,7 +25,8 @@ struct StageTime {
 };
 
 // What a detector found. Both directions, each honest about what the scan observed:
-//  scan side:      one entry per input scan point, in input order;
+//  scan side:      one entry per input scan point, in input order (or per output point, when
+//                  the method reports at other points such as m3c2's core points);
 //  reference side: one entry per reference point, or per occupied reference voxel when the method
 //                  works on voxels (then reference_points holds their centres).
 struct ChangeResult {
@@ -37,6 +39,9 @@ struct ChangeResult {
     std::vector<Eigen::Vector3f> reference_points;  // empty: entries are the reference's points
 
     std::vector<Field> scan_fields;  // extra per-scan-point outputs of a method (e.g. distances)
+    // The points the scan-side arrays describe when they are not the scan itself (e.g. m3c2's
+    // voxel or given core points), in the reference frame and origin; unset: the scan's points.
+    std::optional<PointCloud> output_points;
     std::vector<Cluster> clusters;
     std::vector<StageTime> timings;
 

@@ -19,7 +19,7 @@ void put(PointCloud& cloud, const std::string& name, const std::vector<T>& value
 }  // namespace
 
 PointCloud annotate_scan(const PointCloud& scan, const ChangeResult& result) {
-    PointCloud out = scan;
+    PointCloud out = result.output_points ? *result.output_points : scan;
     put(out, "change", result.scan_change);
     put(out, "score", result.scan_score);
     for (const Field& f : result.scan_fields) put(out, f.name, f.type, f.bytes);

@@ -7,7 +7,9 @@
 
 namespace mapdiff {
 
-// The scan as given (its own frame and fields) with change, score and the method's extra fields.
+// The scan as given (its own frame and fields) with change, score and the method's extra fields;
+// or, when the result reports at other points (result.output_points, e.g. m3c2's core points, in
+// the reference frame), those points with the same fields.
 PointCloud annotate_scan(const PointCloud& scan, const ChangeResult& result);
 
 // The reference points, or the occupied voxel centres when the method reports per voxel, with

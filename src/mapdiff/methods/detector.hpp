@@ -33,11 +33,26 @@ class Detector {
     virtual Expected<ChangeResult> detect(const Model& model,
                                           const PointCloud& scan,
                                           const RunContext& ctx) const = 0;
+    // Detection reported at given points (`cores`, in the reference frame like `scan`) rather
+    // than at the scan's points; the result's output_points are those points. Only methods that
+    // measure at arbitrary places (m3c2) take them.
+    virtual Expected<ChangeResult> detect_at(const Model& model,
+                                             const PointCloud& scan,
+                                             const PointCloud& cores,
+                                             const RunContext& ctx) const {
+        (void)model;
+        (void)scan;
+        (void)cores;
+        (void)ctx;
+        std::string message("method ");
+        message.append(name()).append(" does not take core points");
+        return make_error(std::move(message));
+    }
 };
 
 // Wraps a method written as free functions: M::Config, M::Model, M::kName, M::params(),
 // M::validate(cfg) -> std::string (empty when fine), M::build(ref, cfg, ctx), M::detect(model,
-// scan, cfg, ctx).
+// scan, cfg, ctx), and optionally M::detect_at(model, scan, cores, cfg, ctx).
 template <class M>
 class MethodDetector final : public Detector {
   public:
@@ -56,6 +71,20 @@ class MethodDetector final : public Detector {
         const auto* held = dynamic_cast<const Held*>(&model);
         if (!held) return make_error(std::string("model was not built by method ") + M::kName);
         return M::detect(held->value, scan, config_, ctx);
+    }
+    Expected<ChangeResult> detect_at(const Model& model,
+                                     const PointCloud& scan,
+                                     const PointCloud& cores,
+                                     const RunContext& ctx) const override {
+        if constexpr (requires(const typename M::Model& m) {
+                          M::detect_at(m, scan, cores, config_, ctx);
+                      }) {
+            const auto* held = dynamic_cast<const Held*>(&model);
+            if (!held) return make_error(std::string("model was not built by method ") + M::kName);
+            return M::detect_at(held->value, scan, cores, config_, ctx);
+        } else {
+            return Detector::detect_at(model, scan, cores, ctx);
+        }
     }
     const typename M::Config& config() const { return config_; }
 

@@ -42,6 +42,12 @@ Expected<bool> parse_bool(std::string_view text);
 // Out of line on purpose: inlined into a visit over a config without string members, GCC 12
 // reports a false -Warray-bounds on the (never taken) string branch.
 void assign_string(std::string& target, const std::string& value);
+template <class P>
+struct MemberType;
+template <class C, class T>
+struct MemberType<T C::*> {
+    using type = T;
+};
 }  // namespace detail
 
 template <class Config>
@@ -92,7 +98,9 @@ Expected<Config> configure(const std::vector<Param<Config>>& table,
         std::string problem;
         std::visit(
             [&](auto member) {
-                using T = std::decay_t<decltype(config.*member)>;
+                // From the member pointer's type, not decltype(config.*member): GCC 12 rejects
+                // the latter for some configs (those with string members) in this lambda.
+                using T = typename detail::MemberType<decltype(member)>::type;
                 if constexpr (std::is_same_v<T, double>) {
                     auto v = detail::parse_double(text);
                     if (v)

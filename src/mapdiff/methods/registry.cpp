@@ -2,6 +2,7 @@
 
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/c2c.hpp"
+#include "mapdiff/methods/m3c2.hpp"
 #include "mapdiff/methods/xor.hpp"
 
 namespace mapdiff {
@@ -44,6 +45,28 @@ struct XorMethod {
     }
 };
 
+struct M3C2Method {
+    using Config = m3c2::Config;
+    using Model = m3c2::Model;
+    static constexpr const char* kName = "m3c2";
+    static Config defaults() { return {}; }
+    static const auto& params() { return m3c2::params(); }
+    static std::string validate(const Config& c) { return m3c2::validate(c); }
+    static auto build(const PointCloud& r, const Config& c, const RunContext& x) {
+        return m3c2::build(r, c, x);
+    }
+    static auto detect(const Model& m, const PointCloud& s, const Config& c, const RunContext& x) {
+        return m3c2::detect(m, s, c, x);
+    }
+    static auto detect_at(const Model& m,
+                          const PointCloud& s,
+                          const PointCloud& cores,
+                          const Config& c,
+                          const RunContext& x) {
+        return m3c2::detect_at(m, s, cores, c, x);
+    }
+};
+
 template <class M>
 MethodEntry entry(std::string summary, std::string source) {
     MethodEntry e;
@@ -64,11 +87,14 @@ MethodEntry entry(std::string summary, std::string source) {
 }  // namespace
 
 std::string check_result(const ChangeResult& r, std::size_t reference_size, std::size_t scan_size) {
-    const auto n = std::to_string(scan_size);
-    if (r.scan_change.size() != scan_size || r.scan_score.size() != scan_size)
-        return "scan change/score sizes differ from the " + n + " scan points";
+    // The scan side describes output_points when a method sets them, else the scan's points.
+    const std::size_t size = r.output_points ? r.output_points->size() : scan_size;
+    std::string n = std::to_string(size);
+    n.append(r.output_points ? " output points" : " scan points");
+    if (r.scan_change.size() != size || r.scan_score.size() != size)
+        return "scan change/score sizes differ from the " + n;
     for (const Field& f : r.scan_fields)
-        if (f.size() != scan_size) return "extra field '" + f.name + "' has the wrong size";
+        if (f.size() != size) return "extra field '" + f.name + "' has the wrong size";
     const std::size_t m = r.reference_points.empty() ? reference_size : r.reference_points.size();
     const std::size_t got = r.reference_change.size();
     if (got != 0 && got != m) return "reference change size differs from the reference";
@@ -84,6 +110,9 @@ const std::vector<MethodEntry>& method_registry() {
         entry<XorMethod<false>>("occupied-voxel XOR", "baseline in Katsura et al. 2019"),
         entry<XorMethod<true>>("occupied-voxel XOR, matched against the 27 neighbouring voxels",
                                "baseline in Katsura et al. 2019"),
+        entry<M3C2Method>("distance along local normals between two epochs, with a 95 % level "
+                          "of detection, at core points",
+                          "Lague, Brodu, Leroux 2013 (PDAL filters.m3c2, CloudCompare qM3C2)"),
         // New methods register here, one entry each.
     };
     return registry;
@@ -116,11 +145,16 @@ Expected<ChangeResult> detect_change(const Detector& detector,
                                      const PointCloud& reference,
                                      const PointCloud& scan,
                                      const Eigen::Isometry3d& scan_pose,
-                                     const RunContext& ctx) {
+                                     const RunContext& ctx,
+                                     const PointCloud* cores) {
     if (std::string p = check_input(reference); !p.empty()) return make_error("reference: " + p);
     if (std::string p = check_input(scan); !p.empty()) return make_error("scan: " + p);
+    if (cores)
+        if (std::string p = check_input(*cores); !p.empty()) return make_error("cores: " + p);
     Stopwatch frame_clock;
     const PointCloud aligned = transform_to_origin(scan, scan_pose, reference.origin);
+    std::optional<PointCloud> aligned_cores;
+    if (cores) aligned_cores = transform_to_origin(*cores, scan_pose, reference.origin);
     const double frame_ms = frame_clock.ms();
 
     Stopwatch build_clock;
@@ -128,8 +162,14 @@ Expected<ChangeResult> detect_change(const Detector& detector,
     if (!model) return make_error("reference: " + model.error().message);
     const double build_ms = build_clock.ms();
 
-    auto result = detector.detect(**model, aligned, ctx);
-    if (!result) return make_error("scan: " + result.error().message);
+    // detect_at's errors name their own subject ("cores: ..." or "method X does not take...").
+    auto result = aligned_cores ? detector.detect_at(**model, aligned, *aligned_cores, ctx)
+                                : detector.detect(**model, aligned, ctx);
+    if (!result) {
+        std::string message(aligned_cores ? "" : "scan: ");
+        message.append(result.error().message);
+        return make_error(std::move(message));
+    }
     if (std::string p = check_result(*result, reference.size(), scan.size()); !p.empty())
         return make_error(std::string(detector.name()) + " broke its contract: " + p);
     result->timings.insert(result->timings.begin(), {{"frame", frame_ms}, {"build", build_ms}});

@@ -26,14 +26,18 @@ Expected<std::unique_ptr<Detector>> make_detector(std::string_view name, const S
 
 // The whole job for one scan: moves the scan into the reference frame by `scan_pose` (scan ->
 // reference, in world coordinates, double precision), checks both clouds, builds the model and
-// detects. Errors say "reference" or "scan" so the caller can prefix the file name.
+// detects. Errors say "reference" or "scan" so the caller can prefix the file name. With `cores`
+// (given in the scan's frame, moved like it), the method reports at those points (detect_at);
+// methods that cannot say so in the error.
 Expected<ChangeResult> detect_change(const Detector& detector,
                                      const PointCloud& reference,
                                      const PointCloud& scan,
                                      const Eigen::Isometry3d& scan_pose,
-                                     const RunContext& ctx);
+                                     const RunContext& ctx,
+                                     const PointCloud* cores = nullptr);
 
-// Empty when the result has one entry per scan point and either none or one per reference entry.
+// Empty when the result has one entry per scan point (per output point when it has them) and
+// either none or one per reference entry.
 std::string check_result(const ChangeResult& result,
                          std::size_t reference_size,
                          std::size_t scan_size);
