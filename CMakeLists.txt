@@ -58,6 +58,7 @@ target_include_directories(mapdiff_io SYSTEM PRIVATE ${LZF_INCLUDE_DIR})
 target_link_libraries(mapdiff_io PRIVATE ${LZF_LIBRARY})
 mapdiff_layer(eval DEPS mapdiff::core)
 mapdiff_layer(methods DEPS mapdiff::core)
+mapdiff_layer(align DEPS mapdiff::core)
 mapdiff_layer(sim DEPS mapdiff::core)
 
 add_executable(mapdiff apps/mapdiff.cpp)
@@ -65,7 +66,7 @@ file(GLOB app_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/cli/*.cpp)
 target_sources(mapdiff PRIVATE ${app_sources})
 target_compile_options(mapdiff PRIVATE ${MAPDIFF_WARNINGS})
 target_link_libraries(mapdiff PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
-                                      CLI11::CLI11 nlohmann_json::nlohmann_json)
+                                      mapdiff::align CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 if(MAPDIFF_BUILD_TESTS)
   enable_testing()

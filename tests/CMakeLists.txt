@@ -12,6 +12,7 @@ foreach(src ${test_sources})
   target_compile_definitions(${name} PRIVATE MAPDIFF_REAL_DATA="${MAPDIFF_REAL_DATA}"
                                              MAPDIFF_CLI="$<TARGET_FILE:mapdiff>")
   target_link_libraries(${name} PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
+                                        mapdiff::align
                                         GTest::gtest_main nlohmann_json::nlohmann_json)
   if(name MATCHES "^test_cli")
     add_dependencies(${name} mapdiff)  # these run the built CLI

@@ -1,0 +1,191 @@
+#include "mapdiff/align/align.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "mapdiff/align/icp.hpp"
+#include "mapdiff/align/ndt_registration.hpp"
+#include "mapdiff/align/particle_filter.hpp"
+#include "mapdiff/core/downsample.hpp"
+
+namespace mapdiff::align {
+
+std::string_view method_name(Method method) {
+    switch (method) {
+        case Method::Icp:
+            return "icp";
+        case Method::Ndt:
+            return "ndt";
+        case Method::ParticleFilter:
+            return "pf";
+    }
+    return "?";
+}
+
+Expected<Method> parse_method(std::string_view name) {
+    if (name == "icp") return Method::Icp;
+    if (name == "ndt") return Method::Ndt;
+    if (name == "pf") return Method::ParticleFilter;
+    return make_error("unknown alignment method '" + std::string(name) + "' (known: icp, ndt, pf)");
+}
+
+std::string validate(const AlignConfig& c) {
+    if (!(c.voxel_size_m > 0)) return "voxel_size_m must be > 0";
+    if (c.levels < 1 || c.levels > 8) return "levels must be in 1..8";
+    if (c.max_iterations < 1) return "max_iterations must be >= 1";
+    if (!(c.max_correspondence_m > 0)) return "max_correspondence_m must be > 0";
+    if (!(c.min_correspondence_m >= 0) || !(c.kernel_scale_m >= 0))
+        return "min_correspondence_m and kernel_scale_m must be >= 0";
+    if (c.normal_neighbours < 3) return "normal_neighbours must be >= 3";
+    if (!(c.ndt_resolution_m > 0)) return "ndt_resolution_m must be > 0";
+    if (!(c.ndt_outlier_ratio > 0 && c.ndt_outlier_ratio < 1))
+        return "ndt_outlier_ratio must be in (0, 1)";
+    if (c.pf_particles < 2 || c.pf_iterations < 1 || c.pf_scan_points < 1)
+        return "pf_particles >= 2, pf_iterations >= 1 and pf_scan_points >= 1";
+    if (c.pf_refine != "ndt" && c.pf_refine != "icp") return "pf_refine must be ndt or icp";
+    if (!(c.min_inlier_ratio >= 0 && c.min_inlier_ratio <= 1))
+        return "min_inlier_ratio must be in [0, 1]";
+    return {};
+}
+
+namespace {
+
+Eigen::Isometry3d translation(const Eigen::Vector3d& t) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() = t;
+    return T;
+}
+
+// Scan levels, coarsest first: voxel v * 2^(levels-1-l), at least `min_voxel` for NDT.
+std::vector<ScanLevel> scan_levels(const PointCloud& scan, double base_voxel, int levels) {
+    std::vector<ScanLevel> out;
+    for (int l = 0; l < levels; ++l) {
+        const double v = base_voxel * std::pow(2.0, levels - 1 - l);
+        out.push_back({voxel_downsample(scan, v).points, v, {}});
+    }
+    return out;
+}
+
+std::vector<NdtLevel> ndt_levels(const PointCloud& ref, const AlignConfig& cfg, int threads) {
+    std::vector<NdtLevel> out;
+    for (int l = 0; l < cfg.levels; ++l)
+        out.push_back(make_ndt_level(ref, cfg.ndt_resolution_m * std::pow(2.0, cfg.levels - 1 - l),
+                                     cfg.ndt_outlier_ratio, threads));
+    return out;
+}
+
+// Share of the points within `gate` of the reference, and their RMS distance.
+void measure_fit(const IcpTarget& target,
+                 const std::vector<Eigen::Vector3f>& points,
+                 const Eigen::Isometry3d& pose,
+                 double gate,
+                 int threads,
+                 AlignResult& r) {
+    const auto moved = transform_points(points, pose, threads);
+    std::vector<Neighbor> nn(moved.size());
+    target.tree.nearest_all(moved, static_cast<float>(gate), nn, threads);
+    double sum = 0;
+    std::size_t inliers = 0;
+    for (const auto& n : nn)
+        if (n.index >= 0) {
+            sum += n.distance_sq;
+            ++inliers;
+        }
+    r.inlier_ratio = moved.empty() ? 0.0 : static_cast<double>(inliers) / moved.size();
+    r.fitness = r.inlier_ratio;
+    r.rmse_m = inliers ? std::sqrt(sum / inliers) : 0.0;
+}
+
+std::vector<Eigen::Vector3f> subsample(const std::vector<Eigen::Vector3f>& pts,
+                                       std::size_t n,
+                                       int seed) {
+    if (pts.size() <= n) return pts;
+    std::vector<Eigen::Vector3f> out = pts;
+    std::mt19937_64 rng(static_cast<std::uint64_t>(seed) + 7);
+    std::shuffle(out.begin(), out.end(), rng);
+    out.resize(n);
+    return out;
+}
+
+}  // namespace
+
+Expected<AlignResult> align(const PointCloud& reference,
+                            const PointCloud& scan,
+                            const Eigen::Isometry3d& initial,
+                            Method method,
+                            const AlignConfig& cfg,
+                            const RunContext& ctx) {
+    Stopwatch clock;
+    if (std::string p = validate(cfg); !p.empty()) return make_error("align: " + p);
+    if (reference.size() == count_nonfinite(reference))
+        return make_error("align: the reference has no finite points");
+    if (scan.size() == count_nonfinite(scan))
+        return make_error("align: the scan has no finite points");
+    const int threads = ctx.threads;
+    // Work relative to the reference's origin: local = T(-ref.origin) * pose * T(scan.origin).
+    const Eigen::Isometry3d to_local = translation(-reference.origin);
+    const Eigen::Isometry3d from_scan = translation(scan.origin);
+    Eigen::Isometry3d pose = to_local * initial * from_scan;
+
+    ctx.report("align: preparing the reference", 0.0);
+    PointCloud ref_local = reference;
+    ref_local.fields.clear();
+    const IcpTarget target = make_icp_target(voxel_downsample(ref_local, cfg.voxel_size_m).points,
+                                             cfg.normal_neighbours, threads);
+    auto levels = scan_levels(scan, cfg.voxel_size_m, cfg.levels);
+    if (method == Method::Icp || cfg.pf_refine == "icp")
+        for (auto& l : levels) add_covariances(l, cfg.normal_neighbours, threads);
+    const auto ndt_scan = [&] {
+        std::vector<ScanLevel> out;
+        for (int l = 0; l < cfg.levels; ++l) {
+            const double res = cfg.ndt_resolution_m * std::pow(2.0, cfg.levels - 1 - l);
+            const double v = std::max(cfg.voxel_size_m, res / 4.0);
+            out.push_back({voxel_downsample(scan, v).points, v, {}});
+        }
+        return out;
+    };
+
+    AlignResult result;
+    Estimate est;
+    if (method == Method::Icp) {
+        ctx.report("align: ICP", 0.2);
+        est = icp_refine(target, levels, pose, cfg, threads);
+    } else {
+        const auto ndt = ndt_levels(ref_local, cfg, threads);
+        const auto ndt_pts = ndt_scan();
+        int pf_iterations = 0;
+        if (method == Method::ParticleFilter) {
+            ctx.report("align: particle filter", 0.2);
+            const auto sample = subsample(ndt_pts.front().points,
+                                          static_cast<std::size_t>(cfg.pf_scan_points), cfg.seed);
+            const PfOutcome pf = particle_filter(ndt.front(), sample, pose, cfg, threads);
+            pose = pf.pose;
+            pf_iterations = pf.iterations;
+        }
+        ctx.report("align: NDT", 0.6);
+        if (method == Method::ParticleFilter && cfg.pf_refine == "icp")
+            est = icp_refine(target, levels, pose, cfg, threads);
+        else
+            est = ndt_refine(ndt, ndt_pts, pose, cfg, threads);
+        est.iterations += pf_iterations;
+    }
+    result.iterations = est.iterations;
+    result.converged = est.converged;
+    result.message = est.message;
+    const double gate = cfg.inlier_distance_m > 0 ? cfg.inlier_distance_m : 3.0 * cfg.voxel_size_m;
+    measure_fit(target, levels.back().points, est.pose, gate, threads, result);
+    if (result.converged && result.inlier_ratio < cfg.min_inlier_ratio) {
+        result.converged = false;
+        result.message = "only " + std::to_string(static_cast<int>(100 * result.inlier_ratio)) +
+                         " % of the scan lies within " + std::to_string(gate) +
+                         " m of the reference (min_inlier_ratio " +
+                         std::to_string(cfg.min_inlier_ratio) + ")";
+    }
+    if (result.converged) result.message = "converged";
+    result.pose = translation(reference.origin) * est.pose * translation(-scan.origin);
+    result.time_ms = clock.ms();
+    return result;
+}
+
+}  // namespace mapdiff::align

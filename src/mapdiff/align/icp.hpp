@@ -1,0 +1,51 @@
+#pragma once
+// Generalized ICP (Segal, Haehnel & Thrun 2009, plane-to-plane: every point's covariance
+// regularised to eigenvalues (eps, 1, 1) along its normal, eps = 1e-3), with Geman-McClure
+// weights and a correspondence distance that shrinks with the residuals (as kiss-icp's adaptive
+// threshold), coarse to fine. With the scan's covariances set to zero it is point-to-plane ICP.
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "mapdiff/align/align.hpp"
+#include "mapdiff/align/common.hpp"
+#include "mapdiff/core/kdtree.hpp"
+
+namespace mapdiff::align {
+
+// The plane-regularised covariance of each point from its k nearest neighbours in `points`
+// (zero where fewer than 3 neighbours).
+std::vector<Eigen::Matrix3f> plane_covariances(const std::vector<Eigen::Vector3f>& points,
+                                               const KdTree& tree,
+                                               int neighbours,
+                                               int threads);
+
+// The reference as ICP sees it: points, their covariances and a tree over the points.
+struct IcpTarget {
+    std::vector<Eigen::Vector3f> points;
+    std::vector<Eigen::Matrix3f> covariances;
+    KdTree tree;
+};
+
+IcpTarget make_icp_target(std::vector<Eigen::Vector3f> points, int neighbours, int threads);
+
+// One scan level: its points, the voxel size they were downsampled to and (for ICP) their
+// covariances.
+struct ScanLevel {
+    std::vector<Eigen::Vector3f> points;
+    double voxel_m = 0.0;
+    std::vector<Eigen::Matrix3f> covariances;
+};
+
+void add_covariances(ScanLevel& level, int neighbours, int threads);
+
+// Refines `initial` over the levels (coarsest first). The correspondence distance starts at
+// cfg.max_correspondence_m / 2^level and follows 3 robust sigmas of the point distances, never
+// below 2 voxels of the level; the kernel scale is a third of it.
+Estimate icp_refine(const IcpTarget& target,
+                    const std::vector<ScanLevel>& levels,
+                    const Eigen::Isometry3d& initial,
+                    const AlignConfig& cfg,
+                    int threads);
+
+}  // namespace mapdiff::align
