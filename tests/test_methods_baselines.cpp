@@ -45,18 +45,27 @@ TEST(C2C, MatchesBruteForceInBothDirections) {
     for (auto& p : a) p = {u(rng), u(rng), 0.1f * u(rng)};
     for (auto& p : b) p = {u(rng), u(rng), 0.1f * u(rng) + (p.x() > 2.0f ? 0.5f : 0.0f)};
     b.resize(1300, Eigen::Vector3f(10, 10, 10));  // far away: clipped score, changed
-    const Settings s{
-        {"threshold_m", "0.08"}, {"max_distance_m", "0.3"}, {"observed_radius_m", "0.3"}};
-    const ChangeResult r = run("c2c", cloud_of(a), cloud_of(b), s);
-    for (std::size_t i = 0; i < b.size(); ++i) {
-        const float d = brute_distance(a, b[i]);
-        EXPECT_NEAR(r.scan_score[i], std::min(d, 0.3f), 1e-5);
-        EXPECT_EQ(r.scan_change[i], d > 0.08f) << i;
-    }
-    for (std::size_t i = 0; i < a.size(); ++i) {
-        const float d = brute_distance(b, a[i]);
-        EXPECT_EQ(r.reference_observed[i], d <= 0.3f);
-        EXPECT_EQ(r.reference_change[i], d <= 0.3f && d > 0.08f) << i;
+    for (const bool exact : {true, false}) {
+        const Settings s{{"threshold_m", "0.08"},
+                         {"max_distance_m", "0.3"},
+                         {"observed_radius_m", "0.3"},
+                         {"exact_scores", exact ? "true" : "false"}};
+        const ChangeResult r = run("c2c", cloud_of(a), cloud_of(b), s);
+        for (std::size_t i = 0; i < b.size(); ++i) {
+            const float d = brute_distance(a, b[i]);
+            EXPECT_EQ(r.scan_change[i], d > 0.08f) << i;
+            if (exact || d > 0.08f) {
+                EXPECT_NEAR(r.scan_score[i], std::min(d, 0.3f), 1e-5) << i;
+            } else {  // an upper bound from a neighbour in the point's own cell
+                EXPECT_GE(r.scan_score[i], d - 1e-6f) << i;
+                EXPECT_LE(r.scan_score[i], 0.08f) << i;
+            }
+        }
+        for (std::size_t i = 0; i < a.size(); ++i) {
+            const float d = brute_distance(b, a[i]);
+            EXPECT_EQ(r.reference_observed[i], d <= 0.3f);
+            EXPECT_EQ(r.reference_change[i], d <= 0.3f && d > 0.08f) << i;
+        }
     }
 }
 

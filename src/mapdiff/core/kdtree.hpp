@@ -1,6 +1,6 @@
 #pragma once
-// Nearest-neighbour, k-nearest and radius search over a span of points. The tree keeps its own
-// copy of the finite points (in tree order, for cache locality), so the span may change or go
+// Nearest-neighbour, k-nearest and radius search, through nanoflann. The tree keeps its own copy
+// of the finite points, sorted in Morton order for cache locality, so the span may change or go
 // away after construction.
 
 #include <Eigen/Core>
@@ -19,8 +19,8 @@ struct Neighbor {
 
 class KdTree {
   public:
-    // Non-finite points are skipped (never returned). Large trees build on up to `threads` threads
-    // (0: all cores); the tree is the same for any thread count.
+    // Non-finite points are skipped (never returned). The spatial sort runs on up to `threads`
+    // threads (0: all cores); the tree is the same for any thread count.
     explicit KdTree(std::span<const Eigen::Vector3f> points, int leaf_size = 16, int threads = 0);
     ~KdTree();
     KdTree(KdTree&&) noexcept;

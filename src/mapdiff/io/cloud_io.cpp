@@ -48,7 +48,10 @@ Expected<void> write_file_atomic(const fs::path& path, std::string_view bytes) {
     if (!fs::is_directory(dir, ec))
         return make_error(path.string() + ": cannot write, folder " + dir.string() +
                           " does not exist");
-    const fs::path tmp = dir / ("." + path.filename().string() + ".tmp" + std::to_string(getpid()));
+    // Appending, not "." + string: GCC 12 reports a false -Wrestrict on the latter.
+    std::string tmp_name(1, '.');
+    tmp_name.append(path.filename().string()).append(".tmp").append(std::to_string(getpid()));
+    const fs::path tmp = dir / tmp_name;
     {
         std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
         if (!out) return make_error(path.string() + ": cannot open for writing");
@@ -127,7 +130,7 @@ Expected<void> write_cloud(const fs::path& path,
             case Format::Unknown:
                 break;
         }
-        return make_error("unknown output extension '" + path.extension().string() +
+        return make_error(std::string("unknown output extension '") + path.extension().string() +
                           "' (expected .pcd .ply .las .xyz .txt .csv .bin)");
     }();
     if (!bytes) return make_error(name + ": " + bytes.error().message);

@@ -16,6 +16,8 @@ const std::vector<Param<Config>>& params() {
         {"observed_radius_m", &Config::observed_radius_m, "m",
          "a reference point counts as observed when a scan point lies within this distance"},
         {"removed", &Config::removed, "", "also report reference points that disappeared"},
+        {"exact_scores", &Config::exact_scores, "",
+         "exact distances below the threshold too (slower; false gives an upper bound there)"},
     };
     return table;
 }
@@ -28,10 +30,29 @@ std::string validate(const Config& c) {
     return {};
 }
 
-Expected<Model> build(const PointCloud& reference, const Config&, const RunContext& ctx) {
+namespace {
+
+CellWitness make_witness(std::span<const Eigen::Vector3f> points, const Config& config) {
+    CellWitness w;
+    if (config.exact_scores) return w;
+    w.cells = VoxelMap<std::uint32_t>(config.threshold_m / std::sqrt(3.0));
+    w.cells.reserve(points.size() / 8 + 16);
+    for (std::size_t i = 0; i < points.size(); ++i)
+        if (is_finite(points[i])) {
+            const std::size_t before = w.cells.size();
+            const std::uint32_t cell = w.cells.insert(w.cells.key_of(points[i]));
+            if (w.cells.size() > before) w.cells.cells()[cell] = static_cast<std::uint32_t>(i);
+        }
+    return w;
+}
+
+}  // namespace
+
+Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx) {
     Model model;
     model.points = reference.points;
     model.tree = std::make_unique<KdTree>(model.points, 16, ctx.threads);
+    model.witness = make_witness(model.points, config);
     return model;
 }
 
@@ -39,17 +60,38 @@ namespace {
 
 // Nearest-neighbour distance from each query point to `tree`, clipped to max_distance; NaN for
 // non-finite queries. Bounding the search radius is what makes this faster than exact distances.
+// Queries settled by a witness in their own cell get the distance to it; the others go to the
+// tree, in one batch.
 std::vector<float> clipped_distances(const KdTree& tree,
+                                     std::span<const Eigen::Vector3f> points,
+                                     const CellWitness& witness,
                                      std::span<const Eigen::Vector3f> queries,
                                      float max_distance,
                                      int threads) {
-    std::vector<Neighbor> nearest(queries.size());
-    tree.nearest_all(queries, max_distance, nearest, threads);
-    std::vector<float> dist(queries.size());
+    std::vector<float> dist(queries.size(), std::numeric_limits<float>::quiet_NaN());
+    std::vector<std::uint8_t> settled(queries.size(), 0);
+    if (!witness.cells.empty())
+        parallel_for_chunks(queries.size(), threads, [&](std::size_t begin, std::size_t end) {
+            for (std::size_t i = begin; i < end; ++i) {
+                if (!is_finite(queries[i])) continue;
+                const std::uint32_t* w = witness.cells.find(witness.cells.key_of(queries[i]));
+                if (!w) continue;
+                dist[i] = (points[*w] - queries[i]).norm();
+                settled[i] = 1;
+            }
+        });
+    std::vector<Eigen::Vector3f> rest;
+    std::vector<std::size_t> rest_index;
     for (std::size_t i = 0; i < queries.size(); ++i)
-        dist[i] = !is_finite(queries[i]) ? std::numeric_limits<float>::quiet_NaN()
-                  : nearest[i].index < 0 ? max_distance
-                                         : std::sqrt(nearest[i].distance_sq);
+        if (!settled[i] && is_finite(queries[i])) {
+            rest.push_back(queries[i]);
+            rest_index.push_back(i);
+        }
+    std::vector<Neighbor> nearest(rest.size());
+    tree.nearest_all(rest, max_distance, nearest, threads);
+    for (std::size_t k = 0; k < rest.size(); ++k)
+        dist[rest_index[k]] =
+            nearest[k].index < 0 ? max_distance : std::sqrt(nearest[k].distance_sq);
     return dist;
 }
 
@@ -63,7 +105,7 @@ Expected<ChangeResult> detect(const Model& model,
     const auto threshold = static_cast<float>(config.threshold_m);
 
     Stopwatch appear_clock;
-    result.scan_score = clipped_distances(*model.tree, scan.points,
+    result.scan_score = clipped_distances(*model.tree, model.points, model.witness, scan.points,
                                           static_cast<float>(config.max_distance_m), ctx.threads);
     result.scan_change.resize(scan.size());
     for (std::size_t i = 0; i < scan.size(); ++i)
@@ -73,9 +115,11 @@ Expected<ChangeResult> detect(const Model& model,
 
     Stopwatch removed_clock;
     const KdTree scan_tree(scan.points, 16, ctx.threads);
+    const CellWitness scan_witness = make_witness(scan.points, config);
     const auto search =
         static_cast<float>(std::max(config.max_distance_m, config.observed_radius_m));
-    std::vector<float> dist = clipped_distances(scan_tree, model.points, search, ctx.threads);
+    std::vector<float> dist =
+        clipped_distances(scan_tree, scan.points, scan_witness, model.points, search, ctx.threads);
     const auto observed_radius = static_cast<float>(config.observed_radius_m);
     const auto max_distance = static_cast<float>(config.max_distance_m);
     result.reference_change.resize(dist.size());

@@ -12,6 +12,7 @@
 #include "mapdiff/core/change_result.hpp"
 #include "mapdiff/core/context.hpp"
 #include "mapdiff/core/kdtree.hpp"
+#include "mapdiff/core/voxel.hpp"
 #include "mapdiff/methods/params.hpp"
 
 namespace mapdiff::c2c {
@@ -21,11 +22,22 @@ struct Config {
     double max_distance_m = 1.0;     // scores are exact below this and clipped to it above
     double observed_radius_m = 1.0;  // a reference point is observed if a scan point is this close
     bool removed = true;             // also compute the reference side (needs a scan kd-tree)
+    // false: a point with a neighbour in its own cell of side threshold_m / sqrt(3) is settled
+    // at once (that neighbour is within the threshold), and its score is the distance to that
+    // neighbour, an upper bound <= threshold_m. Scores above the threshold stay exact.
+    bool exact_scores = false;
+};
+
+// One point index per occupied cell of side threshold_m / sqrt(3): any point in the cell of a
+// query is within threshold_m of it, which settles most unchanged points without a tree search.
+struct CellWitness {
+    VoxelMap<std::uint32_t> cells{1.0};
 };
 
 struct Model {
-    std::vector<Eigen::Vector3f> points;  // the reference's points (the tree refers to them)
+    std::vector<Eigen::Vector3f> points;  // the reference's points
     std::unique_ptr<KdTree> tree;
+    CellWitness witness;
 };
 
 const std::vector<Param<Config>>& params();
