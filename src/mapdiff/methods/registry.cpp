@@ -3,6 +3,7 @@
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/c2c.hpp"
 #include "mapdiff/methods/m3c2.hpp"
+#include "mapdiff/methods/ndt_traits.hpp"
 #include "mapdiff/methods/xor.hpp"
 
 namespace mapdiff {
@@ -113,6 +114,13 @@ const std::vector<MethodEntry>& method_registry() {
         entry<M3C2Method>("distance along local normals between two epochs, with a 95 % level "
                           "of detection, at core points",
                           "Lague, Brodu, Leroux 2013 (PDAL filters.m3c2, CloudCompare qM3C2)"),
+        entry<ndt::SdpMethod>("3D-NDT spatial difference probability per scan point",
+                              "Andreasson et al. 2007 (3D-NDT baseline of Katsura et al. 2019)"),
+        entry<ndt::L2Method>("L2 distance between the scan's and the map's NDT cells",
+                             "Saarinen et al. 2013 (NDT-OM), baseline in Katsura et al. 2019"),
+        entry<ndt::ClassMethod>("ND voxels classified sphere/sheet/line, overlapping map voxels, "
+                                "voting over sequences",
+                                "Katsura et al. 2019"),
         // New methods register here, one entry each.
     };
     return registry;

@@ -1,0 +1,106 @@
+#pragma once
+// ndt-class: change detection by ND-voxel classification (Katsura et al. 2019, Section IV), in
+// three stages that can each be switched off to rerun the paper's ablation (Tables III and V).
+//
+// 1. Classification (IV-A). With the cell's covariance eigenvalues l1 <= l2 <= l3 (as measured,
+//    not regularised), eqs. (1)-(3) read "line: l3 >> l2 ~ l1", "sheet: l3 ~ l2 >> l1", "sphere:
+//    all comparable". We make ">>" a ratio test:
+//        line    if l2 < line_ratio * l3          (default 0.1)
+//        sheet   else if l1 < sheet_ratio * l2    (default 0.1)
+//        sphere  otherwise;
+//    a voxel with no points is empty. A voxel with 1 to min_points - 1 points has no reliable
+//    shape: a scan voxel like that is not judged; on the map side it counts as empty.
+//    Two voxels match when their classes agree and, for sheets, |n_map . n_scan| >= Nt (eq. 4,
+//    n the eigenvector of l1) and, for lines, |v_map . v_scan| >= Vt (eq. 5, v the eigenvector
+//    of l3). We read the paper's "(n_map, n_measured) < Nt, Nt = 0.5" as the inner product of the
+//    unit vectors, taken in absolute value because an eigenvector's sign is arbitrary: the shapes
+//    differ when their normals (directions) are more than acos(0.5) = 60 degrees apart.
+// 2. Overlapping (IV-B). The map is built on eight grids offset by half a voxel (ndt_map.hpp); a
+//    scan voxel is unchanged when any of the up to 27 map voxels whose centres lie within half a
+//    voxel of its centre matches it. Off: only the map voxel on the same grid position.
+// 3. Voting (IV-C) over a sequence: each changed voxel of each scan votes into the 27 voxels
+//    around it with weight w(p) = exp(-|p - c|^2 / (2 sigma^2)), the normal density N(c, sigma^2)
+//    of eq. (6) scaled to 1 at its centre (so a vote counts 1 in its own voxel, 0.135 in a face
+//    neighbour at 0.4 m / 0.2 m, 0.018 at an edge, 0.0025 at a corner). A voxel is reported when
+//    its accumulated votes reach vote_threshold (default 2: about two sightings). Voting needs a
+//    sequence, so it lives in VoteGrid, owned by the caller (mapdiff sequence); detect() on one
+//    scan returns stages 1-2.
+//
+// Reference side ("gone"): a base-grid map voxel with a shape is observed when the scan has points
+// in it or in one of the 26 voxels around it, and gone when the scan's voxel at the same place is
+// empty, or has a shape that matches neither it nor any of the 27 overlapped map voxels around it
+// (so a change that is only quantisation does not count). A scan voxel there with too few points
+// leaves it unjudged. No rays: a map voxel hidden behind a nearer scan surface within one voxel is
+// reported gone. Scan voxels are not overlapped (eight scan grids would cost eight
+// voxelisations per frame), so this side has no tolerance to pose error beyond the voxel itself.
+
+#include "mapdiff/core/change_result.hpp"
+#include "mapdiff/core/context.hpp"
+#include "mapdiff/methods/ndt_map.hpp"
+#include "mapdiff/methods/params.hpp"
+
+namespace mapdiff::ndt_class {
+
+struct Config {
+    double voxel_size_m = 0.4;  // Katsura et al., Section VI
+    int min_points = 6;
+    double min_eigen_ratio = 0.01;
+    double line_ratio = 0.1;
+    double sheet_ratio = 0.1;
+    double normal_threshold = 0.5;     // Nt
+    double direction_threshold = 0.5;  // Vt
+    bool overlap = true;
+    bool voting = true;  // used by sequences (VoteGrid); one scan has nothing to vote with
+    double vote_sigma_m = 0.2;
+    double vote_threshold = 2.0;
+    bool removed = true;
+};
+
+enum class Shape : std::uint8_t { Empty = 0, Sphere = 1, Sheet = 2, Line = 3 };
+
+using Model = ndt::NdtMap;
+
+const std::vector<Param<Config>>& params();
+std::string validate(const Config& config);
+Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx);
+Expected<ChangeResult> detect(const Model& model,
+                              const PointCloud& scan,
+                              const Config& config,
+                              const RunContext& ctx);
+
+// Stage 1: the class of a cell (Empty below min_points points).
+Shape classify(const NdtCell& cell, int min_points, const Config& config);
+// 0 when a and b match (same class; sheets/lines within the angle), else 1 - |cos| for sheets and
+// lines of the same class, and 1 for different classes.
+float dissimilarity(const NdtCell& a, Shape sa, const NdtCell& b, Shape sb, const Config& config);
+
+// Stages 1-2 on one scan, per voxel.
+struct VoxelChanges {
+    ndt::ScanCells scan;
+    std::vector<std::uint8_t> scan_changed;  // per scan voxel
+    std::vector<float> scan_score;           // per scan voxel: least dissimilarity, 0 unjudged
+    std::vector<std::uint8_t> map_gone;      // per model cell (base-grid cells only)
+    std::vector<std::uint8_t> map_observed;
+};
+Expected<VoxelChanges> compare(const Model& model, const PointCloud& scan, const Config& config);
+
+// Stage 3: votes accumulated over a sequence, in the reference frame, on the base grid.
+struct VoteGrid {
+    explicit VoteGrid(const Config& config)
+        : sigma_m(config.vote_sigma_m), appeared(config.voxel_size_m), gone(config.voxel_size_m) {}
+    double sigma_m;
+    VoxelMap<float> appeared;  // votes for "new in the scans"
+    VoxelMap<float> gone;      // votes for "gone from the reference"
+    int scans = 0;
+};
+// Each changed voxel adds w(p) to the 27 voxels p around it (eq. 6).
+void cast_votes(VoxelMap<float>& votes, const std::vector<VoxelKey>& changed, double sigma_m);
+void vote(VoteGrid& grid, const Model& model, const VoxelChanges& changes);
+// The per-point result of one scan; with votes, a voxel changed in this scan is reported only
+// where the accumulated votes reach config.vote_threshold.
+ChangeResult to_result(const Model& model,
+                       const VoxelChanges& changes,
+                       const Config& config,
+                       const VoteGrid* votes);
+
+}  // namespace mapdiff::ndt_class

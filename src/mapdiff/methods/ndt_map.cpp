@@ -1,0 +1,268 @@
+#include "mapdiff/methods/ndt_map.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+namespace mapdiff::ndt {
+
+NdtCell cell_from_moments(std::uint32_t count,
+                          const Eigen::Vector3d& mean,
+                          const Eigen::Matrix3d& covariance,
+                          double min_eigen_ratio) {
+    NdtCell cell;
+    cell.count = count;
+    cell.mean = mean;
+    if (count < 2) return cell;
+    cell.covariance = covariance;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(covariance);
+    cell.eigenvalues = eig.eigenvalues();
+    cell.eigenvectors = eig.eigenvectors();
+    // As make_ndt_cell (Magnusson 2009, section 6.2): no eigenvalue below ratio * largest.
+    const double floor_value = std::max(cell.eigenvalues(2) * min_eigen_ratio, 1e-12);
+    const Eigen::Vector3d clamped = cell.eigenvalues.cwiseMax(floor_value);
+    cell.inverse =
+        cell.eigenvectors * clamped.cwiseInverse().asDiagonal() * cell.eigenvectors.transpose();
+    return cell;
+}
+
+NdtMap build_map(const PointCloud& reference,
+                 double voxel_size_m,
+                 int min_points,
+                 double min_eigen_ratio,
+                 bool overlapped,
+                 int threads) {
+    NdtMap map;
+    map.voxel_size_m = voxel_size_m;
+    map.min_points = min_points;
+    map.min_eigen_ratio = min_eigen_ratio;
+    map.overlapped = overlapped;
+    map.cells = VoxelMap<NdtCell>(voxel_size_m);
+    const int grids = overlapped ? 8 : 1;
+    const auto half = static_cast<float>(voxel_size_m / 2);
+    for (int g = 0; g < grids; ++g) {
+        const VoxelKey o{g & 1, (g >> 1) & 1, (g >> 2) & 1};  // offset in half voxels
+        const Eigen::Vector3f shift = Eigen::Vector3f(o.x, o.y, o.z) * half;
+        PointCloud shifted;
+        shifted.points.reserve(reference.size());
+        for (const auto& p : reference.points) shifted.points.push_back(p - shift);
+        const VoxelMap<NdtCell> grid =
+            build_ndt_map(shifted, voxel_size_m, min_points, min_eigen_ratio, threads);
+        for (std::size_t c = 0; c < grid.size(); ++c) {
+            const VoxelKey& j = grid.keys()[c];
+            const VoxelKey key =
+                overlapped ? VoxelKey{2 * j.x + 1 + o.x, 2 * j.y + 1 + o.y, 2 * j.z + 1 + o.z} : j;
+            NdtCell cell = grid.cells()[c];
+            cell.mean += shift.cast<double>();
+            map.cells[key] = cell;
+        }
+    }
+    map.point_voxel.resize(reference.size());
+    const float inv = map.cells.inv_voxel_size();
+    for (std::size_t i = 0; i < reference.size(); ++i) {
+        const auto& p = reference.points[i];
+        map.point_voxel[i] =
+            p.allFinite()
+                ? static_cast<std::int32_t>(map.cells.index_of(map_key(map, voxel_key(p, inv))))
+                : -1;
+    }
+    return map;
+}
+
+ScanCells voxelise(const PointCloud& scan,
+                   double voxel_size_m,
+                   int min_points,
+                   double min_eigen_ratio) {
+    struct Sums {
+        Eigen::Vector3f anchor;  // the voxel's first point: sums are relative to it
+        Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
+        Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
+        std::uint32_t n = 0;
+    };
+    ScanCells out;
+    out.cells = VoxelMap<NdtCell>(voxel_size_m);
+    out.point_voxel.resize(scan.size());
+    VoxelMap<std::uint32_t> index(voxel_size_m);  // key -> slot in sums
+    std::vector<Sums> sums;
+    const float inv = index.inv_voxel_size();
+    VoxelKey last{INT32_MIN, INT32_MIN, INT32_MIN};
+    std::uint32_t last_slot = 0;
+    for (std::size_t i = 0; i < scan.size(); ++i) {
+        const Eigen::Vector3f& p = scan.points[i];
+        if (!p.allFinite()) {
+            out.point_voxel[i] = -1;
+            continue;
+        }
+        const VoxelKey key = voxel_key(p, inv);
+        if (!(key == last)) {  // consecutive points of a frame mostly share a voxel
+            last = key;
+            last_slot = index.insert(key);
+            if (last_slot == sums.size())
+                sums.push_back(Sums{p, Eigen::Vector3d::Zero(), Eigen::Matrix3d::Zero(), 0});
+        }
+        Sums& s = sums[last_slot];
+        const Eigen::Vector3d d = (p - s.anchor).cast<double>();
+        s.s1 += d;
+        s.s2.noalias() += d * d.transpose();
+        ++s.n;
+        out.point_voxel[i] = static_cast<std::int32_t>(last_slot);
+    }
+    out.cells.reserve(sums.size());
+    for (std::size_t c = 0; c < sums.size(); ++c) {
+        const Sums& s = sums[c];
+        const Eigen::Vector3d m = s.s1 / s.n;
+        NdtCell& cell = out.cells[index.keys()[c]];  // same insertion order: index c
+        if (s.n < static_cast<std::uint32_t>(std::max(min_points, 2))) {
+            cell.count = s.n;
+            cell.mean = s.anchor.cast<double>() + m;
+            continue;
+        }
+        const Eigen::Matrix3d cov = (s.s2 - s.n * m * m.transpose()) / (s.n - 1.0);
+        cell = cell_from_moments(s.n, s.anchor.cast<double>() + m, cov, min_eigen_ratio);
+    }
+    return out;
+}
+
+bool observed(const ScanCells& scan, const VoxelKey& base) {
+    for (const VoxelKey& d : neighbourhood27())
+        if (scan.cells.contains(base + d)) return true;
+    return false;
+}
+
+// ---- model file ----
+
+namespace {
+
+constexpr char kMagic[8] = {'M', 'D', 'N', 'D', 'T', 'M', 'A', 'P'};
+constexpr std::uint32_t kVersion = 1;
+
+template <class T>
+void put(std::string& out, const T& v) {
+    out.append(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+
+struct Reader {
+    std::string_view bytes;
+    std::size_t at = 0;
+    template <class T>
+    bool get(T& v) {
+        if (bytes.size() - at < sizeof(T)) return false;
+        std::memcpy(&v, bytes.data() + at, sizeof(T));
+        at += sizeof(T);
+        return true;
+    }
+};
+
+}  // namespace
+
+std::string serialize(const NdtMap& map) {
+    std::string out(kMagic, sizeof(kMagic));
+    put(out, kVersion);
+    put(out, map.voxel_size_m);
+    put(out, static_cast<std::int32_t>(map.min_points));
+    put(out, map.min_eigen_ratio);
+    put(out, static_cast<std::uint8_t>(map.overlapped));
+    put(out, static_cast<std::uint64_t>(map.cells.size()));
+    for (std::size_t c = 0; c < map.cells.size(); ++c) {
+        const VoxelKey& k = map.cells.keys()[c];
+        const NdtCell& cell = map.cells.cells()[c];
+        put(out, k.x);
+        put(out, k.y);
+        put(out, k.z);
+        put(out, cell.count);
+        for (int i = 0; i < 3; ++i) put(out, cell.mean(i));
+        for (int r = 0; r < 3; ++r)
+            for (int col = r; col < 3; ++col) put(out, cell.covariance(r, col));
+    }
+    put(out, static_cast<std::uint64_t>(map.point_voxel.size()));
+    for (std::int32_t v : map.point_voxel) put(out, v);
+    return out;
+}
+
+Expected<NdtMap> deserialize(std::string_view bytes, const std::string& name) {
+    Reader in{bytes};
+    const auto bad = [&](const std::string& what) {
+        return make_error(name + ": not a mapdiff NDT model (" + what + ")");
+    };
+    if (bytes.size() < sizeof(kMagic) || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0)
+        return bad("bad magic");
+    in.at = sizeof(kMagic);
+    std::uint32_t version = 0;
+    if (!in.get(version)) return bad("truncated header");
+    if (version != kVersion)
+        return make_error(name + ": NDT model version " + std::to_string(version) +
+                          " is not supported (this build reads version 1)");
+    NdtMap map;
+    std::int32_t min_points = 0;
+    std::uint8_t overlapped = 0;
+    std::uint64_t n_cells = 0;
+    if (!in.get(map.voxel_size_m) || !in.get(min_points) || !in.get(map.min_eigen_ratio) ||
+        !in.get(overlapped) || !in.get(n_cells))
+        return bad("truncated header");
+    if (!(map.voxel_size_m > 0) || !(map.min_eigen_ratio >= 0) || min_points < 1 || overlapped > 1)
+        return bad("invalid header values");
+    constexpr std::size_t kCellBytes = 3 * 4 + 4 + 9 * 8;
+    if (n_cells > (bytes.size() - in.at) / kCellBytes) return bad("truncated cells");
+    map.min_points = min_points;
+    map.overlapped = overlapped != 0;
+    map.cells = VoxelMap<NdtCell>(map.voxel_size_m);
+    map.cells.reserve(n_cells);
+    for (std::uint64_t c = 0; c < n_cells; ++c) {
+        VoxelKey k;
+        std::uint32_t count = 0;
+        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+        in.get(k.x);
+        in.get(k.y);
+        in.get(k.z);
+        in.get(count);
+        for (int i = 0; i < 3; ++i) in.get(mean(i));
+        for (int r = 0; r < 3; ++r)
+            for (int col = r; col < 3; ++col) {
+                double v = 0;
+                in.get(v);
+                cov(r, col) = v;
+                cov(col, r) = v;
+            }
+        if (!mean.allFinite() || !cov.allFinite()) return bad("non-finite cell");
+        if (map.cells.contains(k)) return bad("duplicate cell");
+        map.cells[k] = cell_from_moments(count, mean, cov, map.min_eigen_ratio);
+    }
+    std::uint64_t n_points = 0;
+    if (!in.get(n_points) || n_points > (bytes.size() - in.at) / 4) return bad("truncated points");
+    map.point_voxel.resize(n_points);
+    for (auto& v : map.point_voxel) {
+        in.get(v);
+        if (v < -1 || v >= static_cast<std::int64_t>(n_cells)) return bad("bad point cell index");
+    }
+    if (in.at != bytes.size()) return bad("trailing bytes");
+    return map;
+}
+
+Expected<void> save_model(const std::filesystem::path& path, const NdtMap& map) {
+    const std::string bytes = serialize(map);
+    std::filesystem::path tmp = path;
+    tmp += ".tmp";
+    {
+        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+        if (!out) return make_error(path.string() + ": cannot open for writing");
+        out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+        if (!out) return make_error(path.string() + ": write failed");
+    }
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) return make_error(path.string() + ": " + ec.message());
+    return {};
+}
+
+Expected<NdtMap> load_model(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return make_error(path.string() + ": cannot open");
+    std::ostringstream buffer;
+    buffer << in.rdbuf();
+    return deserialize(buffer.str(), path.string());
+}
+
+}  // namespace mapdiff::ndt

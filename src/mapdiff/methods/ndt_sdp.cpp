@@ -1,0 +1,147 @@
+#include "mapdiff/methods/ndt_sdp.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "mapdiff/core/parallel.hpp"
+
+namespace mapdiff::ndt_sdp {
+
+const std::vector<Param<Config>>& params() {
+    static const std::vector<Param<Config>> table{
+        {"voxel_size_m", &Config::voxel_size_m, "m", "edge length of the NDT cells"},
+        {"min_points", &Config::min_points, "points", "points a cell needs for a Gaussian"},
+        {"min_eigen_ratio", &Config::min_eigen_ratio, "",
+         "covariance eigenvalues are raised to at least this fraction of the largest"},
+        {"threshold", &Config::threshold, "",
+         "a point is changed when its spatial difference probability exceeds this"},
+        {"removed", &Config::removed, "", "also report reference points that disappeared"},
+    };
+    return table;
+}
+
+std::string validate(const Config& c) {
+    if (!(c.voxel_size_m > 0)) return "voxel_size_m must be > 0";
+    if (c.min_points < 3) return "min_points must be >= 3 (a 3D covariance needs them)";
+    if (!(c.min_eigen_ratio > 0 && c.min_eigen_ratio <= 1))
+        return "min_eigen_ratio must be in (0, 1]";
+    if (!(c.threshold > 0 && c.threshold < 1)) return "threshold must be in (0, 1)";
+    return {};
+}
+
+Expected<Model> build(const PointCloud& reference, const Config& c, const RunContext& ctx) {
+    return ndt::build_map(reference, c.voxel_size_m, c.min_points, c.min_eigen_ratio, false,
+                          ctx.threads);
+}
+
+namespace {
+
+// A reference Gaussian in float, with 1 / largest eigenvalue for the bound
+// d2 >= |x - mu|^2 / lambda_max, which skips most of the 27 candidates.
+struct Gaussian {
+    Eigen::Vector3f mean;
+    Eigen::Matrix3f inverse;
+    float inv_largest;
+};
+
+float min_mahalanobis_sq(const std::vector<Gaussian>& candidates, const Eigen::Vector3f& x) {
+    float best = std::numeric_limits<float>::infinity();
+    for (const Gaussian& g : candidates) {
+        const Eigen::Vector3f d = x - g.mean;
+        if (d.squaredNorm() * g.inv_largest >= best) continue;
+        best = std::min(best, d.dot(g.inverse * d));
+    }
+    return best;
+}
+
+void gather(const VoxelMap<NdtCell>& cells,
+            const VoxelKey& key,
+            std::uint32_t min_points,
+            std::vector<Gaussian>& out) {
+    out.clear();
+    for (const VoxelKey& d : neighbourhood27()) {
+        const NdtCell* c = cells.find(key + d);
+        if (!c || c->count < min_points) continue;
+        const double largest = std::max(c->eigenvalues(2), 1e-12);
+        out.push_back(
+            {c->mean.cast<float>(), c->inverse.cast<float>(), static_cast<float>(1.0 / largest)});
+    }
+}
+
+}  // namespace
+
+std::vector<float> difference_probability(const VoxelMap<NdtCell>& cells,
+                                          const std::vector<Eigen::Vector3f>& queries,
+                                          int min_points,
+                                          int threads) {
+    std::vector<float> p(queries.size());
+    const auto min_n = static_cast<std::uint32_t>(min_points);
+    const float inv = cells.inv_voxel_size();
+    parallel_for_chunks(queries.size(), threads, [&](std::size_t begin, std::size_t end) {
+        std::vector<Gaussian> candidates;
+        VoxelKey last{INT32_MIN, INT32_MIN, INT32_MIN};
+        for (std::size_t i = begin; i < end; ++i) {
+            const Eigen::Vector3f& x = queries[i];
+            if (!x.allFinite()) {
+                p[i] = std::numeric_limits<float>::quiet_NaN();
+                continue;
+            }
+            const VoxelKey key = voxel_key(x, inv);
+            if (!(key == last)) {  // neighbouring points share their candidates
+                gather(cells, key, min_n, candidates);
+                last = key;
+            }
+            // p_diff = 1 - exp(-d2 / 2) (see the header); exp(-inf) = 0 gives 1 with no cell.
+            p[i] = 1.0f - std::exp(-0.5f * min_mahalanobis_sq(candidates, x));
+        }
+    });
+    return p;
+}
+
+Expected<ChangeResult> detect(const Model& model,
+                              const PointCloud& scan,
+                              const Config& config,
+                              const RunContext& ctx) {
+    ChangeResult result;
+    const auto threshold = static_cast<float>(config.threshold);
+    Stopwatch appear_clock;
+    result.scan_score =
+        difference_probability(model.cells, scan.points, model.min_points, ctx.threads);
+    result.scan_change.resize(scan.size());
+    for (std::size_t i = 0; i < scan.size(); ++i)
+        result.scan_change[i] = result.scan_score[i] > threshold;  // false for NaN
+    result.timings.push_back({"appeared", appear_clock.ms()});
+    if (!config.removed) return result;
+
+    Stopwatch removed_clock;
+    // Roles swapped: the scan's Gaussians explain the reference points.
+    const ndt::ScanCells scan_cells =
+        ndt::voxelise(scan, model.voxel_size_m, model.min_points, model.min_eigen_ratio);
+    const std::size_t cells = model.cells.size();
+    std::vector<std::uint8_t> cell_observed(cells);
+    std::vector<Eigen::Vector3f> means(cells);
+    for (std::size_t c = 0; c < cells; ++c) {
+        cell_observed[c] = ndt::observed(scan_cells, model.cells.keys()[c]);
+        means[c] = model.cells.cells()[c].mean.cast<float>();
+    }
+    const std::vector<float> cell_p =
+        difference_probability(scan_cells.cells, means, model.min_points, ctx.threads);
+    const std::size_t n = model.point_voxel.size();
+    result.reference_change.assign(n, 0);
+    result.reference_observed.assign(n, 0);
+    result.reference_score.assign(n, 0.0f);
+    for (std::size_t i = 0; i < n; ++i) {
+        const std::int32_t v = model.point_voxel[i];
+        if (v < 0) {
+            result.reference_score[i] = std::numeric_limits<float>::quiet_NaN();
+            continue;
+        }
+        result.reference_observed[i] = cell_observed[v];
+        result.reference_score[i] = cell_observed[v] ? cell_p[v] : 0.0f;
+        result.reference_change[i] = cell_observed[v] && cell_p[v] > threshold;
+    }
+    result.timings.push_back({"removed", removed_clock.ms()});
+    return result;
+}
+
+}  // namespace mapdiff::ndt_sdp
