@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "align_options.hpp"
 #include "commands.hpp"
 #include "common.hpp"
 #include "mapdiff/core/transform.hpp"
@@ -20,6 +21,9 @@ struct DetectOptions {
     std::vector<std::string> references;
     std::string scan;
     std::string scan_pose;
+    std::string align = "none";  // icp, ndt, pf: refine scan_pose against the reference first
+    std::vector<std::string> align_sets;
+    bool allow_unconverged = false;
     std::string cores;
     std::vector<std::string> sets;
     std::string config;
@@ -73,8 +77,22 @@ int run_detect(const DetectOptions& o) {
         std::fprintf(stderr, "mapdiff: %s: %zu non-finite points kept in place, marked unchanged\n",
                      o.scan.c_str(), bad);
 
-    progress.stage("detecting with " + o.method);
     RunContext ctx = progress.context(o.threads);
+    std::optional<nlohmann::json> alignment;
+    if (o.align != "none") {
+        progress.stage("aligning with " + o.align);
+        const auto method = align::parse_method(o.align);
+        if (!method) throw Failure("--align: " + method.error().message);
+        auto aligned = align::align(reference, scan, pose, *method,
+                                    align_config(collect_settings(o.align_sets, "")), ctx);
+        if (!aligned) throw Failure(aligned.error().message);
+        if (!aligned->converged && !o.allow_unconverged)
+            throw Failure("--align " + o.align + ": did not converge: " + aligned->message +
+                          " (--allow-unconverged to detect anyway)");
+        pose = aligned->pose;
+        alignment = alignment_json(*aligned, *method);
+    }
+    progress.stage("detecting with " + o.method);
     auto result = detect_change(**detector, reference, scan, pose, ctx, cores ? &*cores : nullptr);
     if (!result) throw Failure(o.method + ": " + result.error().message);
     if (!o.removed.empty() && result->reference_change.empty()) {
@@ -97,6 +115,7 @@ int run_detect(const DetectOptions& o) {
     nlohmann::json report = detection_report(**detector, reference, scan, *result);
     report["reference_files"] = o.references;
     report["scan_file"] = o.scan;
+    if (alignment) report["alignment"] = *alignment;
     if (!o.report.empty()) save_text(o.report, report.dump(2) + "\n");
     print_summary(stderr, report);
     return 0;
@@ -122,6 +141,12 @@ std::function<int()> add_detect(CLI::App& app) {
     cmd->add_option("--output", o->output, "scan points with change and score fields")->required();
     cmd->add_option("--removed", o->removed, "reference points with change = 1 where gone");
     cmd->add_option("--report", o->report, "JSON report: parameters, counts, timings");
+    cmd->add_option("--align", o->align,
+                    "align the scan first (from --scan-pose): icp, ndt, pf, none")
+        ->check(CLI::IsMember({"icp", "ndt", "pf", "none"}));
+    cmd->add_option("--align-set", o->align_sets, "alignment parameter key=value (repeatable)");
+    cmd->add_flag("--allow-unconverged", o->allow_unconverged,
+                  "detect even when --align did not converge");
     cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
         ->check(CLI::Range(0, 1024));
     return [o] { return run_detect(*o); };
