@@ -19,6 +19,8 @@ namespace {
 struct DetectOptions {
     std::string method;
     std::vector<std::string> references;
+    std::string model;       // a model file instead of the references
+    std::string save_model;  // write the built model here
     std::string scan;
     std::string scan_pose;
     std::string align = "none";  // icp, ndt, pf: refine scan_pose against the reference first
@@ -50,12 +52,48 @@ PointCloud load_references(const std::vector<std::string>& paths, Progress& prog
     return merged;
 }
 
+// The options a model file cannot serve: it keeps each reference point's cell, not the points.
+void check_model_options(const DetectOptions& o) {
+    if (o.model.empty() == o.references.empty())
+        throw Failure("give either --reference or --model");
+    if (o.model.empty()) return;
+    if (!o.removed.empty())
+        throw Failure(
+            "--removed needs the reference points, which model files do not keep "
+            "(only each point's cell): give --reference instead of --model");
+    if (o.align != "none") throw Failure("--align needs the reference points: give --reference");
+    if (!o.save_model.empty()) throw Failure("--save-model with --model: the model exists already");
+}
+
+// With --model or --save-model the model is made here, else detect_change builds it.
+std::shared_ptr<const Model> make_model(const Detector& detector,
+                                        const DetectOptions& o,
+                                        const PointCloud& reference,
+                                        const RunContext& ctx,
+                                        std::vector<StageTime>& timings) {
+    Stopwatch clock;
+    if (!o.model.empty()) {
+        auto loaded = detector.load_model(o.model);
+        if (!loaded) throw Failure(loaded.error().message);
+        timings.push_back({"load_model", clock.ms()});
+        return *loaded;
+    }
+    if (o.save_model.empty()) return nullptr;
+    auto built = detector.build(reference, ctx);
+    const std::string name = o.references.size() == 1 ? o.references[0] : "references";
+    if (!built) throw Failure(name + ": " + built.error().message);
+    timings.push_back({"build", clock.ms()});
+    return *built;
+}
+
 int run_detect(const DetectOptions& o) {
     Progress progress;
+    check_model_options(o);
     auto detector = make_detector(o.method, collect_settings(o.sets, o.config));
     if (!detector) throw Failure(detector.error().message);
 
-    const PointCloud reference = load_references(o.references, progress);
+    const PointCloud reference =
+        o.references.empty() ? PointCloud{} : load_references(o.references, progress);
     progress.stage("reading " + o.scan);
     const PointCloud scan = load_cloud(o.scan);
     Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
@@ -65,7 +103,8 @@ int run_detect(const DetectOptions& o) {
         pose = *parsed;
     }
     const std::string ref_name = o.references.size() == 1 ? o.references[0] : "references";
-    if (std::string p = check_input(reference); !p.empty()) throw Failure(ref_name + ": " + p);
+    if (o.model.empty())
+        if (std::string p = check_input(reference); !p.empty()) throw Failure(ref_name + ": " + p);
     if (std::string p = check_input(scan); !p.empty()) throw Failure(o.scan + ": " + p);
     std::optional<PointCloud> cores;
     if (!o.cores.empty()) {
@@ -93,8 +132,14 @@ int run_detect(const DetectOptions& o) {
         alignment = alignment_json(*aligned, *method);
     }
     progress.stage("detecting with " + o.method);
-    auto result = detect_change(**detector, reference, scan, pose, ctx, cores ? &*cores : nullptr);
+    std::vector<StageTime> model_timings;
+    const auto model = make_model(**detector, o, reference, ctx, model_timings);
+    const PointCloud* core_points = cores ? &*cores : nullptr;
+    auto result = model ? detect_with_model(**detector, *model, reference.size(), scan, pose, ctx,
+                                            core_points)
+                        : detect_change(**detector, reference, scan, pose, ctx, core_points);
     if (!result) throw Failure(o.method + ": " + result.error().message);
+    result->timings.insert(result->timings.begin(), model_timings.begin(), model_timings.end());
     if (!o.removed.empty() && result->reference_change.empty()) {
         // m3c2 measures a symmetric distance at core points: it has no "gone" set at all.
         bool has_switch = false;
@@ -108,12 +153,21 @@ int run_detect(const DetectOptions& o) {
     // Everything is computed before the first file is written, and each file is written
     // atomically, so a failure leaves no partial output.
     Stopwatch write_clock;
+    if (!o.save_model.empty())  // first: a method without model files fails before any output
+        if (auto saved = (*detector)->save_model(*model, o.save_model); !saved)
+            throw Failure(saved.error().message);
     save_cloud(o.output, annotate_scan(scan, *result));
     if (!o.removed.empty()) save_cloud(o.removed, annotate_reference(reference, *result));
     result->timings.push_back({"write", write_clock.ms()});
 
     nlohmann::json report = detection_report(**detector, reference, scan, *result);
-    report["reference_files"] = o.references;
+    if (o.model.empty()) {
+        report["reference_files"] = o.references;
+    } else {
+        report["model_file"] = o.model;
+        report.erase("reference_points");
+    }
+    if (!o.save_model.empty()) report["saved_model_file"] = o.save_model;
     report["scan_file"] = o.scan;
     if (alignment) report["alignment"] = *alignment;
     if (!o.report.empty()) save_text(o.report, report.dump(2) + "\n");
@@ -128,8 +182,11 @@ std::function<int()> add_detect(CLI::App& app) {
     CLI::App* cmd =
         app.add_subcommand("detect", "find what changed between a reference and a scan");
     cmd->add_option("--method", o->method, "method name (see `mapdiff methods`)")->required();
-    cmd->add_option("--reference", o->references, "reference cloud; repeat to merge several")
-        ->required();
+    cmd->add_option("--reference", o->references, "reference cloud; repeat to merge several");
+    cmd->add_option("--model", o->model,
+                    "a model file (from --save-model) instead of --reference (NDT methods)");
+    cmd->add_option("--save-model", o->save_model,
+                    "also write the model built from the reference (NDT methods)");
     cmd->add_option("--scan", o->scan, "the new scan")->required();
     cmd->add_option("--scan-pose", o->scan_pose,
                     "scan -> reference pose: 'x y z qx qy qz qw' or a file with a 4x4 matrix");

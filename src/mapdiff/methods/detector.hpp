@@ -3,6 +3,8 @@
 // struct, a model built once from the reference, and a detect step over each scan. A Detector
 // object only carries its immutable config; all state lives in the Model it returns.
 
+#include <Eigen/Core>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -19,6 +21,9 @@ namespace mapdiff {
 class Model {
   public:
     virtual ~Model() = default;
+    // The reference's origin: the model's coordinates are relative to it, so a scan must be put
+    // relative to it too (matters for a model loaded from a file, without its reference).
+    Eigen::Vector3d origin = Eigen::Vector3d::Zero();
 };
 
 class Detector {
@@ -48,11 +53,31 @@ class Detector {
         message.append(name()).append(" does not take core points");
         return make_error(std::move(message));
     }
+    // Model files (detect --save-model / --model), for methods whose model can be saved.
+    virtual Expected<void> save_model(const Model& model, const std::filesystem::path& path) const {
+        (void)model;
+        (void)path;
+        return no_model_files();
+    }
+    virtual Expected<std::shared_ptr<const Model>> load_model(
+        const std::filesystem::path& path) const {
+        (void)path;
+        return no_model_files();
+    }
+
+  protected:
+    Error no_model_files() const {
+        std::string message("method ");
+        message.append(name()).append(" has no model files");
+        return make_error(std::move(message));
+    }
 };
 
 // Wraps a method written as free functions: M::Config, M::Model, M::kName, M::params(),
 // M::validate(cfg) -> std::string (empty when fine), M::build(ref, cfg, ctx), M::detect(model,
-// scan, cfg, ctx), and optionally M::detect_at(model, scan, cores, cfg, ctx).
+// scan, cfg, ctx), and optionally M::detect_at(model, scan, cores, cfg, ctx), and model files:
+// M::save_model(path, model) -> Expected<void>, M::load_model(path, cfg) -> Expected<M::Model>
+// (which rejects a file built with other parameters than cfg), M::origin(model).
 template <class M>
 class MethodDetector final : public Detector {
   public:
@@ -63,7 +88,9 @@ class MethodDetector final : public Detector {
                                                  const RunContext& ctx) const override {
         auto model = M::build(reference, config_, ctx);
         if (!model) return model.error();
-        return std::shared_ptr<const Model>(std::make_shared<Held>(std::move(model).value()));
+        auto held = std::make_shared<Held>(std::move(model).value());
+        held->origin = reference.origin;
+        return std::shared_ptr<const Model>(std::move(held));
     }
     Expected<ChangeResult> detect(const Model& model,
                                   const PointCloud& scan,
@@ -84,6 +111,28 @@ class MethodDetector final : public Detector {
             return M::detect_at(held->value, scan, cores, config_, ctx);
         } else {
             return Detector::detect_at(model, scan, cores, ctx);
+        }
+    }
+    Expected<void> save_model(const Model& model,
+                              const std::filesystem::path& path) const override {
+        if constexpr (requires(const typename M::Model& m) { M::save_model(path, m); }) {
+            const auto* held = dynamic_cast<const Held*>(&model);
+            if (!held) return make_error(std::string("model was not built by method ") + M::kName);
+            return M::save_model(path, held->value);
+        } else {
+            return Detector::save_model(model, path);
+        }
+    }
+    Expected<std::shared_ptr<const Model>> load_model(
+        const std::filesystem::path& path) const override {
+        if constexpr (requires { M::load_model(path, config_); }) {
+            auto loaded = M::load_model(path, config_);
+            if (!loaded) return loaded.error();
+            auto held = std::make_shared<Held>(std::move(loaded).value());
+            held->origin = M::origin(held->value);
+            return std::shared_ptr<const Model>(std::move(held));
+        } else {
+            return Detector::load_model(path);
         }
     }
     const typename M::Config& config() const { return config_; }

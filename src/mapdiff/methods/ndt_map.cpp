@@ -39,6 +39,7 @@ NdtMap build_map(const PointCloud& reference,
     map.min_points = min_points;
     map.min_eigen_ratio = min_eigen_ratio;
     map.overlapped = overlapped;
+    map.origin = reference.origin;
     map.cells = VoxelMap<NdtCell>(voxel_size_m);
     const int grids = overlapped ? 8 : 1;
     const auto half = static_cast<float>(voxel_size_m / 2);
@@ -136,7 +137,7 @@ bool observed(const ScanCells& scan, const VoxelKey& base) {
 namespace {
 
 constexpr char kMagic[8] = {'M', 'D', 'N', 'D', 'T', 'M', 'A', 'P'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2 added the origin
 
 template <class T>
 void put(std::string& out, const T& v) {
@@ -164,6 +165,7 @@ std::string serialize(const NdtMap& map) {
     put(out, static_cast<std::int32_t>(map.min_points));
     put(out, map.min_eigen_ratio);
     put(out, static_cast<std::uint8_t>(map.overlapped));
+    for (int i = 0; i < 3; ++i) put(out, map.origin(i));
     put(out, static_cast<std::uint64_t>(map.cells.size()));
     for (std::size_t c = 0; c < map.cells.size(); ++c) {
         const VoxelKey& k = map.cells.keys()[c];
@@ -191,16 +193,21 @@ Expected<NdtMap> deserialize(std::string_view bytes, const std::string& name) {
     in.at = sizeof(kMagic);
     std::uint32_t version = 0;
     if (!in.get(version)) return bad("truncated header");
-    if (version != kVersion)
+    if (version != 1 && version != kVersion)
         return make_error(name + ": NDT model version " + std::to_string(version) +
-                          " is not supported (this build reads version 1)");
+                          " is not supported (this build reads versions 1 and 2)");
     NdtMap map;
     std::int32_t min_points = 0;
     std::uint8_t overlapped = 0;
     std::uint64_t n_cells = 0;
     if (!in.get(map.voxel_size_m) || !in.get(min_points) || !in.get(map.min_eigen_ratio) ||
-        !in.get(overlapped) || !in.get(n_cells))
+        !in.get(overlapped))
         return bad("truncated header");
+    if (version >= 2)
+        for (int i = 0; i < 3; ++i)
+            if (!in.get(map.origin(i))) return bad("truncated header");
+    if (!in.get(n_cells)) return bad("truncated header");
+    if (!map.origin.allFinite()) return bad("non-finite origin");
     if (!(map.voxel_size_m > 0) || !(map.min_eigen_ratio >= 0) || min_points < 1 || overlapped > 1)
         return bad("invalid header values");
     constexpr std::size_t kCellBytes = 3 * 4 + 4 + 9 * 8;

@@ -28,7 +28,9 @@ struct NdtMap {
     double voxel_size_m = 0.4;
     int min_points = 6;
     double min_eigen_ratio = 0.01;
-    bool overlapped = false;       // keys are half-voxel centres h (see above), else base-grid keys
+    bool overlapped = false;  // keys are half-voxel centres h (see above), else base-grid keys
+    // The reference's origin: cells are relative to it, so scans must be too (model files keep it).
+    Eigen::Vector3d origin = Eigen::Vector3d::Zero();
     VoxelMap<NdtCell> cells{0.4};  // only cells with at least min_points points
     // For each reference point, the index in `cells` of its base-grid cell, or -1 (NaN point or a
     // voxel with fewer than min_points points). Lets the reference side be reported per point.
@@ -73,10 +75,11 @@ ScanCells voxelise(const PointCloud& scan,
 // reference side of a voxel is only judged where the scan looked (within one voxel of a point).
 bool observed(const ScanCells& scan, const VoxelKey& base);
 
-// The model file: "MDNDTMAP" magic, uint32 version (1), voxel size, min points, eigen ratio,
-// overlapped flag, cell count, cells (key, count, mean, covariance; the eigen decomposition and
-// the inverse are recomputed on load, exactly as at build time), reference point count and
-// point_voxel. Little-endian. Errors name the file.
+// The model file: "MDNDTMAP" magic, uint32 version (2), voxel size, min points, eigen ratio,
+// overlapped flag, origin (3 doubles; version 1 files have none and read as origin 0), cell count,
+// cells (key, count, mean, covariance; the eigen decomposition and the inverse are recomputed on
+// load, exactly as at build time), reference point count and point_voxel. Little-endian. Errors
+// name the file.
 std::string serialize(const NdtMap& map);
 Expected<NdtMap> deserialize(std::string_view bytes, const std::string& name);
 Expected<void> save_model(const std::filesystem::path& path, const NdtMap& map);

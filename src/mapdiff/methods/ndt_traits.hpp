@@ -21,6 +21,31 @@ struct Traits {
     static auto detect(const Model& m, const PointCloud& s, const Config& c, const RunContext& x) {
         return kDetect(m, s, c, x);
     }
+    static Expected<void> save_model(const std::filesystem::path& path, const Model& m) {
+        return ndt::save_model(path, m);
+    }
+    // A file built with other grid parameters would silently change what the config means.
+    static Expected<Model> load_model(const std::filesystem::path& path, const Config& c) {
+        auto m = ndt::load_model(path);
+        if (!m) return m;
+        bool overlap = false;
+        if constexpr (requires { c.overlap; }) overlap = c.overlap;
+        if (m->voxel_size_m != c.voxel_size_m || m->min_points != c.min_points ||
+            m->min_eigen_ratio != c.min_eigen_ratio || m->overlapped != overlap) {
+            std::string message = path.string();
+            message.append(": model built with voxel_size_m=")
+                .append(std::to_string(m->voxel_size_m))
+                .append(" min_points=")
+                .append(std::to_string(m->min_points))
+                .append(" min_eigen_ratio=")
+                .append(std::to_string(m->min_eigen_ratio))
+                .append(m->overlapped ? " overlap=true" : " overlap=false")
+                .append(", which the method's parameters do not match (set them the same)");
+            return make_error(std::move(message));
+        }
+        return m;
+    }
+    static Eigen::Vector3d origin(const Model& m) { return m.origin; }
 };
 
 struct SdpMethod : Traits<ndt_sdp::Config,

@@ -149,6 +149,37 @@ std::string check_input(const PointCloud& cloud) {
     return {};
 }
 
+Expected<ChangeResult> detect_with_model(const Detector& detector,
+                                         const Model& model,
+                                         std::size_t reference_size,
+                                         const PointCloud& scan,
+                                         const Eigen::Isometry3d& scan_pose,
+                                         const RunContext& ctx,
+                                         const PointCloud* cores) {
+    if (std::string p = check_input(scan); !p.empty()) return make_error("scan: " + p);
+    if (cores)
+        if (std::string p = check_input(*cores); !p.empty()) return make_error("cores: " + p);
+    Stopwatch frame_clock;
+    const PointCloud aligned = transform_to_origin(scan, scan_pose, model.origin);
+    std::optional<PointCloud> aligned_cores;
+    if (cores) aligned_cores = transform_to_origin(*cores, scan_pose, model.origin);
+    const double frame_ms = frame_clock.ms();
+
+    // detect_at's errors name their own subject ("cores: ..." or "method X does not take...").
+    auto result = aligned_cores ? detector.detect_at(model, aligned, *aligned_cores, ctx)
+                                : detector.detect(model, aligned, ctx);
+    if (!result) {
+        std::string message(aligned_cores ? "" : "scan: ");
+        message.append(result.error().message);
+        return make_error(std::move(message));
+    }
+    const std::size_t m = reference_size ? reference_size : result->reference_change.size();
+    if (std::string p = check_result(*result, m, scan.size()); !p.empty())
+        return make_error(std::string(detector.name()) + " broke its contract: " + p);
+    result->timings.insert(result->timings.begin(), {"frame", frame_ms});
+    return result;
+}
+
 Expected<ChangeResult> detect_change(const Detector& detector,
                                      const PointCloud& reference,
                                      const PointCloud& scan,
@@ -157,30 +188,13 @@ Expected<ChangeResult> detect_change(const Detector& detector,
                                      const PointCloud* cores) {
     if (std::string p = check_input(reference); !p.empty()) return make_error("reference: " + p);
     if (std::string p = check_input(scan); !p.empty()) return make_error("scan: " + p);
-    if (cores)
-        if (std::string p = check_input(*cores); !p.empty()) return make_error("cores: " + p);
-    Stopwatch frame_clock;
-    const PointCloud aligned = transform_to_origin(scan, scan_pose, reference.origin);
-    std::optional<PointCloud> aligned_cores;
-    if (cores) aligned_cores = transform_to_origin(*cores, scan_pose, reference.origin);
-    const double frame_ms = frame_clock.ms();
-
     Stopwatch build_clock;
     auto model = detector.build(reference, ctx);
     if (!model) return make_error("reference: " + model.error().message);
     const double build_ms = build_clock.ms();
-
-    // detect_at's errors name their own subject ("cores: ..." or "method X does not take...").
-    auto result = aligned_cores ? detector.detect_at(**model, aligned, *aligned_cores, ctx)
-                                : detector.detect(**model, aligned, ctx);
-    if (!result) {
-        std::string message(aligned_cores ? "" : "scan: ");
-        message.append(result.error().message);
-        return make_error(std::move(message));
-    }
-    if (std::string p = check_result(*result, reference.size(), scan.size()); !p.empty())
-        return make_error(std::string(detector.name()) + " broke its contract: " + p);
-    result->timings.insert(result->timings.begin(), {{"frame", frame_ms}, {"build", build_ms}});
+    auto result =
+        detect_with_model(detector, **model, reference.size(), scan, scan_pose, ctx, cores);
+    if (result) result->timings.insert(result->timings.begin() + 1, {"build", build_ms});
     return result;
 }
 

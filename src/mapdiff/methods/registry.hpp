@@ -36,6 +36,17 @@ Expected<ChangeResult> detect_change(const Detector& detector,
                                      const RunContext& ctx,
                                      const PointCloud* cores = nullptr);
 
+// The detect half of detect_change, on a model built or loaded beforehand (detect --model): the
+// scan is put relative to model.origin. `reference_size` is the reference's point count, or 0
+// when it is unknown (a model file), which leaves the reference side's size unchecked.
+Expected<ChangeResult> detect_with_model(const Detector& detector,
+                                         const Model& model,
+                                         std::size_t reference_size,
+                                         const PointCloud& scan,
+                                         const Eigen::Isometry3d& scan_pose,
+                                         const RunContext& ctx,
+                                         const PointCloud* cores = nullptr);
+
 // Empty when the result has one entry per scan point (per output point when it has them) and
 // either none or one per reference entry.
 std::string check_result(const ChangeResult& result,
