@@ -267,7 +267,8 @@ TEST(NdtSdp, MatchesBruteForceMahalanobis) {
     const auto ref = random_points(5000, 1.0f, 8);
     const auto queries = random_points(500, 1.3f, 9);
     const ndt::NdtMap map = ndt::build_map(cloud_of(ref), 0.3, 6, 0.01, false, 1);
-    const std::vector<float> p = ndt_sdp::difference_probability(map.cells, queries, 6, 1);
+    const std::vector<float> p = ndt_sdp::difference_probability(map.cells, queries, 6, false, 1);
+    const std::vector<float> q = ndt_sdp::difference_probability(map.cells, queries, 6, true, 1);
     for (std::size_t i = 0; i < queries.size(); ++i) {
         const Eigen::Vector3d x = queries[i].cast<double>();
         const VoxelKey k = voxel_key(queries[i], static_cast<float>(1 / 0.3));
@@ -280,7 +281,18 @@ TEST(NdtSdp, MatchesBruteForceMahalanobis) {
             best = std::min(best, (x - cell.mean).dot(cell.inverse * (x - cell.mean)));
         }
         EXPECT_NEAR(p[i], 1 - std::exp(-best / 2), 1e-4) << i;
+        EXPECT_NEAR(q[i], ndt_sdp::chi_square3_cdf(best), 1e-4) << i;
     }
+}
+
+TEST(NdtSdp, ChiSquareCdfKnownQuantiles) {
+    // Tabulated chi-square quantiles, 3 degrees of freedom.
+    EXPECT_NEAR(ndt_sdp::chi_square3_cdf(6.251389), 0.90, 1e-6);
+    EXPECT_NEAR(ndt_sdp::chi_square3_cdf(7.814728), 0.95, 1e-6);
+    EXPECT_NEAR(ndt_sdp::chi_square3_cdf(11.344867), 0.99, 1e-6);
+    EXPECT_NEAR(ndt_sdp::chi_square3_cdf(2 * std::log(10.0)), 1 - 0.2035, 1e-3);  // the paper's
+    EXPECT_EQ(ndt_sdp::chi_square3_cdf(0), 0.0);
+    EXPECT_EQ(ndt_sdp::chi_square3_cdf(std::numeric_limits<double>::infinity()), 1.0);
 }
 
 TEST(NdtL2, ClosedFormForShiftedEqualShapes) {
@@ -297,7 +309,9 @@ TEST(NdtL2, ClosedFormForShiftedEqualShapes) {
 
 TEST(NdtModel, FileRoundTripAndErrors) {
     const auto pts = random_points(3000, 1.0f, 12);
-    const ndt::NdtMap map = ndt::build_map(cloud_of(pts), 0.4, 6, 0.01, true, 1);
+    PointCloud reference = cloud_of(pts);
+    reference.origin = {5e5, 4e6, 12.5};  // UTM-size: scans must be put relative to it
+    const ndt::NdtMap map = ndt::build_map(reference, 0.4, 6, 0.01, true, 1);
     const auto dir = std::filesystem::temp_directory_path() / "mapdiff_test_ndt";
     std::filesystem::create_directories(dir);
     const auto path = dir / "model.ndt";
@@ -306,6 +320,7 @@ TEST(NdtModel, FileRoundTripAndErrors) {
     ASSERT_TRUE(loaded.ok()) << loaded.error().message;
     EXPECT_EQ(loaded->voxel_size_m, map.voxel_size_m);
     EXPECT_EQ(loaded->overlapped, map.overlapped);
+    EXPECT_EQ(loaded->origin, reference.origin);
     EXPECT_EQ(loaded->point_voxel, map.point_voxel);
     ASSERT_EQ(loaded->cells.size(), map.cells.size());
     for (std::size_t c = 0; c < map.cells.size(); ++c) {
@@ -340,15 +355,13 @@ TEST_P(NdtDemo, FindsTheAddedAndRemovedObjects) {
     for (std::uint32_t seed : {1u, 2u, 3u}) {
         sim::DemoSceneConfig sc;
         sc.seed = seed;
-        // 3D-NDT needs tens of points per 0.1 m cell: 5000 points/m2 gives about 50 on a plane.
-        if (GetParam() == "ndt-sdp") sc.points_per_m2 = 5000;
         const sim::DemoScene scene = sim::make_demo_scene(sc);
         auto detector = make_detector(GetParam(), {});
         ASSERT_TRUE(detector.ok()) << detector.error().message;
         const auto r = detect_change(**detector, scene.reference, scene.scan,
                                      Eigen::Isometry3d::Identity(), {});
         ASSERT_TRUE(r.ok()) << r.error().message;
-        const double margin = GetParam() == "ndt-sdp" ? 0.3 : 0.9;
+        const double margin = GetParam() == "ndt-sdp" ? 0.4 : 0.9;  // two of its voxels
         const auto near_change = [&](const Eigen::Vector3f& p) {
             for (const auto& o : scene.objects) {
                 if (o.change == sim::DemoObject::Change::None) continue;
@@ -383,13 +396,13 @@ TEST_P(NdtDemo, FindsTheAddedAndRemovedObjects) {
                     rfar_hit, rfar);
         EXPECT_GT(added_hit, added / 2) << GetParam() << " seed " << seed;
         if (GetParam() == "ndt-sdp") {
-            // p_diff > 0.9 means d2 > 2 ln 10 = 4.61; for points drawn from the cell's own
-            // Gaussian P(chi2_3 > 4.61) = 0.203, so up to a fifth of the points on unchanged
-            // surfaces are flagged (fewer, as the best of 27 cells counts): the method's known
-            // weakness (Katsura et al., Fig. 5a). The crate's cells are observed only within one
-            // 0.1 m voxel of scan points: its sides' lowest 0.2 m, about 0.48 of its 1.56 m2.
-            EXPECT_GT(removed_hit, removed / 5) << seed;
-            EXPECT_LT(far_hit, far / 5) << seed;
+            // Defaults: 0.2 m cells (24 points on a plane cell at 600 points/m2) and
+            // F_chi2_3(d2) > 0.99, which flags 1 % of a cell's own points, so the far bound is
+            // the others' 2 %. The crate's cells are observed only within one 0.2 m voxel of
+            // scan points: its sides' lowest 0.4 m, 0.96 of its 1.56 m2 (0.62), less the cells
+            // the floor's scan Gaussians still explain: more than a third.
+            EXPECT_GT(removed_hit, removed / 3) << seed;
+            EXPECT_LT(far_hit, far / 50) << seed;
             EXPECT_LT(rfar_hit, rfar / 50) << seed;
             continue;
         }

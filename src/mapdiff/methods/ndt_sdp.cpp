@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include "mapdiff/core/parallel.hpp"
 
@@ -13,6 +14,8 @@ const std::vector<Param<Config>>& params() {
         {"min_points", &Config::min_points, "points", "points a cell needs for a Gaussian"},
         {"min_eigen_ratio", &Config::min_eigen_ratio, "",
          "covariance eigenvalues are raised to at least this fraction of the largest"},
+        {"probability", &Config::probability, "",
+         "chi2 (F of chi-square, 3 dof, of d2) or paper (1 - exp(-d2/2))"},
         {"threshold", &Config::threshold, "",
          "a point is changed when its spatial difference probability exceeds this"},
         {"removed", &Config::removed, "", "also report reference points that disappeared"},
@@ -26,6 +29,8 @@ std::string validate(const Config& c) {
     if (!(c.min_eigen_ratio > 0 && c.min_eigen_ratio <= 1))
         return "min_eigen_ratio must be in (0, 1]";
     if (!(c.threshold > 0 && c.threshold < 1)) return "threshold must be in (0, 1)";
+    if (c.probability != "chi2" && c.probability != "paper")
+        return "probability must be chi2 or paper";
     return {};
 }
 
@@ -70,9 +75,16 @@ void gather(const VoxelMap<NdtCell>& cells,
 
 }  // namespace
 
+double chi_square3_cdf(double x) {
+    if (!(x > 0)) return 0.0;
+    if (std::isinf(x)) return 1.0;
+    return std::erf(std::sqrt(x / 2)) - std::sqrt(2 * x / std::numbers::pi) * std::exp(-x / 2);
+}
+
 std::vector<float> difference_probability(const VoxelMap<NdtCell>& cells,
                                           const std::vector<Eigen::Vector3f>& queries,
                                           int min_points,
+                                          bool chi_square,
                                           int threads) {
     std::vector<float> p(queries.size());
     const auto min_n = static_cast<std::uint32_t>(min_points);
@@ -91,8 +103,10 @@ std::vector<float> difference_probability(const VoxelMap<NdtCell>& cells,
                 gather(cells, key, min_n, candidates);
                 last = key;
             }
-            // p_diff = 1 - exp(-d2 / 2) (see the header); exp(-inf) = 0 gives 1 with no cell.
-            p[i] = 1.0f - std::exp(-0.5f * min_mahalanobis_sq(candidates, x));
+            // See the header; both give 1 with no cell (d2 = inf).
+            const float d2 = min_mahalanobis_sq(candidates, x);
+            p[i] =
+                chi_square ? static_cast<float>(chi_square3_cdf(d2)) : 1.0f - std::exp(-0.5f * d2);
         }
     });
     return p;
@@ -104,9 +118,10 @@ Expected<ChangeResult> detect(const Model& model,
                               const RunContext& ctx) {
     ChangeResult result;
     const auto threshold = static_cast<float>(config.threshold);
+    const bool chi = config.probability == "chi2";
     Stopwatch appear_clock;
     result.scan_score =
-        difference_probability(model.cells, scan.points, model.min_points, ctx.threads);
+        difference_probability(model.cells, scan.points, model.min_points, chi, ctx.threads);
     result.scan_change.resize(scan.size());
     for (std::size_t i = 0; i < scan.size(); ++i)
         result.scan_change[i] = result.scan_score[i] > threshold;  // false for NaN
@@ -125,7 +140,7 @@ Expected<ChangeResult> detect(const Model& model,
         means[c] = model.cells.cells()[c].mean.cast<float>();
     }
     const std::vector<float> cell_p =
-        difference_probability(scan_cells.cells, means, model.min_points, ctx.threads);
+        difference_probability(scan_cells.cells, means, model.min_points, chi, ctx.threads);
     const std::size_t n = model.point_voxel.size();
     result.reference_change.assign(n, 0);
     result.reference_observed.assign(n, 0);
