@@ -1,0 +1,347 @@
+// mapdiff sequence: one reference, many posed scans; per-scan results plus the accumulated
+// change map (DESIGN.md "Contracts"). ndt-class votes over the sequence (its online mode); other
+// methods' change map is the union of each scan's changed points in the reference frame.
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <optional>
+
+#include "commands.hpp"
+#include "common.hpp"
+#include "mapdiff/core/transform.hpp"
+#include "mapdiff/io/cloud_io.hpp"
+#include "mapdiff/io/trajectory_io.hpp"
+#include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/ndt_traits.hpp"
+#include "mapdiff/methods/registry.hpp"
+#include "report.hpp"
+
+namespace mapdiff::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct SequenceOptions {
+    std::string method, reference, scans, poses, output, config;
+    std::vector<std::string> sets;
+    int threads = 0;
+};
+
+// A folder: its files with a point-cloud extension, sorted by name. Otherwise a text file with
+// one path per line ('#' comments), relative paths taken from the list file's folder.
+std::vector<fs::path> list_scans(const fs::path& where) {
+    std::vector<fs::path> scans;
+    std::error_code ec;
+    if (fs::is_directory(where, ec)) {
+        for (const auto& entry : fs::directory_iterator(where, ec))
+            if (entry.is_regular_file() &&
+                io::format_from_path(entry.path()) != io::Format::Unknown)
+                scans.push_back(entry.path());
+        std::sort(scans.begin(), scans.end());
+        if (scans.empty()) throw Failure(where.string() + ": no point-cloud files in the folder");
+        return scans;
+    }
+    auto text = io::read_file(where);
+    if (!text) throw Failure(text.error().message);
+    std::size_t at = 0;
+    while (at < text->size()) {
+        std::size_t end = std::min(text->find('\n', at), text->size());
+        std::string line = text->substr(at, end - at);
+        at = end + 1;
+        line.erase(0, line.find_first_not_of(" \t"));
+        line.erase(line.find_last_not_of(" \t\r") + 1);
+        if (line.empty() || line[0] == '#') continue;
+        fs::path p(line);
+        scans.push_back(p.is_absolute() ? p : where.parent_path() / p);
+    }
+    if (scans.empty()) throw Failure(where.string() + ": the scan list names no files");
+    return scans;
+}
+
+// KITTI .bin holds only x y z intensity, so annotated scans from it are written as PLY.
+std::string output_extension(const fs::path& scan) {
+    return io::format_from_path(scan) == io::Format::KittiBin ? ".ply" : scan.extension().string();
+}
+
+std::string scan_name(std::size_t i, const fs::path& scan) {
+    char digits[24];
+    std::snprintf(digits, sizeof digits, "%06zu", i);
+    return std::string(digits).append(output_extension(scan));
+}
+
+// Reads every scan once so that a bad file fails before anything is written.
+void validate_scans(const std::vector<fs::path>& scans, Progress& progress) {
+    for (const auto& s : scans) {
+        progress.stage("checking " + s.string());
+        const PointCloud scan = load_cloud(s);
+        if (std::string p = check_input(scan); !p.empty()) throw Failure(s.string() + ": " + p);
+    }
+}
+
+// Accumulates the change map: votes for ndt-class with voting, else changed points.
+class ChangeMap {
+  public:
+    ChangeMap(const Detector& detector, const PointCloud& reference) : origin_(reference.origin) {
+        using ClassDetector = MethodDetector<ndt::ClassMethod>;
+        if (const auto* d = dynamic_cast<const ClassDetector*>(&detector);
+            d && d->config().voting) {
+            votes_.emplace(d->config());
+            config_ = d->config();
+        }
+    }
+    bool voting() const { return votes_.has_value(); }
+    const ndt_class::Config& config() const { return config_; }
+    ndt_class::VoteGrid* grid() { return votes_ ? &*votes_ : nullptr; }
+
+    void add_points(const PointCloud& aligned, const ChangeResult& r, std::uint32_t scan) {
+        for (std::size_t i = 0; i < aligned.size(); ++i)
+            if (r.scan_change[i]) {
+                points_.push_back(aligned.points[i]);
+                scores_.push_back(r.scan_score[i]);
+                scan_ids_.push_back(scan);
+            }
+    }
+    PointCloud cloud() const { return votes_ ? vote_cloud() : point_cloud(); }
+
+  private:
+    PointCloud point_cloud() const;
+    PointCloud vote_cloud() const;
+    Eigen::Vector3d origin_;
+    std::optional<ndt_class::VoteGrid> votes_;
+    ndt_class::Config config_;
+    std::vector<Eigen::Vector3f> points_;
+    std::vector<float> scores_;
+    std::vector<std::uint32_t> scan_ids_;
+};
+
+template <class T>
+void fill(PointCloud& cloud, const std::string& name, const std::vector<T>& values) {
+    auto dst = cloud.add_field(name, scalar_type_of<T>()).template as<T>();
+    std::copy(values.begin(), values.end(), dst.begin());
+}
+
+PointCloud ChangeMap::point_cloud() const {
+    PointCloud out;
+    out.origin = origin_;
+    out.points = points_;
+    out.width = static_cast<std::uint32_t>(points_.size());
+    fill(out, "change", std::vector<std::uint8_t>(points_.size(), 1));
+    fill(out, "score", scores_);
+    fill(out, "scan", scan_ids_);
+    return out;
+}
+
+// One entry per voxel with votes either way: votes_new, votes_gone, change (1 where either
+// reaches vote_threshold) and gone (1 where the gone votes do).
+PointCloud ChangeMap::vote_cloud() const {
+    VoxelMap<std::pair<float, float>> merged(votes_->appeared.voxel_size_m());
+    for (std::size_t i = 0; i < votes_->appeared.size(); ++i)
+        merged[votes_->appeared.keys()[i]].first = votes_->appeared.cells()[i];
+    for (std::size_t i = 0; i < votes_->gone.size(); ++i)
+        merged[votes_->gone.keys()[i]].second = votes_->gone.cells()[i];
+    PointCloud out;
+    out.origin = origin_;
+    const auto s = static_cast<float>(merged.voxel_size_m());
+    const auto t = static_cast<float>(config_.vote_threshold);
+    std::vector<float> v_new, v_gone;
+    std::vector<std::uint8_t> change, gone;
+    for (std::size_t i = 0; i < merged.size(); ++i) {
+        const auto [a, g] = merged.cells()[i];
+        out.points.push_back(voxel_center(merged.keys()[i], s));
+        v_new.push_back(a);
+        v_gone.push_back(g);
+        change.push_back(a >= t || g >= t);
+        gone.push_back(g >= t);
+    }
+    out.width = static_cast<std::uint32_t>(out.points.size());
+    fill(out, "change", change);
+    fill(out, "votes_new", v_new);
+    fill(out, "votes_gone", v_gone);
+    fill(out, "gone", gone);
+    return out;
+}
+
+// ndt-class with voting runs its stages itself so that each scan votes before it is judged.
+Expected<ChangeResult> detect_one(const Detector& detector,
+                                  const Model* model,
+                                  const ndt_class::Model* class_model,
+                                  ChangeMap& map,
+                                  const PointCloud& aligned,
+                                  const RunContext& ctx) {
+    if (!map.voting()) return detector.detect(*model, aligned, ctx);
+    Stopwatch clock;
+    auto changes = ndt_class::compare(*class_model, aligned, map.config());
+    if (!changes) return changes.error();
+    ndt_class::vote(*map.grid(), *class_model, *changes);
+    ChangeResult r = ndt_class::to_result(*class_model, *changes, map.config(), map.grid());
+    r.timings.push_back({"compare_and_vote", clock.ms()});
+    return r;
+}
+
+nlohmann::json scan_json(const fs::path& file,
+                         const std::string& out,
+                         const PointCloud& scan,
+                         const ChangeResult& r) {
+    nlohmann::json j{{"file", file.string()},
+                     {"output", out},
+                     {"points", scan.size()},
+                     {"nonfinite_points", count_nonfinite(scan)},
+                     {"changed", r.scan_changed_count()}};
+    if (!r.reference_change.empty()) j["reference_changed"] = r.reference_changed_count();
+    nlohmann::json timings = nlohmann::json::object();
+    for (const StageTime& t : r.timings) timings[t.stage] = t.ms;
+    j["timings_ms"] = timings;
+    return j;
+}
+
+// Staging folder inside OUTPUT; its files are renamed into place only when every scan is done.
+fs::path make_staging(const fs::path& output) {
+    std::error_code ec;
+    fs::create_directories(output, ec);
+    if (ec) throw Failure(output.string() + ": cannot create folder: " + ec.message());
+    fs::path staging = output / (".mapdiff-partial-" + std::to_string(::getpid()));
+    fs::remove_all(staging, ec);
+    fs::create_directories(staging / "scans", ec);
+    if (ec) throw Failure(output.string() + ": cannot create files there: " + ec.message());
+    return staging;
+}
+
+void publish(const fs::path& staging, const fs::path& output) {
+    std::error_code ec;
+    fs::create_directories(output / "scans", ec);
+    std::vector<fs::path> files;  // listed first: renaming while iterating is unspecified
+    for (const auto& e : fs::recursive_directory_iterator(staging))
+        if (e.is_regular_file()) files.push_back(e.path());
+    for (const auto& f : files) {
+        const fs::path target = output / fs::relative(f, staging);
+        fs::rename(f, target, ec);
+        if (ec) throw Failure(target.string() + ": " + ec.message());
+    }
+    fs::remove_all(staging, ec);
+}
+
+struct Staging {  // removes the staging folder (and OUTPUT if it made it) when a run fails
+    fs::path path;
+    fs::path created;  // OUTPUT, when it did not exist before
+    ~Staging() {
+        std::error_code ec;
+        if (!path.empty()) fs::remove_all(path, ec);
+        if (!path.empty() && !created.empty()) fs::remove(created, ec);  // only if empty
+    }
+};
+
+int run_sequence(const SequenceOptions& o) {
+    Progress progress;
+    auto detector = make_detector(o.method, collect_settings(o.sets, o.config));
+    if (!detector) throw Failure(detector.error().message);
+    progress.stage("reading " + o.reference);
+    const PointCloud reference = load_cloud(o.reference);
+    if (std::string p = check_input(reference); !p.empty()) throw Failure(o.reference + ": " + p);
+    const std::vector<fs::path> scans = list_scans(o.scans);
+    auto poses = io::read_trajectory(o.poses);
+    if (!poses) throw Failure(poses.error().message);
+    if (poses->size() != scans.size())
+        throw Failure(o.poses + ": " + std::to_string(poses->size()) + " poses for " +
+                      std::to_string(scans.size()) + " scans in " + o.scans);
+    validate_scans(scans, progress);
+
+    RunContext ctx = progress.context(o.threads);
+    progress.stage("building the " + o.method + " model");
+    Stopwatch build_clock;
+    ChangeMap map(**detector, reference);
+    // The voting path runs ndt-class's stages itself, on the NDT map of the same config.
+    std::shared_ptr<const Model> model;
+    std::optional<ndt_class::Model> class_model;
+    if (map.voting()) {
+        auto built = ndt_class::build(reference, map.config(), ctx);
+        if (!built) throw Failure(o.reference + ": " + built.error().message);
+        class_model = std::move(built).value();
+    } else {
+        auto built = (*detector)->build(reference, ctx);
+        if (!built) throw Failure(o.reference + ": " + built.error().message);
+        model = *built;
+    }
+    const double build_ms = build_clock.ms();
+
+    std::error_code ec;
+    const bool existed = fs::exists(o.output, ec);
+    Staging staging{make_staging(o.output), existed ? fs::path() : fs::path(o.output)};
+    nlohmann::json per_scan = nlohmann::json::array();
+    std::size_t total_points = 0, total_changed = 0;
+    Stopwatch run_clock;
+    for (std::size_t i = 0; i < scans.size(); ++i) {
+        progress.stage("scan " + std::to_string(i + 1) + " of " + std::to_string(scans.size()));
+        const PointCloud scan = load_cloud(scans[i]);
+        const PointCloud aligned = transform_to_origin(scan, (*poses)[i].pose, reference.origin);
+        auto result = detect_one(**detector, model.get(), class_model ? &*class_model : nullptr,
+                                 map, aligned, ctx);
+        if (!result) throw Failure(scans[i].string() + ": " + result.error().message);
+        if (std::string p = check_result(*result, reference.size(), scan.size()); !p.empty())
+            throw Failure(o.method + " broke its contract: " + p);
+        if (!map.voting()) map.add_points(aligned, *result, static_cast<std::uint32_t>(i));
+        const std::string name = "scans/" + scan_name(i, scans[i]);
+        save_cloud(staging.path / name, annotate_scan(scan, *result));
+        per_scan.push_back(scan_json(scans[i], name, scan, *result));
+        total_points += scan.size();
+        total_changed += result->scan_changed_count();
+    }
+    const PointCloud change_map = map.cloud();
+    save_cloud(staging.path / "change_map.ply", change_map);
+    std::size_t map_changed = 0;
+    for (std::uint8_t c : change_map.field("change")->as<std::uint8_t>()) map_changed += c;
+
+    nlohmann::json summary{
+        {"method", o.method},
+        {"parameters", parameters_json((*detector)->parameters())},
+        {"reference_file", o.reference},
+        {"reference_points", reference.size()},
+        {"poses_file", o.poses},
+        {"scans", per_scan},
+        {"change_map",
+         {{"file", "change_map.ply"},
+          {"entries", change_map.size()},
+          {"entries_are", map.voting() ? "voxel centres (votes)" : "changed scan points"},
+          {"changed", map_changed}}},
+        {"totals",
+         {{"scans", scans.size()},
+          {"points", total_points},
+          {"changed", total_changed},
+          {"timings_ms", {{"build", build_ms}, {"scans", run_clock.ms()}}}}}};
+    save_text(staging.path / "summary.json", summary.dump(2) + "\n");
+    publish(staging.path, o.output);
+    staging.path.clear();
+    std::fprintf(stderr, "%s: %zu scans, %zu of %zu points new; change map %zu of %zu %s\n",
+                 o.method.c_str(), scans.size(), total_changed, total_points, map_changed,
+                 change_map.size(), map.voting() ? "voxels changed" : "points");
+    return 0;
+}
+
+}  // namespace
+
+std::function<int()> add_sequence(CLI::App& app) {
+    auto o = std::make_shared<SequenceOptions>();
+    CLI::App* cmd = app.add_subcommand(
+        "sequence", "detect changes over a posed scan sequence and accumulate a change map");
+    cmd->add_option("--method", o->method, "method name (see `mapdiff methods`)")->required();
+    cmd->add_option("--reference", o->reference, "reference cloud (world frame)")->required();
+    cmd->add_option("--scans", o->scans,
+                    "folder of scans (sorted by name) or a text file listing one path per line")
+        ->required();
+    cmd->add_option("--poses", o->poses,
+                    "one scan -> world pose per scan: TUM (t x y z qx qy qz qw) or KITTI (3x4)")
+        ->required();
+    cmd->add_option("--output", o->output,
+                    "folder: scans/NNNNNN.<ext>, change_map.ply, summary.json")
+        ->required();
+    cmd->add_option("--set", o->sets, "method parameter key=value (repeatable)");
+    cmd->add_option("--config", o->config, "JSON file of method parameters");
+    cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
+        ->check(CLI::Range(0, 1024));
+    return [o] { return run_sequence(*o); };
+}
+
+}  // namespace mapdiff::cli

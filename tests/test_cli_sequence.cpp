@@ -1,0 +1,194 @@
+// `mapdiff sequence` on the built binary: scans given in their own frames with TUM poses, the
+// per-scan outputs in order, the change map (points for c2c, votes for ndt-class), and bad input
+// (pose count, unreadable scan) giving one error line and no output at all.
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "mapdiff/io/cloud_io.hpp"
+
+namespace fs = std::filesystem;
+using namespace mapdiff;
+
+namespace {
+
+// A 3 m x 3 m floor every 2 cm, plus (in the scans) a 0.4 m cube's top and sides at (1.5, 1.5).
+PointCloud floor_with(bool cube) {
+    PointCloud c;
+    for (int i = 0; i < 150; ++i)
+        for (int j = 0; j < 150; ++j) c.points.emplace_back(0.02f * i, 0.02f * j, 0.0f);
+    if (cube)
+        for (int i = 0; i < 20; ++i)
+            for (int j = 0; j < 20; ++j) {
+                const float a = 1.3f + 0.02f * i, b = 1.3f + 0.02f * j, h = 0.02f * j;
+                c.points.emplace_back(a, b, 0.4f);  // top
+                c.points.emplace_back(a, 1.3f, h);  // side y = 1.3
+                c.points.emplace_back(1.3f, a, h);  // side x = 1.3
+            }
+    c.width = static_cast<std::uint32_t>(c.points.size());
+    return c;
+}
+
+PointCloud shifted(PointCloud c, const Eigen::Vector3f& by) {
+    for (auto& p : c.points) p += by;
+    return c;
+}
+
+class Sequence : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        dir_ = fs::temp_directory_path() /
+               std::string("mapdiff_seq_")
+                   .append(::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(dir_);
+        fs::create_directories(dir_ / "scans");
+        ASSERT_TRUE(io::write_cloud(dir_ / "ref.ply", floor_with(false)).ok());
+        // Scan k is stored in a sensor frame 1 m * k along x: its pose adds that back.
+        for (int k = 0; k < 3; ++k) {
+            const PointCloud s = shifted(floor_with(true), {-1.0f * k, 0, 0});
+            ASSERT_TRUE(
+                io::write_cloud(
+                    dir_ / "scans" / std::string("s").append(std::to_string(k)).append(".ply"), s)
+                    .ok());
+        }
+        std::ofstream(dir_ / "poses.txt") << "# t x y z qx qy qz qw\n"
+                                             "0.0 0 0 0 0 0 0 1\n0.1 1 0 0 0 0 0 1\n"
+                                             "0.2 2 0 0 0 0 0 1\n";
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+
+    int run(const std::string& args, std::string* err = nullptr) {
+        const fs::path e = dir_ / "stderr.txt";
+        const std::string cmd = std::string(MAPDIFF_CLI) + " " + args + " 2>" + e.string();
+        const int status = std::system(cmd.c_str());
+        if (err) {
+            std::ifstream in(e);
+            std::stringstream s;
+            s << in.rdbuf();
+            *err = s.str();
+        }
+        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    }
+    std::string args(const std::string& method) const {
+        return "sequence --method " + method + " --reference " + (dir_ / "ref.ply").string() +
+               " --scans " + (dir_ / "scans").string() + " --poses " +
+               (dir_ / "poses.txt").string() + " --output " + (dir_ / "out").string();
+    }
+    nlohmann::json summary() const {
+        std::ifstream in(dir_ / "out" / "summary.json");
+        return nlohmann::json::parse(in);
+    }
+    fs::path dir_;
+};
+
+constexpr std::size_t kCube = 3 * 20 * 20;
+constexpr std::size_t kFloor = 150 * 150;
+
+}  // namespace
+
+TEST_F(Sequence, C2CWritesEachScanAndTheUnionOfChangedPoints) {
+    ASSERT_EQ(run(args("c2c") + " --set threshold_m=0.05"), 0);
+    const nlohmann::json s = summary();
+    ASSERT_EQ(s["scans"].size(), 3u);
+    for (int k = 0; k < 3; ++k) {
+        char name[32];
+        std::snprintf(name, sizeof name, "%06d.ply", k);
+        auto out = io::read_cloud(dir_ / "out" / "scans" / name);
+        ASSERT_TRUE(out.ok()) << out.error().message;
+        ASSERT_EQ(out->size(), kFloor + kCube);
+        // The cube (points from kFloor on, above 5 cm) is new, the floor is not: poses applied.
+        const Field* change = out->field("change");
+        std::size_t floor_new = 0, cube_new = 0;
+        for (std::size_t i = 0; i < out->size(); ++i)
+            (i < kFloor ? floor_new : cube_new) += static_cast<std::size_t>(change->get(i));
+        EXPECT_EQ(floor_new, 0u) << name;
+        EXPECT_GT(cube_new, kCube * 8 / 10) << name;
+        EXPECT_EQ(s["scans"][k]["changed"].get<std::size_t>(), cube_new);
+    }
+    auto map = io::read_cloud(dir_ / "out" / "change_map.ply");
+    ASSERT_TRUE(map.ok());
+    EXPECT_EQ(map->size(), s["totals"]["changed"].get<std::size_t>());
+    for (const auto& p : map->points) EXPECT_NEAR(p.x(), 1.5, 0.25);  // all in the reference frame
+    EXPECT_FALSE(fs::exists(dir_ / "out" / "scans" / "000003.ply"));
+}
+
+TEST_F(Sequence, NdtClassVotesAcrossScans) {
+    ASSERT_EQ(run(args("ndt-class")), 0);
+    const nlohmann::json s = summary();
+    EXPECT_EQ(s["change_map"]["entries_are"], "voxel centres (votes)");
+    auto map = io::read_cloud(dir_ / "out" / "change_map.ply");
+    ASSERT_TRUE(map.ok());
+    ASSERT_NE(map->field("votes_new"), nullptr);
+    // Three sightings of the cube: its voxels pass vote_threshold 2, and only near the cube.
+    std::size_t changed = 0;
+    for (std::size_t i = 0; i < map->size(); ++i)
+        if (map->field("change")->get(i) > 0) {
+            ++changed;
+            EXPECT_NEAR(map->points[i].x(), 1.5, 0.6);
+            EXPECT_NEAR(map->points[i].y(), 1.5, 0.6);
+        }
+    EXPECT_GT(changed, 0u);
+    EXPECT_EQ(s["change_map"]["changed"].get<std::size_t>(), changed);
+    // The first scan alone has one vote per voxel: below the threshold, nothing reported yet.
+    EXPECT_EQ(s["scans"][0]["changed"].get<std::size_t>(), 0u);
+    EXPECT_GT(s["scans"][2]["changed"].get<std::size_t>(), 0u);
+}
+
+TEST_F(Sequence, PoseCountMismatchWritesNothing) {
+    std::ofstream(dir_ / "poses.txt") << "0 0 0 0 0 0 0 1\n";
+    std::string err;
+    EXPECT_EQ(run(args("c2c"), &err), 1);
+    EXPECT_NE(err.find("1 poses for 3 scans"), std::string::npos) << err;
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1);
+    EXPECT_FALSE(fs::exists(dir_ / "out"));
+}
+
+TEST_F(Sequence, BadScanInListWritesNothing) {
+    std::ofstream(dir_ / "bad.ply") << "ply\nformat ascii 1.0\nelement vertex 5\n";
+    std::ofstream(dir_ / "list.txt") << "scans/s0.ply\n# comment\nscans/s1.ply\nbad.ply\n";
+    std::string a = args("c2c");
+    a.replace(a.find((dir_ / "scans").string() + " "), (dir_ / "scans").string().size(),
+              (dir_ / "list.txt").string());
+    std::string err;
+    EXPECT_EQ(run(a, &err), 1);
+    EXPECT_NE(err.find("bad.ply"), std::string::npos) << err;
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1);
+    EXPECT_FALSE(fs::exists(dir_ / "out"));
+}
+
+// detect --save-model / --model: the same verdicts from the saved model as from the reference,
+// and one error line with no output for what a model file cannot serve.
+TEST_F(Sequence, DetectWithSavedModelMatchesReference) {
+    const std::string ref = (dir_ / "ref.ply").string(), scan = (dir_ / "scans/s0.ply").string();
+    const std::string model = (dir_ / "m.ndt").string();
+    const std::string base = "detect --method ndt-sdp --scan " + scan;
+    ASSERT_EQ(run(base + " --reference " + ref + " --save-model " + model + " --output " +
+                  (dir_ / "a.ply").string()),
+              0);
+    ASSERT_EQ(run(base + " --model " + model + " --output " + (dir_ / "b.ply").string()), 0);
+    auto a = io::read_cloud(dir_ / "a.ply"), b = io::read_cloud(dir_ / "b.ply");
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->field("change")->bytes, b->field("change")->bytes);
+    EXPECT_EQ(a->field("score")->bytes, b->field("score")->bytes);
+    EXPECT_GT(a->field("change")->as<std::uint8_t>()[kFloor], 0);  // a cube point is new
+
+    std::string err;
+    const auto fails = [&](const std::string& args, const std::string& says) {
+        EXPECT_EQ(run(args + " --output " + (dir_ / "c.ply").string(), &err), 1) << args;
+        EXPECT_NE(err.find(says), std::string::npos) << err;
+        EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+        EXPECT_FALSE(fs::exists(dir_ / "c.ply"));
+    };
+    fails(base + " --model " + model + " --removed " + (dir_ / "r.ply").string(),
+          "--removed needs the reference points");
+    fails(base + " --model " + model + " --set voxel_size_m=0.1", "model built with");
+    fails("detect --method c2c --scan " + scan + " --reference " + ref + " --save-model " + model +
+              "2",
+          "method c2c has no model files");
+    fails(base + " --model " + (dir_ / "absent.ndt").string(), "absent.ndt");
+}
