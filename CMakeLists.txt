@@ -59,7 +59,10 @@ target_link_libraries(mapdiff_io PRIVATE ${LZF_LIBRARY})
 mapdiff_layer(eval DEPS mapdiff::core)
 mapdiff_layer(methods DEPS mapdiff::core)
 mapdiff_layer(align DEPS mapdiff::core)
+# The simulator ray-casts with Embree 3 (Debian libembree-dev); only mapdiff_sim sees it.
+find_package(embree 3 REQUIRED)
 mapdiff_layer(sim DEPS mapdiff::core)
+target_link_libraries(mapdiff_sim PRIVATE embree)
 
 add_executable(mapdiff apps/mapdiff.cpp)
 file(GLOB app_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/cli/*.cpp)

@@ -11,6 +11,7 @@ std::function<int()> add_eval(CLI::App& app);
 std::function<int()> add_info(CLI::App& app);
 std::function<int()> add_methods(CLI::App& app);
 std::function<int()> add_demo(CLI::App& app);
+std::function<int()> add_simulate(CLI::App& app);
 std::function<int()> add_align(CLI::App& app);
 
 }  // namespace mapdiff::cli

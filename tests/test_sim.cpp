@@ -1,0 +1,472 @@
+// The simulator against closed forms: ray casts against analytic intersections, noise statistics
+// against the configured model (5-sigma bounds from the sampling distributions), labels on a
+// hand-checked scene, determinism, and the scenarios' truth.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numeric>
+#include <set>
+
+#include "mapdiff/core/transform.hpp"
+#include "mapdiff/sim/random.hpp"
+#include "mapdiff/sim/raycast.hpp"
+#include "mapdiff/sim/scenario.hpp"
+#include "mapdiff/sim/scene.hpp"
+#include "mapdiff/sim/sensors.hpp"
+
+using namespace mapdiff;
+using namespace mapdiff::sim;
+
+namespace {
+
+RayCaster caster_of(std::vector<Body> bodies) {
+    Scene scene;
+    for (auto& b : bodies) scene.add(std::move(b));
+    auto c = RayCaster::create(scene, 1);
+    EXPECT_TRUE(c.ok());
+    return std::move(c).value();
+}
+
+Body body(std::int32_t id, TriangleMesh mesh) {
+    Body b;
+    b.object_id = id;
+    b.mesh = std::move(mesh);
+    return b;
+}
+
+Eigen::Vector3f random_unit(Rng& rng) {
+    Eigen::Vector3f v(static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
+                      static_cast<float>(rng.normal()));
+    return v.normalized();
+}
+
+// Slab intersection of a ray with an axis-aligned box: entry distance, or -1 on a miss.
+double ray_box(const Eigen::Vector3d& o,
+               const Eigen::Vector3d& d,
+               const Eigen::Vector3d& lo,
+               const Eigen::Vector3d& hi) {
+    double t0 = 0, t1 = 1e30;
+    for (int k = 0; k < 3; ++k) {
+        double a = (lo[k] - o[k]) / d[k], b = (hi[k] - o[k]) / d[k];
+        if (a > b) std::swap(a, b);
+        t0 = std::max(t0, a);
+        t1 = std::min(t1, b);
+    }
+    return t0 <= t1 ? t0 : -1;
+}
+
+struct Stats {
+    double mean = 0, std = 0;
+    std::size_t n = 0;
+};
+Stats stats(const std::vector<double>& v) {
+    Stats s;
+    s.n = v.size();
+    s.mean = std::accumulate(v.begin(), v.end(), 0.0) / s.n;
+    double ss = 0;
+    for (double x : v) ss += (x - s.mean) * (x - s.mean);
+    s.std = std::sqrt(ss / (s.n - 1));
+    return s;
+}
+
+// Mean and standard deviation of n normal samples agree with (mu, sigma): the sample mean has
+// standard error sigma / sqrt(n), the sample std about sigma / sqrt(2 (n - 1)); 5 of each.
+void expect_normal(const Stats& s, double mu, double sigma) {
+    EXPECT_NEAR(s.mean, mu, 5 * sigma / std::sqrt(static_cast<double>(s.n)));
+    EXPECT_NEAR(s.std, sigma, 5 * sigma / std::sqrt(2.0 * (s.n - 1)));
+}
+
+// A sensor with `n` rays all along `dir` (an n x 1 row), noise as given.
+Sensor beam_sensor(std::size_t n, const Eigen::Vector3f& dir, RangeNoiseConfig noise) {
+    Sensor s;
+    s.name = "test";
+    s.directions.assign(n, dir.normalized());
+    s.width = static_cast<std::uint32_t>(n);
+    s.height = 1;
+    s.noise = noise;
+    return s;
+}
+
+RangeNoiseConfig noiseless() {
+    RangeNoiseConfig n;
+    n.min_range_m = 0.0;
+    n.max_range_m = 1000.0;
+    n.sigma_m = 0.0;
+    return n;
+}
+
+}  // namespace
+
+TEST(Raycast, PlaneMatchesTheAnalyticDistance) {
+    const RayCaster c = caster_of({body(0, quad_mesh({-100, -100, 0}, {200, 0, 0}, {0, 200, 0}))});
+    Rng rng(7);
+    for (int i = 0; i < 2000; ++i) {
+        const Eigen::Vector3f o(static_cast<float>(rng.uniform(-5, 5)),
+                                static_cast<float>(rng.uniform(-5, 5)),
+                                static_cast<float>(rng.uniform(0.5, 10)));
+        Eigen::Vector3f d = random_unit(rng);
+        const Hit h = c.cast(o, d);
+        if (d.z() >= 0 || o.z() / -d.z() > 50) {
+            if (d.z() >= 0) {
+                EXPECT_FALSE(h.hit());
+            }
+            continue;
+        }
+        ASSERT_TRUE(h.hit());
+        EXPECT_NEAR(h.range_m, o.z() / -d.z(), 1e-5 * (o.z() / -d.z()) + 1e-5);
+        EXPECT_NEAR(h.normal.z(), 1.0f, 1e-5);
+    }
+}
+
+TEST(Raycast, SphereMatchesTheAnalyticIntersection) {
+    Body b;
+    b.object_id = 4;
+    const Eigen::Vector3d centre(1, 2, 3);
+    const double radius = 0.75;
+    b.spheres.push_back({centre.cast<float>(), static_cast<float>(radius)});
+    const RayCaster c = caster_of({b});
+    Rng rng(8);
+    int hits = 0;
+    for (int i = 0; i < 5000; ++i) {
+        const Eigen::Vector3d o = centre + 3.0 * random_unit(rng).cast<double>();
+        // Aim near the centre so about half the rays hit.
+        const Eigen::Vector3d d = (centre + 1.0 * random_unit(rng).cast<double>() - o).normalized();
+        const double bq = d.dot(o - centre), cq = (o - centre).squaredNorm() - radius * radius;
+        const double disc = bq * bq - cq;
+        const Hit h = c.cast(o.cast<float>(), d.cast<float>());
+        if (disc < 1e-4) {  // clear misses (grazing rays excluded: float rounding decides them)
+            if (disc < -1e-4) {
+                EXPECT_FALSE(h.hit());
+            }
+            continue;
+        }
+        ASSERT_TRUE(h.hit());
+        ++hits;
+        EXPECT_EQ(h.object_id, 4);
+        EXPECT_NEAR(h.range_m, -bq - std::sqrt(disc), 1e-4);
+        const Eigen::Vector3d p = o + h.range_m * d;
+        EXPECT_NEAR(((p - centre) / radius).dot(h.normal.cast<double>()), 1.0, 1e-3);
+    }
+    EXPECT_GT(hits, 1000);
+}
+
+TEST(Raycast, BoxMatchesTheSlabMethodAndNamesTheObject) {
+    const Eigen::Vector3d lo(-0.5, -0.2, 0.0), hi(0.3, 0.6, 0.4);
+    const RayCaster c = caster_of({body(9, box_mesh(lo.cast<float>(), hi.cast<float>()))});
+    Rng rng(9);
+    int hits = 0;
+    for (int i = 0; i < 5000; ++i) {
+        const Eigen::Vector3d o = 2.5 * random_unit(rng).cast<double>();
+        const Eigen::Vector3d d = (0.6 * random_unit(rng).cast<double>() - o).normalized();
+        const double t = ray_box(o, d, lo, hi);
+        const Hit h = c.cast(o.cast<float>(), d.cast<float>());
+        if (t < 0) {
+            // A miss by more than float rounding must not hit.
+            if (ray_box(o, d, lo - Eigen::Vector3d::Constant(1e-4),
+                        hi + Eigen::Vector3d::Constant(1e-4)) < 0) {
+                EXPECT_FALSE(h.hit());
+            }
+            continue;
+        }
+        if (ray_box(o, d, lo + Eigen::Vector3d::Constant(1e-4),
+                    hi - Eigen::Vector3d::Constant(1e-4)) < 0)
+            continue;  // grazing an edge
+        ASSERT_TRUE(h.hit());
+        ++hits;
+        EXPECT_EQ(h.object_id, 9);
+        EXPECT_NEAR(h.range_m, t, 1e-5);
+    }
+    EXPECT_GT(hits, 1000);
+}
+
+TEST(Raycast, CylinderFacetsStayWithinTheirSagitta) {
+    const float r = 0.5f;
+    const int segments = 64;
+    const RayCaster c =
+        caster_of({body(1, cylinder_mesh({0, 0, -1}, {0, 0, 2}, r, segments, true))});
+    const double sagitta = r * (1 - std::cos(M_PI / segments));
+    for (int i = 0; i < 360; ++i) {
+        const double a = i * M_PI / 180.0;
+        const Eigen::Vector3f o(static_cast<float>(3 * std::cos(a)),
+                                static_cast<float>(3 * std::sin(a)), 0.1f);
+        const Hit h = c.cast(o, -Eigen::Vector3f(o.x(), o.y(), 0).normalized());
+        ASSERT_TRUE(h.hit());
+        EXPECT_LE(h.range_m, 3 - r + sagitta + 1e-5);
+        EXPECT_GE(h.range_m, 3 - r - 1e-5);
+    }
+}
+
+TEST(Scene, PlyMeshWithQuadsIsFannedIntoTriangles) {
+    const std::string ascii =
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+        "0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n";
+    auto m = parse_ply_mesh(ascii, "quad.ply");
+    ASSERT_TRUE(m.ok()) << m.error().message;
+    EXPECT_EQ(m->vertices.size(), 4u);
+    ASSERT_EQ(m->triangles.size(), 2u);
+    EXPECT_EQ(m->triangles[1], Eigen::Vector3i(0, 2, 3));
+    // The same as binary little endian.
+    std::string bin =
+        "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+        "property float y\nproperty float z\nelement face 1\n"
+        "property list uchar uint vertex_indices\nend_header\n";
+    const float v[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    bin.append(reinterpret_cast<const char*>(v), sizeof v);
+    bin.push_back(3);
+    const std::uint32_t f[3] = {0, 1, 2};
+    bin.append(reinterpret_cast<const char*>(f), sizeof f);
+    auto b = parse_ply_mesh(bin, "tri.ply");
+    ASSERT_TRUE(b.ok()) << b.error().message;
+    EXPECT_EQ(b->triangles.size(), 1u);
+    EXPECT_EQ(b->vertices[1], Eigen::Vector3f(1, 0, 0));
+    EXPECT_FALSE(parse_ply_mesh(bin.substr(0, bin.size() - 2), "cut.ply").ok());
+    EXPECT_FALSE(
+        parse_ply_mesh("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
+                       "property float y\nproperty float z\nelement face 1\n"
+                       "property list uchar int vertex_indices\nend_header\n0 0 0\n3 0 1 2\n",
+                       "bad.ply")
+            .ok());
+}
+
+TEST(Noise, RangeNoiseHasTheConfiguredMeanAndSigma) {
+    const RayCaster c = caster_of({body(0, quad_mesh({10, -50, -50}, {0, 100, 0}, {0, 0, 100}))});
+    RangeNoiseConfig n = noiseless();
+    n.sigma_m = 0.01;
+    const PointCloud cloud =
+        simulate_scan(c, beam_sensor(20000, {1, 0, 0}, n), Eigen::Isometry3d::Identity(), 42, 2);
+    ASSERT_EQ(cloud.size(), 20000u);
+    std::vector<double> r;
+    for (const auto& p : cloud.points) r.push_back(p.norm());
+    expect_normal(stats(r), 10.0, 0.01);
+}
+
+TEST(Noise, DepthCameraNoiseGrowsWithTheSquareOfDepth) {
+    // A wall 3 m ahead of the camera (optical z): every pixel has depth 3, so z has sigma
+    // sigma_m + sigma_per_m2 * 9 at every pixel, however far off-axis.
+    const RayCaster c = caster_of({body(0, quad_mesh({-50, -50, 3}, {100, 0, 0}, {0, 100, 0}))});
+    DepthCameraConfig cfg;
+    cfg.noise.dropout_probability = 0;
+    cfg.noise.edge_jump_m = 0;
+    const Sensor s = make_depth_camera(cfg);
+    const PointCloud cloud = simulate_scan(c, s, Eigen::Isometry3d::Identity(), 5, 2);
+    ASSERT_EQ(cloud.width, 512u);
+    ASSERT_EQ(cloud.height, 424u);
+    std::vector<double> z;
+    for (const auto& p : cloud.points) {
+        ASSERT_TRUE(is_finite(p));
+        z.push_back(p.z());
+    }
+    expect_normal(stats(z), 3.0, cfg.noise.sigma_m + cfg.noise.sigma_per_m2 * 9.0);
+}
+
+TEST(Noise, StereoDepthSigmaIsZSquaredOverFocalTimesBaseline) {
+    const RayCaster c = caster_of({body(0, quad_mesh({-50, -50, 6}, {100, 0, 0}, {0, 100, 0}))});
+    StereoCameraConfig cfg;
+    cfg.dropout_probability = 0;
+    cfg.edge_jump_m = 0;
+    const Sensor s = make_stereo_camera(cfg);
+    const PointCloud cloud = simulate_scan(c, s, Eigen::Isometry3d::Identity(), 6, 2);
+    std::vector<double> z;
+    for (const auto& p : cloud.points)
+        if (is_finite(p)) z.push_back(p.z());
+    ASSERT_GT(z.size(), cloud.size() * 9 / 10);
+    const double sigma = 36.0 * cfg.disparity_sigma_px / (stereo_focal_px(cfg) * cfg.baseline_m);
+    expect_normal(stats(z), 6.0, sigma);
+}
+
+TEST(Noise, DropoutsFollowTheConfiguredProbability) {
+    const RayCaster c = caster_of({body(0, quad_mesh({5, -50, -50}, {0, 100, 0}, {0, 0, 100}))});
+    RangeNoiseConfig n = noiseless();
+    n.dropout_probability = 0.2;
+    const std::size_t N = 50000;
+    const PointCloud cloud =
+        simulate_scan(c, beam_sensor(N, {1, 0, 0}, n), Eigen::Isometry3d::Identity(), 3, 2);
+    const double lost = 1.0 - static_cast<double>(cloud.size()) / N;
+    EXPECT_NEAR(lost, 0.2, 5 * std::sqrt(0.2 * 0.8 / N));
+}
+
+TEST(Noise, GrazingAndOutOfRangeReturnsAreLost) {
+    const RayCaster c = caster_of({body(0, quad_mesh({-100, -100, 0}, {200, 0, 0}, {0, 200, 0}))});
+    RangeNoiseConfig n = noiseless();
+    n.max_incidence_deg = 80;
+    n.max_range_m = 20;
+    // From 1 m up, a ray 5 deg below horizontal meets the floor at 85 deg incidence: lost; one
+    // 20 deg below at 70 deg: kept (range 2.92 m); one 2.5 deg below reaches 22.9 m: lost.
+    const Eigen::Isometry3d pose(Eigen::Translation3d(0, 0, 1));
+    auto one = [&](double below_deg) {
+        const double a = below_deg * M_PI / 180;
+        return simulate_scan(c, beam_sensor(1, Eigen::Vector3f(std::cos(a), 0, -std::sin(a)), n),
+                             pose, 1, 1)
+            .size();
+    };
+    EXPECT_EQ(one(5), 0u);
+    EXPECT_EQ(one(20), 1u);
+    n.max_incidence_deg = 90;
+    EXPECT_EQ(one(2.5), 0u);
+}
+
+TEST(Labels, ExactlyTheReturnsOnTheCubeAreLabelledWithIt) {
+    // A 40 cm cube 4 m in front of a wall at 8 m, scanned by a noise-free VLP-16 from 1 m up:
+    // a return is the cube's exactly when the ray's slab intersection with the cube exists.
+    const Eigen::Vector3d lo(3.8, -0.2, 0.8), hi(4.2, 0.2, 1.2);
+    const RayCaster c = caster_of({body(0, quad_mesh({8, -50, -10}, {0, 100, 0}, {0, 0, 20})),
+                                   body(5, box_mesh(lo.cast<float>(), hi.cast<float>()))});
+    SpinningLidarConfig cfg = spinning_lidar(LidarModel::Vlp16);
+    cfg.noise = noiseless();
+    const Sensor s = make_spinning_lidar(cfg);
+    const Eigen::Isometry3d pose(Eigen::Translation3d(0, 0, 1));
+    const PointCloud cloud = simulate_scan(c, s, pose, 1, 2);
+    const auto ids = cloud.field("object_id")->as<std::int32_t>();
+    std::size_t expected_on_cube = 0, on_cube = 0;
+    for (const auto& d : s.directions) {
+        const double t = ray_box({0, 0, 1}, d.cast<double>(), lo, hi);
+        expected_on_cube += t >= 0;
+    }
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+        const Eigen::Vector3d d = cloud.points[i].cast<double>().normalized();
+        const bool cube = ray_box({0, 0, 1}, d, lo, hi) >= 0;
+        EXPECT_EQ(ids[i] == 5, cube) << i;
+        on_cube += ids[i] == 5;
+    }
+    EXPECT_EQ(on_cube, expected_on_cube);
+    EXPECT_GT(on_cube, 50u);
+}
+
+TEST(Sensors, BeamTablesMatchTheDataSheets) {
+    auto vlp = beam_elevations_deg(LidarModel::Vlp16);
+    ASSERT_EQ(vlp.size(), 16u);
+    EXPECT_DOUBLE_EQ(vlp.front(), -15);
+    EXPECT_DOUBLE_EQ(vlp.back(), 15);
+    auto hdl32 = beam_elevations_deg(LidarModel::Hdl32e);
+    ASSERT_EQ(hdl32.size(), 32u);
+    EXPECT_NEAR(hdl32.back(), 10.67, 0.01);
+    auto hdl64 = beam_elevations_deg(LidarModel::Hdl64e);
+    ASSERT_EQ(hdl64.size(), 64u);
+    EXPECT_NEAR(*std::max_element(hdl64.begin(), hdl64.end()), 2.0, 1e-9);
+    EXPECT_NEAR(*std::min_element(hdl64.begin(), hdl64.end()), -24.83, 0.01);
+    auto os1 = beam_elevations_deg(LidarModel::Os1_128);
+    ASSERT_EQ(os1.size(), 128u);
+    EXPECT_NEAR(os1.front(), -22.5, 1e-9);
+    EXPECT_NEAR(os1.back(), 22.5, 1e-9);
+    const Sensor v = make_spinning_lidar(spinning_lidar(LidarModel::Vlp16));
+    EXPECT_EQ(v.width, 1808u);  // 0.2 deg at 600 rpm
+    EXPECT_EQ(v.height, 16u);
+    const Sensor utm = make_line_scanner(utm30lx());
+    EXPECT_EQ(utm.width, 1081u);  // 270 deg at 0.25
+    EXPECT_EQ(utm.height, 120u);  // 40 lines/s for 3 s
+    const Sensor lms = make_line_scanner(lms200());
+    EXPECT_EQ(lms.width, 361u);
+}
+
+TEST(Scenario, UnknownNamesAndParametersAreErrors) {
+    EXPECT_FALSE(simulate_scenario("moon", 1, {}, {}).ok());
+    auto bad = simulate_scenario("hall", 1, {{"no_such_key", "1"}}, {});
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.error().message.find("no_such_key"), std::string::npos);
+    EXPECT_FALSE(simulate_scenario("hall", 1, {{"speed_m_s", "fast"}}, {}).ok());
+    EXPECT_FALSE(simulate_scenario("office", 1, {{"sensor", "sonar"}}, {}).ok());
+}
+
+TEST(Scenario, HallTruthIsConsistentWithTheObjects) {
+    const ScenarioSettings small{{"tls_step_deg", "1.0"}, {"frames", "6"}, {"speed_m_s", "4"}};
+    auto sim = simulate_scenario("hall", 11, small, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    ASSERT_EQ(sim->objects.size(), 8u);
+    std::multiset<float> sizes;
+    for (const auto& o : sim->objects) {
+        sizes.insert(o.size_m.x());
+        EXPECT_EQ(o.kind, ChangeKind::Appeared);
+        EXPECT_FALSE(o.reference_box.valid());
+        EXPECT_NEAR(o.current_box.min.z(), 0.0f, 1e-6);
+    }
+    EXPECT_EQ(sizes.count(0.1f), 2u);
+    EXPECT_EQ(sizes.count(0.4f), 2u);
+    EXPECT_EQ(sim->stations.size(), 8u);
+    // Nothing was removed: no reference point is changed, all are static structure.
+    for (std::uint8_t c : change_labels(sim->reference)) ASSERT_EQ(c, 0);
+    ASSERT_EQ(sim->scans.size(), 6u);
+    std::size_t changed = 0;
+    for (const auto& scan : sim->scans) {
+        EXPECT_EQ(scan.cloud.width, 512u);
+        EXPECT_EQ(scan.cloud.height, 424u);
+        const auto ids = scan.cloud.field("object_id")->as<std::int32_t>();
+        const auto change = change_labels(scan.cloud);
+        for (std::size_t i = 0; i < scan.cloud.size(); ++i) {
+            ASSERT_EQ(change[i], ids[i] > 0 ? 1 : 0);
+            if (ids[i] <= 0) continue;
+            ++changed;
+            // A changed point lies on its cube's ray: its own ray or a neighbouring pixel's (a
+            // flying pixel between the cube and what is behind it) met the cube, so the ray
+            // through it passes within a pixel (under 2 cm at 4.5 m) of the cube's box.
+            const Eigen::Vector3d o = scan.true_pose.translation();
+            const Eigen::Vector3d d =
+                (scan.true_pose.linear() * scan.cloud.points[i].cast<double>()).normalized();
+            const Box3& b = sim->objects[static_cast<std::size_t>(ids[i] - 1)].current_box;
+            const Eigen::Vector3d grow = Eigen::Vector3d::Constant(0.02);
+            EXPECT_GE(ray_box(o, d, b.min.cast<double>() - grow, b.max.cast<double>() + grow), 0);
+        }
+    }
+    EXPECT_GT(changed, 0u);
+    // The estimated poses differ from the truth by about the configured 7 cm per axis.
+    double sq = 0;
+    for (const auto& s : sim->scans)
+        sq += (s.estimated_pose.translation() - s.true_pose.translation()).squaredNorm();
+    EXPECT_LT(std::sqrt(sq / sim->scans.size()), 0.5);
+    EXPECT_GT(sq, 0.0);
+}
+
+TEST(Scenario, DeterministicForASeedAndIndependentOfThreads) {
+    const ScenarioSettings small{{"sweep_period_s", "0.5"}};
+    RunContext one, two;
+    one.threads = 1;
+    two.threads = 2;
+    auto a = simulate_scenario("office", 5, small, one);
+    auto b = simulate_scenario("office", 5, small, two);
+    auto c = simulate_scenario("office", 6, small, one);
+    ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+    EXPECT_EQ(a->reference.points, b->reference.points);
+    ASSERT_EQ(a->scans.size(), 3u);
+    for (std::size_t i = 0; i < 3; ++i) {
+        EXPECT_EQ(a->scans[i].cloud.points, b->scans[i].cloud.points);
+        EXPECT_TRUE(a->scans[i].estimated_pose.isApprox(b->scans[i].estimated_pose));
+        // Each novelty is in its own scan and only there.
+        EXPECT_EQ(a->objects[i].scans, std::vector<int>{static_cast<int>(i)});
+        std::set<std::int32_t> ids;
+        for (std::int32_t id : a->scans[i].cloud.field("object_id")->as<std::int32_t>())
+            ids.insert(id);
+        EXPECT_TRUE(ids.count(static_cast<std::int32_t>(i + 1)))
+            << "novelty " << i + 1 << " not seen";
+        for (std::int32_t id : ids) EXPECT_TRUE(id == 0 || id == static_cast<std::int32_t>(i + 1));
+    }
+    EXPECT_NE(a->reference.points, c->reference.points);
+}
+
+TEST(Scenario, RoadHasFourBoxesSeenByTheStereoCamera) {
+    auto sim = simulate_scenario("road", 2, {{"tls_step_deg", "1.5"}, {"frames", "40"}}, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    ASSERT_EQ(sim->objects.size(), 4u);
+    EXPECT_EQ(sim->objects[2].size_m, Eigen::Vector3f(0.8f, 0.15f, 0.6f));
+    std::set<std::int32_t> seen;
+    for (const auto& s : sim->scans)
+        for (std::int32_t id : s.cloud.field("object_id")->as<std::int32_t>())
+            if (id > 0) seen.insert(id);
+    EXPECT_EQ(seen.size(), 4u);
+}
+
+TEST(Truth, VoxelsAreChangedWhenAnyChangedPointFallsInThem) {
+    PointCloud cloud;
+    cloud.points = {
+        {0.05f, 0.05f, 0.05f}, {0.15f, 0.05f, 0.05f}, {0.18f, 0.02f, 0.01f}, {-0.05f, 0.0f, 0.0f}};
+    cloud.width = 4;
+    const std::vector<std::uint8_t> change{0, 1, 0, 0};
+    const auto v = truth_voxels(cloud, change, 0.1);
+    ASSERT_EQ(v.size(), 3u);
+    const VoxelTruth* a = v.find({1, 0, 0});
+    ASSERT_NE(a, nullptr);
+    EXPECT_EQ(a->points, 2u);
+    EXPECT_TRUE(a->changed());
+    EXPECT_FALSE(v.find({0, 0, 0})->changed());
+    EXPECT_NE(v.find({-1, 0, 0}), nullptr);
+}
