@@ -12,6 +12,7 @@
 #include "mapdiff/core/parallel.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/core/voxel.hpp"
+#include "mapdiff/core/voxel_counts.hpp"
 
 using namespace mapdiff;
 
@@ -197,4 +198,32 @@ TEST(Parallel, VisitsEveryIndexOnce) {
         for (std::size_t i = b; i < e; ++i) ++hits[i];
     });
     EXPECT_TRUE(std::all_of(hits.begin(), hits.end(), [](int h) { return h == 1; }));
+}
+
+TEST(VoxelCounts, DenseAndSparseAgreeWithBruteForce) {
+    auto pts = random_points(4000, 9, 3.0f);
+    pts[17] = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
+    const VoxelCounts dense = VoxelCounts::of(pts, 0.5, 0);
+    const VoxelCounts sparse = VoxelCounts::of(pts, 0.5, 0, /*max_dense_voxels=*/0);
+    EXPECT_TRUE(dense.dense());
+    EXPECT_FALSE(sparse.dense());
+    std::map<std::tuple<int, int, int>, std::uint32_t> want;
+    for (const auto& p : pts)
+        if (is_finite(p))
+            ++want[{int(std::floor(p.x() / 0.5f)), int(std::floor(p.y() / 0.5f)),
+                    int(std::floor(p.z() / 0.5f))}];
+    for (const VoxelCounts* c : {&dense, &sparse}) {
+        ASSERT_EQ(c->size(), want.size());
+        for (std::size_t v = 0; v < c->size(); ++v) {
+            const VoxelKey k = c->keys()[v];
+            EXPECT_EQ(c->counts()[v], (want[{k.x, k.y, k.z}]));
+            EXPECT_EQ(c->count(k), c->counts()[v]);
+        }
+        EXPECT_EQ(c->count({1000, 0, 0}), 0u);
+        EXPECT_EQ(c->point_voxel()[17], -1);
+        EXPECT_EQ(c->keys()[c->point_voxel()[0]], voxel_key(pts[0], 2.0f));
+    }
+    // Same numbering (first-point order) whichever backend counted.
+    EXPECT_EQ(dense.keys(), sparse.keys());
+    EXPECT_EQ(dense.point_voxel(), sparse.point_voxel());
 }

@@ -27,32 +27,12 @@ std::string validate(const Config& c) {
 namespace {
 
 // Point counts per voxel, and each point's voxel index.
-VoxelMap<std::uint32_t> count_points(const PointCloud& cloud,
-                                     double voxel_size_m,
-                                     std::vector<std::int32_t>& point_voxel) {
-    // No reserve: surfaces occupy far fewer voxels than points/8, and a table sized for that many
-    // falls out of cache; growing it costs less.
-    VoxelMap<std::uint32_t> grid(voxel_size_m);
-    point_voxel.resize(cloud.size());
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-        if (!cloud.points[i].allFinite()) {  // inline, unlike is_finite: this runs per point
-            point_voxel[i] = -1;
-            continue;
-        }
-        const std::uint32_t v = grid.insert(grid.key_of(cloud.points[i]));
-        ++grid.cells()[v];
-        point_voxel[i] = static_cast<std::int32_t>(v);
-    }
-    return grid;
-}
-
-bool occupied(const VoxelMap<std::uint32_t>& grid, const VoxelKey& key, std::uint32_t min_points) {
-    const std::uint32_t* count = grid.find(key);
-    return count && *count >= min_points;
+bool occupied(const VoxelCounts& grid, const VoxelKey& key, std::uint32_t min_points) {
+    return grid.count(key) >= min_points;
 }
 
 // 0: the voxel itself is occupied in `other`; 0.5: only a neighbour is (overlap mode); 1: neither.
-float mismatch(const VoxelMap<std::uint32_t>& other,
+float mismatch(const VoxelCounts& other,
                const VoxelKey& key,
                std::uint32_t min_points,
                bool overlap) {
@@ -65,10 +45,10 @@ float mismatch(const VoxelMap<std::uint32_t>& other,
 
 // Coarse cells of side observed_radius_m that hold scan points, dilated by one cell: one lookup
 // per reference voxel answers "is a scan point within about that radius".
-VoxelMap<std::uint8_t> observed_cells(const PointCloud& scan, double observed_radius_m) {
-    VoxelMap<std::uint8_t> cells(observed_radius_m);
-    for (const auto& p : scan.points)
-        if (is_finite(p)) cells[cells.key_of(p)] = 1;
+VoxelMap<std::uint8_t> observed_cells(const PointCloud& scan,
+                                      double observed_radius_m,
+                                      int threads) {
+    const VoxelCounts cells = VoxelCounts::of(scan.points, observed_radius_m, threads);
     VoxelMap<std::uint8_t> dilated(observed_radius_m);
     for (const VoxelKey& key : cells.keys())
         for (const VoxelKey& d : neighbourhood27()) dilated[key + d] = 1;
@@ -77,31 +57,31 @@ VoxelMap<std::uint8_t> observed_cells(const PointCloud& scan, double observed_ra
 
 }  // namespace
 
-Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext&) {
+Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx) {
     Model model;
-    model.occupancy = count_points(reference, config.voxel_size_m, model.point_voxel);
+    model.occupancy = VoxelCounts::of(reference.points, config.voxel_size_m, ctx.threads);
     return model;
 }
 
 Expected<ChangeResult> detect(const Model& model,
                               const PointCloud& scan,
                               const Config& config,
-                              const RunContext&) {
+                              const RunContext& ctx) {
     const auto min_points = static_cast<std::uint32_t>(config.min_points);
     const float changed_at = 1.0f;  // xor: own voxel empty; overlap: all 27 empty
     ChangeResult result;
 
     Stopwatch voxel_clock;
-    std::vector<std::int32_t> scan_voxel;
-    const VoxelMap<std::uint32_t> scan_grid =
-        count_points(scan, model.occupancy.voxel_size_m(), scan_voxel);
+    const VoxelCounts scan_grid =
+        VoxelCounts::of(scan.points, model.occupancy.voxel_size_m(), ctx.threads);
+    const std::vector<std::int32_t>& scan_voxel = scan_grid.point_voxel();
     result.timings.push_back({"voxelise", voxel_clock.ms()});
 
     Stopwatch appear_clock;
     std::vector<float> voxel_score(scan_grid.size());
     for (std::size_t v = 0; v < scan_grid.size(); ++v)
         voxel_score[v] =
-            scan_grid.cells()[v] < min_points
+            scan_grid.counts()[v] < min_points
                 ? 0.0f
                 : mismatch(model.occupancy, scan_grid.keys()[v], min_points, config.overlap);
     result.scan_score.resize(scan.size());
@@ -116,23 +96,24 @@ Expected<ChangeResult> detect(const Model& model,
 
     Stopwatch removed_clock;
     const auto& ref = model.occupancy;
-    const VoxelMap<std::uint8_t> observed = observed_cells(scan, config.observed_radius_m);
+    const VoxelMap<std::uint8_t> observed =
+        observed_cells(scan, config.observed_radius_m, ctx.threads);
     std::vector<float> ref_score(ref.size(), 0.0f);
     std::vector<std::uint8_t> ref_observed(ref.size(), 0);
     for (std::size_t v = 0; v < ref.size(); ++v) {
-        if (ref.cells()[v] < min_points) continue;
+        if (ref.counts()[v] < min_points) continue;
         const VoxelKey key = ref.keys()[v];
         const float s = mismatch(scan_grid, key, min_points, config.overlap);
         ref_observed[v] = s == 0.0f || observed.contains(observed.key_of(voxel_center(
                                            key, static_cast<float>(ref.voxel_size_m()))));
         ref_score[v] = ref_observed[v] ? s : 0.0f;
     }
-    const std::size_t n = model.point_voxel.size();
+    const std::size_t n = ref.point_voxel().size();
     result.reference_change.resize(n);
     result.reference_score.resize(n);
     result.reference_observed.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
-        const std::int32_t v = model.point_voxel[i];
+        const std::int32_t v = ref.point_voxel()[i];
         if (v < 0) {
             result.reference_score[i] = std::numeric_limits<float>::quiet_NaN();
             continue;

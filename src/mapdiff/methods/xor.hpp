@@ -14,7 +14,7 @@
 
 #include "mapdiff/core/change_result.hpp"
 #include "mapdiff/core/context.hpp"
-#include "mapdiff/core/voxel.hpp"
+#include "mapdiff/core/voxel_counts.hpp"
 #include "mapdiff/methods/params.hpp"
 
 namespace mapdiff::xor_ {
@@ -28,8 +28,7 @@ struct Config {
 };
 
 struct Model {
-    VoxelMap<std::uint32_t> occupancy{0.1};  // point count per reference voxel
-    std::vector<std::int32_t> point_voxel;   // voxel index of each reference point, -1 if NaN
+    VoxelCounts occupancy;  // point counts per reference voxel, and each point's voxel
 };
 
 const std::vector<Param<Config>>& params();
