@@ -11,7 +11,8 @@ std::function<int()> add_eval(CLI::App& app);
 std::function<int()> add_info(CLI::App& app);
 std::function<int()> add_methods(CLI::App& app);
 std::function<int()> add_demo(CLI::App& app);
-std::function<int()> add_simulate(CLI::App& app);
 std::function<int()> add_align(CLI::App& app);
+std::function<int()> add_simulate(CLI::App& app);
+std::function<int()> add_sequence(CLI::App& app);
 
 }  // namespace mapdiff::cli
