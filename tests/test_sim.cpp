@@ -455,6 +455,36 @@ TEST(Scenario, RoadHasFourBoxesSeenByTheStereoCamera) {
     EXPECT_EQ(seen.size(), 4u);
 }
 
+TEST(Scenario, AMovedObjectIsChangedInBothDirections) {
+    auto sim = simulate_scenario(
+        "road", 3, {{"tls_step_deg", "1.0"}, {"frames", "30"}, {"moved_car", "1"}}, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    ASSERT_EQ(sim->objects.size(), 5u);
+    const ObjectTruth& car = sim->objects[4];
+    EXPECT_EQ(car.kind, ChangeKind::Moved);
+    ASSERT_TRUE(car.reference_box.valid() && car.current_box.valid());
+    // Reference: changed exactly on the car's old place; scans: on the boxes and its new place.
+    const auto ref_ids = sim->reference.field("object_id")->as<std::int32_t>();
+    const auto ref_change = change_labels(sim->reference);
+    std::size_t gone = 0;
+    for (std::size_t i = 0; i < ref_ids.size(); ++i) {
+        ASSERT_EQ(ref_change[i], ref_ids[i] == 5 ? 1 : 0);
+        gone += ref_change[i];
+        ASSERT_TRUE(ref_ids[i] == 0 || ref_ids[i] == 5);  // the boxes were not there yet
+    }
+    EXPECT_GT(gone, 100u);
+    std::size_t car_now = 0;
+    for (const auto& s : sim->scans) {
+        const auto ids = s.cloud.field("object_id")->as<std::int32_t>();
+        const auto change = change_labels(s.cloud);
+        for (std::size_t i = 0; i < ids.size(); ++i) {
+            ASSERT_EQ(change[i], ids[i] > 0 ? 1 : 0);
+            car_now += ids[i] == 5;
+        }
+    }
+    EXPECT_GT(car_now, 100u);
+}
+
 TEST(Truth, VoxelsAreChangedWhenAnyChangedPointFallsInThem) {
     PointCloud cloud;
     cloud.points = {

@@ -3,6 +3,7 @@
 // with a stereo camera (an RGB-D camera fails in sunlight) drives 30 m straight and captures
 // 430 range images.
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -24,6 +25,7 @@ struct RoadConfig : CommonConfig {
     int image_height = 240;
     double baseline_m = 0.12;
     double disparity_sigma_px = 0.1;
+    int moved_car = 0;  // 1: the far parked car moves 4 m between the epochs (not in the paper)
 };
 
 std::vector<SimParam<RoadConfig>> road_table() {
@@ -38,6 +40,8 @@ std::vector<SimParam<RoadConfig>> road_table() {
         {"image_height", &RoadConfig::image_height, "px: disparity image height"},
         {"baseline_m", &RoadConfig::baseline_m, "m: stereo baseline"},
         {"disparity_sigma_px", &RoadConfig::disparity_sigma_px, "px: disparity noise"},
+        {"moved_car", &RoadConfig::moved_car,
+         "0/1: the far parked car moves 4 m (a removed and an appeared side)"},
     };
     add_common(t);
     return t;
@@ -64,7 +68,6 @@ TriangleMesh street_scene(Rng& rng) {
         m.append(tree_trunk_mesh({x + 4.0f, 8.8f}, 0.15f, 3.2f));
     }
     m.append(car_mesh({-1.0f + static_cast<float>(rng.uniform(0, 2)), 7.0f}, 0.0f));
-    m.append(car_mesh({27.0f + static_cast<float>(rng.uniform(0, 2)), 7.0f}, 0.0f));
     return m;
 }
 
@@ -92,6 +95,21 @@ Expected<Built> build_road(const ScenarioSettings& settings, std::uint64_t seed)
     for (float x = 5.0f; x < kLength; x += 8.0f)
         statics.spheres.push_back({{x, 8.8f, 4.0f}, 1.3f});  // tree crowns
     plan.statics.push_back(std::move(statics));
+    // The far parked car: static, or an object that moved (both its places are truth).
+    const float car_x = 27.0f + static_cast<float>(rng.uniform(0, 2));
+    if (c.moved_car) {
+        PlannedObject car;
+        car.truth.id = 5;
+        car.truth.name = "parked car";
+        car.truth.shape = "car";
+        car.truth.kind = ChangeKind::Moved;
+        car.truth.size_m = {4.2f, 1.8f, 1.5f};
+        car.before = Body{5, car_mesh({car_x, 7.0f}, 0.0f), {}};
+        car.after = Body{5, car_mesh({car_x - 4.0f, 7.0f}, 0.0f), {}};
+        plan.objects.push_back(std::move(car));
+    } else {
+        plan.statics.push_back(static_body(car_mesh({car_x, 7.0f}, 0.0f)));
+    }
 
     const Eigen::Vector3f sizes[4] = {
         {0.4f, 0.4f, 0.4f}, {0.4f, 0.4f, 0.8f}, {0.8f, 0.15f, 0.6f}, {0.4f, 0.4f, 0.2f}};
@@ -110,6 +128,9 @@ Expected<Built> build_road(const ScenarioSettings& settings, std::uint64_t seed)
             box_object(k + 1, {x, y, 0.0f}, static_cast<float>(rng.uniform(-0.3, 0.3)), sizes[k]);
         plan.objects.push_back(std::move(o));
     }
+    std::sort(
+        plan.objects.begin(), plan.objects.end(),
+        [](const PlannedObject& a, const PlannedObject& b) { return a.truth.id < b.truth.id; });
     TlsConfig tls;
     tls.horizontal_step_deg = tls.vertical_step_deg = c.tls_step_deg;
     plan.reference_sensor = make_tls(tls);
