@@ -24,7 +24,19 @@ NdtCell make_ndt_cell(const Eigen::Vector3f* points,
         const Eigen::Vector3d d = points[order[i]].cast<double>() - cell.mean;
         scatter.noalias() += d * d.transpose();
     }
-    cell.covariance = scatter / static_cast<double>(count - 1);
+    return ndt_cell_from_moments(cell.count, cell.mean, scatter / static_cast<double>(count - 1),
+                                 min_eigen_ratio);
+}
+
+NdtCell ndt_cell_from_moments(std::uint32_t count,
+                              const Eigen::Vector3d& mean,
+                              const Eigen::Matrix3d& covariance,
+                              double min_eigen_ratio) {
+    NdtCell cell;
+    cell.count = count;
+    cell.mean = mean;
+    if (count < 2) return cell;
+    cell.covariance = covariance;
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cell.covariance);
     cell.eigenvalues = eig.eigenvalues();
     cell.eigenvectors = eig.eigenvectors();

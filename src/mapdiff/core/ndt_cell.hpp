@@ -45,4 +45,11 @@ NdtCell make_ndt_cell(const Eigen::Vector3f* points,
                       std::size_t count,
                       double min_eigen_ratio);
 
+// The cell with the given moments: eigen decomposition (ascending) and the regularised inverse
+// computed exactly as make_ndt_cell does (for cells accumulated elsewhere, or loaded from a file).
+NdtCell ndt_cell_from_moments(std::uint32_t count,
+                              const Eigen::Vector3d& mean,
+                              const Eigen::Matrix3d& covariance,
+                              double min_eigen_ratio);
+
 }  // namespace mapdiff

@@ -8,26 +8,6 @@
 
 namespace mapdiff::ndt {
 
-NdtCell cell_from_moments(std::uint32_t count,
-                          const Eigen::Vector3d& mean,
-                          const Eigen::Matrix3d& covariance,
-                          double min_eigen_ratio) {
-    NdtCell cell;
-    cell.count = count;
-    cell.mean = mean;
-    if (count < 2) return cell;
-    cell.covariance = covariance;
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(covariance);
-    cell.eigenvalues = eig.eigenvalues();
-    cell.eigenvectors = eig.eigenvectors();
-    // As make_ndt_cell (Magnusson 2009, section 6.2): no eigenvalue below ratio * largest.
-    const double floor_value = std::max(cell.eigenvalues(2) * min_eigen_ratio, 1e-12);
-    const Eigen::Vector3d clamped = cell.eigenvalues.cwiseMax(floor_value);
-    cell.inverse =
-        cell.eigenvectors * clamped.cwiseInverse().asDiagonal() * cell.eigenvectors.transpose();
-    return cell;
-}
-
 NdtMap build_map(const PointCloud& reference,
                  double voxel_size_m,
                  int min_points,
@@ -121,7 +101,7 @@ ScanCells voxelise(const PointCloud& scan,
             continue;
         }
         const Eigen::Matrix3d cov = (s.s2 - s.n * m * m.transpose()) / (s.n - 1.0);
-        cell = cell_from_moments(s.n, s.anchor.cast<double>() + m, cov, min_eigen_ratio);
+        cell = ndt_cell_from_moments(s.n, s.anchor.cast<double>() + m, cov, min_eigen_ratio);
     }
     return out;
 }
@@ -235,7 +215,7 @@ Expected<NdtMap> deserialize(std::string_view bytes, const std::string& name) {
             }
         if (!mean.allFinite() || !cov.allFinite()) return bad("non-finite cell");
         if (map.cells.contains(k)) return bad("duplicate cell");
-        map.cells[k] = cell_from_moments(count, mean, cov, map.min_eigen_ratio);
+        map.cells[k] = ndt_cell_from_moments(count, mean, cov, map.min_eigen_ratio);
     }
     std::uint64_t n_points = 0;
     if (!in.get(n_points) || n_points > (bytes.size() - in.at) / 4) return bad("truncated points");

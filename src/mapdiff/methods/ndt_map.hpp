@@ -85,11 +85,4 @@ Expected<NdtMap> deserialize(std::string_view bytes, const std::string& name);
 Expected<void> save_model(const std::filesystem::path& path, const NdtMap& map);
 Expected<NdtMap> load_model(const std::filesystem::path& path);
 
-// The cell with the given moments: count, mean, covariance, eigen decomposition (ascending) and
-// the regularised inverse, exactly as core's make_ndt_cell documents.
-NdtCell cell_from_moments(std::uint32_t count,
-                          const Eigen::Vector3d& mean,
-                          const Eigen::Matrix3d& covariance,
-                          double min_eigen_ratio);
-
 }  // namespace mapdiff::ndt
