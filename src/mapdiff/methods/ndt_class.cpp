@@ -28,10 +28,10 @@ const std::vector<Param<Config>>& params() {
 }
 
 std::string validate(const Config& c) {
-    if (!(c.voxel_size_m > 0)) return "voxel_size_m must be > 0";
-    if (c.min_points < 3) return "min_points must be >= 3 (a 3D covariance needs them)";
-    if (!(c.min_eigen_ratio > 0 && c.min_eigen_ratio <= 1))
-        return "min_eigen_ratio must be in (0, 1]";
+    if (std::string p =
+            ndt::validate_cell_settings(c.voxel_size_m, c.min_points, c.min_eigen_ratio);
+        !p.empty())
+        return p;
     if (!(c.line_ratio > 0 && c.line_ratio < 1)) return "line_ratio must be in (0, 1)";
     if (!(c.sheet_ratio > 0 && c.sheet_ratio < 1)) return "sheet_ratio must be in (0, 1)";
     if (!(c.normal_threshold >= 0 && c.normal_threshold <= 1))

@@ -252,4 +252,11 @@ Expected<NdtMap> load_model(const std::filesystem::path& path) {
     return deserialize(buffer.str(), path.string());
 }
 
+std::string validate_cell_settings(double voxel_size_m, int min_points, double min_eigen_ratio) {
+    if (!(voxel_size_m > 0)) return "voxel_size_m must be > 0";
+    if (min_points < 3) return "min_points must be >= 3 (a 3D covariance needs them)";
+    if (!(min_eigen_ratio > 0 && min_eigen_ratio <= 1)) return "min_eigen_ratio must be in (0, 1]";
+    return {};
+}
+
 }  // namespace mapdiff::ndt

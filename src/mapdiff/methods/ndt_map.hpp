@@ -85,4 +85,7 @@ Expected<NdtMap> deserialize(std::string_view bytes, const std::string& name);
 Expected<void> save_model(const std::filesystem::path& path, const NdtMap& map);
 Expected<NdtMap> load_model(const std::filesystem::path& path);
 
+// The checks every NDT method makes of its cell settings; empty when they are fine.
+std::string validate_cell_settings(double voxel_size_m, int min_points, double min_eigen_ratio);
+
 }  // namespace mapdiff::ndt

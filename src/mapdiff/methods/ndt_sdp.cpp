@@ -24,10 +24,10 @@ const std::vector<Param<Config>>& params() {
 }
 
 std::string validate(const Config& c) {
-    if (!(c.voxel_size_m > 0)) return "voxel_size_m must be > 0";
-    if (c.min_points < 3) return "min_points must be >= 3 (a 3D covariance needs them)";
-    if (!(c.min_eigen_ratio > 0 && c.min_eigen_ratio <= 1))
-        return "min_eigen_ratio must be in (0, 1]";
+    if (std::string p =
+            ndt::validate_cell_settings(c.voxel_size_m, c.min_points, c.min_eigen_ratio);
+        !p.empty())
+        return p;
     if (!(c.threshold > 0 && c.threshold < 1)) return "threshold must be in (0, 1)";
     if (c.probability != "chi2" && c.probability != "paper")
         return "probability must be chi2 or paper";
