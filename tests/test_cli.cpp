@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cli_test_util.hpp"
 #include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/sim/demo_scene.hpp"
 
@@ -17,17 +18,8 @@ using namespace mapdiff;
 
 namespace {
 
-struct CliRun {
-    int exit_code = -1;
-    std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+using test::CliRun;
+using test::slurp;
 
 class Cli : public ::testing::Test {
   protected:
@@ -40,17 +32,7 @@ class Cli : public ::testing::Test {
     }
     void TearDown() override { fs::remove_all(dir_); }
 
-    CliRun run(const std::string& args) {
-        const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-        const std::string cmd =
-            std::string(MAPDIFF_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
-        const int status = std::system(cmd.c_str());
-        CliRun r;
-        r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-        r.out = slurp(out);
-        r.err = slurp(err);
-        return r;
-    }
+    CliRun run(const std::string& args) { return test::run_cli(args, dir_); }
     std::string path(const std::string& name) const { return (dir_ / name).string(); }
 
     // A small reference/scan pair from the demo scene, written as PLY.

@@ -8,34 +8,17 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cli_test_util.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-struct CliRun {
-    int exit_code = -1;
-    std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+using mapdiff::test::CliRun;
 
 CliRun run_cli(const std::string& args) {
-    const fs::path dir = fs::temp_directory_path() / "mapdiff_cli_align";
-    fs::create_directories(dir);
-    const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-    const std::string cmd =
-        std::string(MAPDIFF_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
-    const int status = std::system(cmd.c_str());
-    CliRun r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = slurp(out);
-    r.err = slurp(err);
-    return r;
+    return mapdiff::test::run_cli(args,
+                                  std::filesystem::temp_directory_path() / "mapdiff_cli_align");
 }
 
 const std::string kVel = std::string(MAPDIFF_REAL_DATA) + "/fast_gicp-velodyne/";

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cli_test_util.hpp"
 #include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/sim/scenario.hpp"
 
@@ -18,12 +19,7 @@ using namespace mapdiff;
 
 namespace {
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+using test::slurp;
 
 struct CliResult {
     int code = -1;
@@ -31,22 +27,13 @@ struct CliResult {
 };
 
 CliResult run_cli(const std::string& args, const fs::path& dir) {
-    const fs::path err = dir / "stderr.txt";
-    const std::string cmd = std::string(MAPDIFF_CLI) + " " + args + " >" +
-                            (dir / "out.txt").string() + " 2>" + err.string();
-    const int status = std::system(cmd.c_str());
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(err)};
+    const test::CliRun r = test::run_cli(args, dir);
+    return {r.exit_code, r.err};
 }
 
 class SimulateCli : public ::testing::Test {
   protected:
-    void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("mapdiff_sim_" +
-                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
-    }
+    void SetUp() override { dir_ = test::fresh_test_dir("mapdiff_sim_"); }
     void TearDown() override { fs::remove_all(dir_); }
     fs::path dir_;
 };
