@@ -94,15 +94,19 @@ VoxelCounts VoxelCounts::of(std::span<const Eigen::Vector3f> points,
 }
 
 std::uint32_t VoxelCounts::count(const VoxelKey& key) const {
+    const std::int64_t v = index_of(key);
+    return v < 0 ? 0 : counts_[static_cast<std::size_t>(v)];
+}
+
+std::int64_t VoxelCounts::index_of(const VoxelKey& key) const {
     if (dense_) {
         const std::int64_t x = std::int64_t{key.x} - lo_.x, y = std::int64_t{key.y} - lo_.y,
                            z = std::int64_t{key.z} - lo_.z;
-        if (x < 0 || y < 0 || z < 0 || x >= dims_.x() || y >= dims_.y() || z >= dims_.z()) return 0;
-        const std::int32_t s = slot_[static_cast<std::size_t>((z * dims_.y() + y) * dims_.x() + x)];
-        return s < 0 ? 0 : counts_[static_cast<std::size_t>(s)];
+        if (x < 0 || y < 0 || z < 0 || x >= dims_.x() || y >= dims_.y() || z >= dims_.z())
+            return -1;
+        return slot_[static_cast<std::size_t>((z * dims_.y() + y) * dims_.x() + x)];
     }
-    const std::int64_t s = sparse_.index_of(key);
-    return s < 0 ? 0 : counts_[static_cast<std::size_t>(s)];
+    return sparse_.index_of(key);
 }
 
 }  // namespace mapdiff

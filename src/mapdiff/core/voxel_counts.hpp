@@ -29,7 +29,8 @@ class VoxelCounts {
     const std::vector<VoxelKey>& keys() const { return keys_; }           // occupied voxels
     const std::vector<std::uint32_t>& counts() const { return counts_; }  // their point counts
     const std::vector<std::int32_t>& point_voxel() const { return point_voxel_; }  // -1: NaN
-    std::uint32_t count(const VoxelKey& key) const;  // 0 for empty voxels
+    std::uint32_t count(const VoxelKey& key) const;    // 0 for empty voxels
+    std::int64_t index_of(const VoxelKey& key) const;  // number in keys(), -1 for empty voxels
 
   private:
     double voxel_size_m_ = 1.0;

@@ -32,17 +32,17 @@ std::string validate(const Config& c) {
 
 namespace {
 
-CellWitness make_witness(std::span<const Eigen::Vector3f> points, const Config& config) {
+CellWitness make_witness(std::span<const Eigen::Vector3f> points,
+                         const Config& config,
+                         int threads) {
     CellWitness w;
     if (config.exact_scores) return w;
-    w.cells = VoxelMap<std::uint32_t>(config.threshold_m / std::sqrt(3.0));
-    w.cells.reserve(points.size() / 8 + 16);
-    for (std::size_t i = 0; i < points.size(); ++i)
-        if (is_finite(points[i])) {
-            const std::size_t before = w.cells.size();
-            const std::uint32_t cell = w.cells.insert(w.cells.key_of(points[i]));
-            if (w.cells.size() > before) w.cells.cells()[cell] = static_cast<std::uint32_t>(i);
-        }
+    w.cells = VoxelCounts::of(points, config.threshold_m / std::sqrt(3.0), threads);
+    w.first_point.assign(w.cells.size(), std::numeric_limits<std::uint32_t>::max());
+    const auto& voxel = w.cells.point_voxel();
+    for (std::size_t i = voxel.size(); i-- > 0;)  // backwards: the first point wins
+        if (voxel[i] >= 0)
+            w.first_point[static_cast<std::size_t>(voxel[i])] = static_cast<std::uint32_t>(i);
     return w;
 }
 
@@ -51,8 +51,8 @@ CellWitness make_witness(std::span<const Eigen::Vector3f> points, const Config& 
 Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx) {
     Model model;
     model.points = reference.points;
-    model.tree = std::make_unique<KdTree>(model.points, 16, ctx.threads);
-    model.witness = make_witness(model.points, config);
+    model.tree = std::make_unique<KdTree>(model.points, 64, ctx.threads);
+    model.witness = make_witness(model.points, config, ctx.threads);
     return model;
 }
 
@@ -70,13 +70,15 @@ std::vector<float> clipped_distances(const KdTree& tree,
                                      int threads) {
     std::vector<float> dist(queries.size(), std::numeric_limits<float>::quiet_NaN());
     std::vector<std::uint8_t> settled(queries.size(), 0);
-    if (!witness.cells.empty())
+    const auto inv_cell = static_cast<float>(1.0 / witness.cells.voxel_size_m());
+    if (witness.cells.size() > 0)
         parallel_for_chunks(queries.size(), threads, [&](std::size_t begin, std::size_t end) {
             for (std::size_t i = begin; i < end; ++i) {
                 if (!is_finite(queries[i])) continue;
-                const std::uint32_t* w = witness.cells.find(witness.cells.key_of(queries[i]));
-                if (!w) continue;
-                dist[i] = (points[*w] - queries[i]).norm();
+                const std::int64_t v = witness.cells.index_of(voxel_key(queries[i], inv_cell));
+                if (v < 0) continue;
+                dist[i] =
+                    (points[witness.first_point[static_cast<std::size_t>(v)]] - queries[i]).norm();
                 settled[i] = 1;
             }
         });
@@ -115,7 +117,7 @@ Expected<ChangeResult> detect(const Model& model,
 
     Stopwatch removed_clock;
     const KdTree scan_tree(scan.points, 16, ctx.threads);
-    const CellWitness scan_witness = make_witness(scan.points, config);
+    const CellWitness scan_witness = make_witness(scan.points, config, ctx.threads);
     const auto search =
         static_cast<float>(std::max(config.max_distance_m, config.observed_radius_m));
     std::vector<float> dist =

@@ -12,7 +12,7 @@
 #include "mapdiff/core/change_result.hpp"
 #include "mapdiff/core/context.hpp"
 #include "mapdiff/core/kdtree.hpp"
-#include "mapdiff/core/voxel.hpp"
+#include "mapdiff/core/voxel_counts.hpp"
 #include "mapdiff/methods/params.hpp"
 
 namespace mapdiff::c2c {
@@ -31,7 +31,8 @@ struct Config {
 // One point index per occupied cell of side threshold_m / sqrt(3): any point in the cell of a
 // query is within threshold_m of it, which settles most unchanged points without a tree search.
 struct CellWitness {
-    VoxelMap<std::uint32_t> cells{1.0};
+    VoxelCounts cells;                       // empty when exact scores are asked for
+    std::vector<std::uint32_t> first_point;  // a point of each occupied cell
 };
 
 struct Model {

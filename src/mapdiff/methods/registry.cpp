@@ -160,7 +160,13 @@ Expected<ChangeResult> detect_with_model(const Detector& detector,
     if (cores)
         if (std::string p = check_input(*cores); !p.empty()) return make_error("cores: " + p);
     Stopwatch frame_clock;
-    const PointCloud aligned = transform_to_origin(scan, scan_pose, model.origin);
+    // A scan already in the reference frame is used as it is: copying 1M points and their fields
+    // costs tens of milliseconds for nothing.
+    const bool same_frame =
+        scan_pose.matrix() == Eigen::Matrix4d::Identity() && scan.origin == model.origin;
+    std::optional<PointCloud> moved;
+    if (!same_frame) moved = transform_to_origin(scan, scan_pose, model.origin);
+    const PointCloud& aligned = same_frame ? scan : *moved;
     std::optional<PointCloud> aligned_cores;
     if (cores) aligned_cores = transform_to_origin(*cores, scan_pose, model.origin);
     const double frame_ms = frame_clock.ms();
