@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cli_test_util.hpp"
 #include "mapdiff/io/cloud_io.hpp"
 
 namespace fs = std::filesystem;
@@ -63,16 +64,9 @@ class Sequence : public ::testing::Test {
     void TearDown() override { fs::remove_all(dir_); }
 
     int run(const std::string& args, std::string* err = nullptr) {
-        const fs::path e = dir_ / "stderr.txt";
-        const std::string cmd = std::string(MAPDIFF_CLI) + " " + args + " 2>" + e.string();
-        const int status = std::system(cmd.c_str());
-        if (err) {
-            std::ifstream in(e);
-            std::stringstream s;
-            s << in.rdbuf();
-            *err = s.str();
-        }
-        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+        const test::CliRun r = test::run_cli(args, dir_);
+        if (err) *err = r.err;
+        return r.exit_code;
     }
     std::string args(const std::string& method) const {
         return "sequence --method " + method + " --reference " + (dir_ / "ref.ply").string() +
