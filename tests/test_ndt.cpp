@@ -194,6 +194,32 @@ TEST(NdtClass, SheetNormalsMatchWithinSixtyDegrees) {
     EXPECT_EQ(ndt_class::dissimilarity(flat, S::Sheet, flat, S::Line, cfg), 1.0f);
 }
 
+TEST(NdtClass, PartialViewOfASheetMatchesIt) {
+    // The map sees a whole floor (normal z); the scan sees only a strip of it (a line in the
+    // floor's plane), a post standing on it (a vertical line), or a cube on it (a sphere).
+    using S = ndt_class::Shape;
+    ndt_class::Config cfg;
+    const auto cell_of = [](const std::vector<Eigen::Vector3f>& pts) {
+        return ndt::voxelise(cloud_of(pts), 0.4, 6, 0.01).cells.cells()[0];
+    };
+    const NdtCell floor = cell_of(shape_points(S::Sheet, {0, 0, 1}, 5));
+    const NdtCell strip = cell_of(shape_points(S::Line, {1, 1, 0}, 6));
+    const NdtCell post = cell_of(shape_points(S::Line, {0, 0, 1}, 7));
+    const NdtCell cube = cell_of(shape_points(S::Sphere, {0, 0, 1}, 8));
+    // The spread along the normal is the noise of shape_points (2 mm) for the strip, the
+    // uniform extent (0.3 / sqrt(12) = 8.7 cm) for the post and the cube.
+    EXPECT_NEAR(ndt_class::spread_along(strip, floor.eigenvectors.col(0)), 0.002, 0.0005);
+    EXPECT_NEAR(ndt_class::spread_along(post, floor.eigenvectors.col(0)), 0.3 / std::sqrt(12.0),
+                0.01);
+    EXPECT_EQ(ndt_class::dissimilarity(strip, S::Line, floor, S::Sheet, cfg), 0.0f);
+    EXPECT_EQ(ndt_class::dissimilarity(post, S::Line, floor, S::Sheet, cfg), 1.0f);
+    EXPECT_EQ(ndt_class::dissimilarity(cube, S::Sphere, floor, S::Sheet, cfg), 1.0f);
+    // Only a map sheet is seen in part: a scan sheet on a map line is still a change.
+    EXPECT_EQ(ndt_class::dissimilarity(floor, S::Sheet, strip, S::Line, cfg), 1.0f);
+    cfg.sheet_tolerance_m = 0;  // the paper's test: classes must agree
+    EXPECT_EQ(ndt_class::dissimilarity(strip, S::Line, floor, S::Sheet, cfg), 1.0f);
+}
+
 TEST(NdtClass, OverlapMatchesASheetAcrossAVoxelFace) {
     // A floor at z = +0.05 in the map and at z = -0.05 in the scan (voxel 0.4 m: the face z = 0
     // lies between them). Without overlap the scan's sheet lies in voxel z = -1, where the map

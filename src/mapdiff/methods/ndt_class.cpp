@@ -17,6 +17,9 @@ const std::vector<Param<Config>>& params() {
          "sheets match when |n_map . n_scan| >= this (0.5: 60 degrees)"},
         {"direction_threshold", &Config::direction_threshold, "",
          "lines match when |v_map . v_scan| >= this (0.5: 60 degrees)"},
+        {"sheet_tolerance_m", &Config::sheet_tolerance_m, "m",
+         "a scan line or sphere matches a map sheet when its points' spread along the sheet's "
+         "normal is at most this (a partial view of the sheet; 0: off, the paper's test)"},
         {"overlap", &Config::overlap, "", "match against the 27 overlapping map voxels"},
         {"voting", &Config::voting, "", "vote over a scan sequence (mapdiff sequence)"},
         {"vote_sigma_m", &Config::vote_sigma_m, "m", "sigma of the Gaussian vote weights"},
@@ -38,6 +41,7 @@ std::string validate(const Config& c) {
         return "normal_threshold must be in [0, 1]";
     if (!(c.direction_threshold >= 0 && c.direction_threshold <= 1))
         return "direction_threshold must be in [0, 1]";
+    if (!(c.sheet_tolerance_m >= 0)) return "sheet_tolerance_m must be >= 0";
     if (!(c.vote_sigma_m > 0)) return "vote_sigma_m must be > 0";
     if (!(c.vote_threshold > 0)) return "vote_threshold must be > 0";
     return {};
@@ -61,7 +65,16 @@ Shape classify(const NdtCell& cell, int min_points, const Config& c) {
     return Shape::Sphere;
 }
 
+double spread_along(const NdtCell& cell, const Eigen::Vector3d& n) {
+    // n^T Sigma n from the eigen decomposition: sum_i l_i (v_i . n)^2.
+    const Eigen::Vector3d proj = cell.eigenvectors.transpose() * n;
+    return std::sqrt(std::max(0.0, cell.eigenvalues.dot(proj.cwiseProduct(proj))));
+}
+
 float dissimilarity(const NdtCell& a, Shape sa, const NdtCell& b, Shape sb, const Config& c) {
+    if (sa != sb && sb == Shape::Sheet && sa != Shape::Empty && c.sheet_tolerance_m > 0 &&
+        spread_along(a, b.eigenvectors.col(0)) <= c.sheet_tolerance_m)
+        return 0.0f;
     if (sa != sb) return 1.0f;
     if (sa == Shape::Sheet || sa == Shape::Line) {
         const int col = sa == Shape::Sheet ? 0 : 2;  // normal (l1) or direction (l3), eqs. 4-5

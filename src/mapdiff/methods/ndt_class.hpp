@@ -15,6 +15,14 @@
 //    of l3). We read the paper's "(n_map, n_measured) < Nt, Nt = 0.5" as the inner product of the
 //    unit vectors, taken in absolute value because an eigenvector's sign is arbitrary: the shapes
 //    differ when their normals (directions) are more than acos(0.5) = 60 degrees apart.
+//    Partial views (our addition, sheet_tolerance_m; 0 gives the paper's test): a scan voxel
+//    that sees only a strip or a corner of a map sheet (at the frustum's edge, or beside an
+//    occluder) has the shape of a line, or of a noisy sphere, though nothing changed. On the
+//    simulated hall three in four of classification's false voxels were such map sheets, while
+//    no voxel holding a cube was (docs/reproduction.md). So a scan line or sphere matches a map
+//    sheet when its points' spread along the sheet's normal, sqrt(n^T Sigma_scan n), is at most
+//    sheet_tolerance_m: it lies flat in the sheet's plane. Like the sheet test, this compares
+//    orientation and thickness, not position, so a pose error along the normal does not count.
 // 2. Overlapping (IV-B). The map is built on eight grids offset by half a voxel (ndt_map.hpp); a
 //    scan voxel is unchanged when any of the up to 27 map voxels whose centres lie within half a
 //    voxel of its centre matches it. Off: only the map voxel on the same grid position.
@@ -49,6 +57,7 @@ struct Config {
     double sheet_ratio = 0.1;
     double normal_threshold = 0.5;     // Nt
     double direction_threshold = 0.5;  // Vt
+    double sheet_tolerance_m = 0.02;   // partial views of a sheet (our addition; 0: off)
     bool overlap = true;
     bool voting = true;  // used by sequences (VoteGrid); one scan has nothing to vote with
     double vote_sigma_m = 0.2;
@@ -70,8 +79,11 @@ Expected<ChangeResult> detect(const Model& model,
 
 // Stage 1: the class of a cell (Empty below min_points points).
 Shape classify(const NdtCell& cell, int min_points, const Config& config);
-// 0 when a and b match (same class; sheets/lines within the angle), else 1 - |cos| for sheets and
-// lines of the same class, and 1 for different classes.
+// a is the scan's cell, b the map's. 0 when a and b match (same class; sheets/lines within the
+// angle; a line or sphere lying flat in a map sheet), else 1 - |cos| for sheets and lines of the
+// same class, and 1 for different classes.
+// sqrt(n^T Sigma n): the cell's standard deviation along the unit vector n.
+double spread_along(const NdtCell& cell, const Eigen::Vector3d& n);
 float dissimilarity(const NdtCell& a, Shape sa, const NdtCell& b, Shape sb, const Config& config);
 
 // Stages 1-2 on one scan, per voxel.
