@@ -118,7 +118,7 @@ TEST_F(Sequence, NdtClassVotesAcrossScans) {
     auto map = io::read_cloud(dir_ / "out" / "change_map.ply");
     ASSERT_TRUE(map.ok());
     ASSERT_NE(map->field("votes_new"), nullptr);
-    // Three sightings of the cube: its voxels pass vote_threshold 2, and only near the cube.
+    // Three sightings of the cube: its voxels pass vote_threshold 3, and only near the cube.
     std::size_t changed = 0;
     for (std::size_t i = 0; i < map->size(); ++i)
         if (map->field("change")->get(i) > 0) {

@@ -220,6 +220,32 @@ TEST(NdtClass, PartialViewOfASheetMatchesIt) {
     EXPECT_EQ(ndt_class::dissimilarity(strip, S::Line, floor, S::Sheet, cfg), 1.0f);
 }
 
+TEST(NdtClass, ThickSheetOnAThinMapSheetIsAChange) {
+    // Floors with Gaussian noise along their normal z: the scan's 2.5 cm floor (still a sheet:
+    // l1 / l2 = 0.025^2 / (0.3^2 / 12) = 0.083) holds something the map's 2 mm floor does not.
+    // A thin sheet tilted within Nt still matches: thickness, not orientation, is compared.
+    using S = ndt_class::Shape;
+    const auto floor_cell = [](float sigma, std::uint32_t seed) {
+        std::mt19937 rng(seed);
+        std::uniform_real_distribution<float> u(-0.15f, 0.15f);
+        std::normal_distribution<float> n(0.0f, sigma);
+        std::vector<Eigen::Vector3f> pts(400);
+        for (auto& p : pts) p = Eigen::Vector3f(0.2f + u(rng), 0.2f + u(rng), 0.2f + n(rng));
+        return ndt::voxelise(cloud_of(pts), 0.4, 6, 0.01).cells.cells()[0];
+    };
+    ndt_class::Config cfg;  // sheet_thickness_m 0.02
+    const NdtCell thin = floor_cell(0.002f, 1), thick = floor_cell(0.025f, 2);
+    const NdtCell thick_map = floor_cell(0.025f, 3);
+    ASSERT_EQ(ndt_class::classify(thick, 6, cfg), S::Sheet);
+    EXPECT_EQ(ndt_class::dissimilarity(thick, S::Sheet, thin, S::Sheet, cfg), 1.0f);
+    EXPECT_EQ(ndt_class::dissimilarity(thin, S::Sheet, thin, S::Sheet, cfg), 0.0f);
+    EXPECT_EQ(ndt_class::dissimilarity(thin, S::Sheet, floor_cell(0.002f, 4), S::Sheet, cfg), 0.0f);
+    // Relative to the map's own thickness: a noisy map matches an equally noisy scan.
+    EXPECT_EQ(ndt_class::dissimilarity(thick, S::Sheet, thick_map, S::Sheet, cfg), 0.0f);
+    cfg.sheet_thickness_m = 0;  // the paper's test: the normals agree, so they match
+    EXPECT_EQ(ndt_class::dissimilarity(thick, S::Sheet, thin, S::Sheet, cfg), 0.0f);
+}
+
 TEST(NdtClass, OverlapMatchesASheetAcrossAVoxelFace) {
     // A floor at z = +0.05 in the map and at z = -0.05 in the scan (voxel 0.4 m: the face z = 0
     // lies between them). Without overlap the scan's sheet lies in voxel z = -1, where the map
@@ -270,6 +296,7 @@ TEST(NdtClass, VotingKeepsOnlyRepeatedChanges) {
     std::vector<Eigen::Vector3f> line;
     for (int i = 0; i < 30; ++i) line.push_back({0.85f, 0.85f, 0.45f + 0.01f * i});
     ndt_class::Config cfg;
+    cfg.vote_threshold = 2;
     const auto model = ndt_class::build(cloud_of(floor), cfg, {});
     ASSERT_TRUE(model.ok());
     ndt_class::VoteGrid grid(cfg);

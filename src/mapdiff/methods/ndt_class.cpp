@@ -20,6 +20,10 @@ const std::vector<Param<Config>>& params() {
         {"sheet_tolerance_m", &Config::sheet_tolerance_m, "m",
          "a scan line or sphere matches a map sheet when its points' spread along the sheet's "
          "normal is at most this (a partial view of the sheet; 0: off, the paper's test)"},
+        {"sheet_thickness_m", &Config::sheet_thickness_m, "m",
+         "a scan sheet whose spread along the map sheet's normal exceeds the map sheet's "
+         "thickness by more than this is a change (a small object on it; 0: off, the paper's "
+         "test)"},
         {"overlap", &Config::overlap, "", "match against the 27 overlapping map voxels"},
         {"voting", &Config::voting, "", "vote over a scan sequence (mapdiff sequence)"},
         {"vote_sigma_m", &Config::vote_sigma_m, "m", "sigma of the Gaussian vote weights"},
@@ -42,6 +46,7 @@ std::string validate(const Config& c) {
     if (!(c.direction_threshold >= 0 && c.direction_threshold <= 1))
         return "direction_threshold must be in [0, 1]";
     if (!(c.sheet_tolerance_m >= 0)) return "sheet_tolerance_m must be >= 0";
+    if (!(c.sheet_thickness_m >= 0)) return "sheet_thickness_m must be >= 0";
     if (!(c.vote_sigma_m > 0)) return "vote_sigma_m must be > 0";
     if (!(c.vote_threshold > 0)) return "vote_threshold must be > 0";
     return {};
@@ -71,11 +76,18 @@ double spread_along(const NdtCell& cell, const Eigen::Vector3d& n) {
     return std::sqrt(std::max(0.0, cell.eigenvalues.dot(proj.cwiseProduct(proj))));
 }
 
+double thickness(const NdtCell& cell) {
+    return std::sqrt(std::max(0.0, cell.eigenvalues(0)));
+}
+
 float dissimilarity(const NdtCell& a, Shape sa, const NdtCell& b, Shape sb, const Config& c) {
     if (sa != sb && sb == Shape::Sheet && sa != Shape::Empty && c.sheet_tolerance_m > 0 &&
         spread_along(a, b.eigenvectors.col(0)) <= c.sheet_tolerance_m)
         return 0.0f;
     if (sa != sb) return 1.0f;
+    if (sa == Shape::Sheet && c.sheet_thickness_m > 0 &&
+        thickness(a) > thickness(b) + c.sheet_thickness_m)
+        return 1.0f;
     if (sa == Shape::Sheet || sa == Shape::Line) {
         const int col = sa == Shape::Sheet ? 0 : 2;  // normal (l1) or direction (l3), eqs. 4-5
         const double cos = std::abs(a.eigenvectors.col(col).dot(b.eigenvectors.col(col)));

@@ -23,6 +23,13 @@
 //    sheet when its points' spread along the sheet's normal, sqrt(n^T Sigma_scan n), is at most
 //    sheet_tolerance_m: it lies flat in the sheet's plane. Like the sheet test, this compares
 //    orientation and thickness, not position, so a pose error along the normal does not count.
+//    Thick sheets (our addition, sheet_thickness_m; 0 gives the paper's test): a small object
+//    on a floor (a 10 cm cube in a 0.4 m voxel) leaves the voxel a sheet with the floor's normal,
+//    which the paper's test matches. A scan sheet thicker, sqrt(l1_scan), than the map's sheet,
+//    sqrt(l1_map), by more than sheet_thickness_m is changed. Thickness only: orientation stays
+//    Nt's test. Relative to the map's thickness, so that a noisy map (a Kinect reference) is not
+//    outvoted by its own noise: on the real Kinect pair a fixed 0.02 m bound flagged 8.2 %,
+//    the relative one 0.9 % (as without the rule).
 // 2. Overlapping (IV-B). The map is built on eight grids offset by half a voxel (ndt_map.hpp); a
 //    scan voxel is unchanged when any of the up to 27 map voxels whose centres lie within half a
 //    voxel of its centre matches it. Off: only the map voxel on the same grid position.
@@ -30,9 +37,10 @@
 //    around it with weight w(p) = exp(-|p - c|^2 / (2 sigma^2)), the normal density N(c, sigma^2)
 //    of eq. (6) scaled to 1 at its centre (so a vote counts 1 in its own voxel, 0.135 in a face
 //    neighbour at 0.4 m / 0.2 m, 0.018 at an edge, 0.0025 at a corner). A voxel is reported when
-//    its accumulated votes reach vote_threshold (default 2: about two sightings). Voting needs a
-//    sequence, so it lives in VoteGrid, owned by the caller (mapdiff sequence); detect() on one
-//    scan returns stages 1-2.
+//    its accumulated votes reach vote_threshold (default 3: about three sightings;
+//    on the simulated hall 2 gave 95.5 % voxel precision, 3 gave 98.7 %, docs/reproduction.md).
+//    Voting needs a sequence, so it lives in VoteGrid, owned by the caller (mapdiff sequence);
+//    detect() on one scan returns stages 1-2.
 //
 // Reference side ("gone"): a base-grid map voxel with a shape is observed when the scan has points
 // in it or in one of the 26 voxels around it, and gone when the scan's voxel at the same place is
@@ -58,10 +66,11 @@ struct Config {
     double normal_threshold = 0.5;     // Nt
     double direction_threshold = 0.5;  // Vt
     double sheet_tolerance_m = 0.02;   // partial views of a sheet (our addition; 0: off)
+    double sheet_thickness_m = 0.02;   // thick scan sheets on map sheets (our addition; 0: off)
     bool overlap = true;
     bool voting = true;  // used by sequences (VoteGrid); one scan has nothing to vote with
     double vote_sigma_m = 0.2;
-    double vote_threshold = 2.0;
+    double vote_threshold = 3.0;
     bool removed = true;
 };
 
@@ -84,6 +93,8 @@ Shape classify(const NdtCell& cell, int min_points, const Config& config);
 // same class, and 1 for different classes.
 // sqrt(n^T Sigma n): the cell's standard deviation along the unit vector n.
 double spread_along(const NdtCell& cell, const Eigen::Vector3d& n);
+// sqrt(l1): the cell's standard deviation along its thinnest direction.
+double thickness(const NdtCell& cell);
 float dissimilarity(const NdtCell& a, Shape sa, const NdtCell& b, Shape sb, const Config& config);
 
 // Stages 1-2 on one scan, per voxel.
