@@ -1,42 +1,13 @@
 #include "align_options.hpp"
 
 #include "common.hpp"
+#include "mapdiff/align/params.hpp"
 
 namespace mapdiff::cli {
 
-const std::vector<Param<align::AlignConfig>>& align_params() {
-    using C = align::AlignConfig;
-    static const std::vector<Param<C>> table{
-        {"voxel_size_m", &C::voxel_size_m, "m", "finest voxel of the scan and ICP reference"},
-        {"levels", &C::levels, "", "coarse-to-fine levels (each coarser doubles sizes)"},
-        {"max_iterations", &C::max_iterations, "", "iterations per level"},
-        {"min_inlier_ratio", &C::min_inlier_ratio, "", "below it: not converged"},
-        {"inlier_distance_m", &C::inlier_distance_m, "m", "fitness gate (0: 3 voxels)"},
-        {"tolerance_m", &C::tolerance_m, "m", "converged when a step moves less"},
-        {"tolerance_rad", &C::tolerance_rad, "rad", "... and turns less"},
-        {"max_correspondence_m", &C::max_correspondence_m, "m", "ICP gate at the coarsest level"},
-        {"min_correspondence_m", &C::min_correspondence_m, "m", "ICP gate floor (0: 2 voxels)"},
-        {"kernel_scale_m", &C::kernel_scale_m, "m", "Geman-McClure scale (0: gate / 3)"},
-        {"normal_neighbours", &C::normal_neighbours, "", "k of the reference normals"},
-        {"ndt_resolution_m", &C::ndt_resolution_m, "m", "finest NDT cell"},
-        {"ndt_outlier_ratio", &C::ndt_outlier_ratio, "", "uniform share of the NDT mixture"},
-        {"pf_particles", &C::pf_particles, "", "particle count"},
-        {"pf_iterations", &C::pf_iterations, "", "particle filter iterations"},
-        {"pf_range_xy_m", &C::pf_range_xy_m, "m", "initial spread in x and y (+-)"},
-        {"pf_range_yaw_deg", &C::pf_range_yaw_deg, "deg", "initial spread in yaw (+-)"},
-        {"pf_range_z_m", &C::pf_range_z_m, "m", "initial spread in z (+-)"},
-        {"pf_range_tilt_deg", &C::pf_range_tilt_deg, "deg", "initial spread in roll, pitch"},
-        {"pf_scan_points", &C::pf_scan_points, "", "scan points scored per particle"},
-        {"seed", &C::seed, "", "random seed of the particle filter"},
-        {"pf_refine", &C::pf_refine, "", "ndt or icp after the particle filter"},
-    };
-    return table;
-}
-
 align::AlignConfig align_config(const Settings& settings) {
-    auto cfg = configure(align_params(), settings, "align");
+    auto cfg = align::configure_align(settings);
     if (!cfg) throw Failure(cfg.error().message);
-    if (std::string p = align::validate(*cfg); !p.empty()) throw Failure("align: " + p);
     return *cfg;
 }
 

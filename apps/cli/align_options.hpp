@@ -1,6 +1,6 @@
 #pragma once
-// Alignment options shared by `mapdiff align` and `detect --align`: the parameter table of
-// AlignConfig for --set key=value, and the alignment as JSON.
+// Alignment options shared by `mapdiff align` and `detect --align`: --set key=value through
+// AlignConfig's parameter table (mapdiff/align/params.hpp), and the alignment as JSON.
 
 #include <nlohmann/json.hpp>
 #include <vector>
@@ -10,7 +10,6 @@
 
 namespace mapdiff::cli {
 
-const std::vector<Param<align::AlignConfig>>& align_params();
 // Settings applied over the defaults; an unknown key or bad value throws Failure.
 align::AlignConfig align_config(const Settings& settings);
 nlohmann::json alignment_json(const align::AlignResult& r, align::Method method);

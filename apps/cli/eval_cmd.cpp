@@ -4,7 +4,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
-#include "mapdiff/eval/metrics.hpp"
+#include "mapdiff/eval/cloud_eval.hpp"
 
 namespace mapdiff::cli {
 
@@ -17,22 +17,6 @@ struct EvalOptions {
     std::string truth_field = "change";
     std::string output;
 };
-
-std::vector<std::uint8_t> labels(const PointCloud& cloud,
-                                 const std::string& field,
-                                 const std::string& file) {
-    const Field* f = cloud.field(field);
-    if (!f) throw Failure(file + ": no field '" + field + "'");
-    std::vector<std::uint8_t> out(f->size());
-    for (std::size_t i = 0; i < out.size(); ++i) {
-        const double v = f->get(i);
-        if (!(v == 0.0 || v == 1.0))
-            throw Failure(file + ": field '" + field + "' holds " + std::to_string(v) +
-                          " at point " + std::to_string(i) + "; expected 0 or 1");
-        out[i] = v != 0.0;
-    }
-    return out;
-}
 
 nlohmann::json metrics_json(const Metrics& m) {
     nlohmann::json out;
@@ -50,19 +34,12 @@ nlohmann::json metrics_json(const Metrics& m) {
 int run_eval(const EvalOptions& o) {
     const PointCloud prediction = load_cloud(o.prediction);
     const PointCloud truth = load_cloud(o.truth);
-    if (prediction.size() != truth.size())
-        throw Failure(o.prediction + ": " + std::to_string(prediction.size()) +
-                      " points, but truth " + o.truth + " has " + std::to_string(truth.size()) +
-                      " (eval compares point by point, in order)");
-    const auto predicted = labels(prediction, o.prediction_field, o.prediction);
-    const auto actual = labels(truth, o.truth_field, o.truth);
-    std::vector<std::uint8_t> valid(prediction.size());
-    for (std::size_t i = 0; i < valid.size(); ++i) valid[i] = is_finite(prediction.points[i]);
-    auto c = confusion(predicted, actual, valid);
-    if (!c) throw Failure(o.prediction + ": " + c.error().message);
-    nlohmann::json out = metrics_json(metrics(*c));
-    out["points"] = prediction.size();
-    out["evaluated_points"] = c->total();
+    auto e = evaluate_clouds(prediction, truth, o.prediction, o.truth, o.prediction_field,
+                             o.truth_field);
+    if (!e) throw Failure(e.error().message);
+    nlohmann::json out = metrics_json(e->metrics);
+    out["points"] = e->points;
+    out["evaluated_points"] = e->evaluated_points;
     const std::string text = out.dump(2) + "\n";
     if (!o.output.empty()) save_text(o.output, text);
     std::fputs(text.c_str(), stdout);

@@ -58,6 +58,13 @@ Expected<Eigen::Isometry3d> from_values(const std::vector<double>& v, const std:
 
 }  // namespace
 
+Expected<Eigen::Isometry3d> pose_from_values(std::span<const double> values,
+                                             const std::string& what) {
+    for (double v : values)
+        if (!std::isfinite(v)) return make_error(what + ": pose holds a non-finite number");
+    return from_values(std::vector<double>(values.begin(), values.end()), what);
+}
+
 Expected<Eigen::Isometry3d> parse_pose(const std::string& text_or_path) {
     bool all_numbers = false;
     std::vector<double> inline_values = numbers_in(text_or_path, all_numbers);

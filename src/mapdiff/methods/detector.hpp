@@ -67,6 +67,7 @@ class Detector {
         return make_error(std::move(message));
     }
     // Model files (detect --save-model / --model), for methods whose model can be saved.
+    virtual bool has_model_files() const { return false; }
     virtual Expected<void> save_model(const Model& model, const std::filesystem::path& path) const {
         (void)model;
         (void)path;
@@ -139,6 +140,11 @@ class MethodDetector final : public Detector {
         } else {
             return Detector::detect_at(model, scan, cores, ctx);
         }
+    }
+    bool has_model_files() const override {
+        return requires(const typename M::Model& m, const std::filesystem::path& path) {
+            M::save_model(path, m);
+        };
     }
     Expected<void> save_model(const Model& model,
                               const std::filesystem::path& path) const override {
