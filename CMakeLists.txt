@@ -62,7 +62,8 @@ target_include_directories(mapdiff_io SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 target_link_libraries(mapdiff_io PRIVATE ${OCTOMAP_LIBRARIES})
 mapdiff_layer(eval DEPS mapdiff::core)
 mapdiff_layer(methods DEPS mapdiff::core)
-mapdiff_layer(align DEPS mapdiff::core)
+# align reads its settings through the methods layer's parameter tables (align/params.hpp).
+mapdiff_layer(align DEPS mapdiff::core mapdiff::methods)
 # The simulator ray-casts with Embree 3 (Debian libembree-dev); only mapdiff_sim sees it.
 find_package(embree 3 REQUIRED)
 mapdiff_layer(sim DEPS mapdiff::core)
@@ -78,9 +79,29 @@ target_compile_definitions(mapdiff PRIVATE
 target_link_libraries(mapdiff PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
                                       mapdiff::align CLI11::CLI11 nlohmann_json::nlohmann_json)
 
+# The Python module (python/): pybind11 against the Python that configure is given. Pass
+# -DPython3_EXECUTABLE=/usr/bin/python3 (scripts/build.sh does): Debian's numpy and pytest live
+# there, and CMake would otherwise take the first python3 on PATH.
+find_package(Python3 3.8 COMPONENTS Interpreter Development.Module QUIET)
+if(Python3_FOUND)
+  find_package(pybind11 2.6 CONFIG QUIET)
+endif()
+set(python_default OFF)
+if(Python3_FOUND AND pybind11_FOUND AND NOT MAPDIFF_BUILD_FUZZ)
+  set(python_default ON)
+endif()
+option(MAPDIFF_BUILD_PYTHON "Build the Python module (ON when pybind11 is found)" ${python_default})
+if(MAPDIFF_BUILD_PYTHON AND NOT (Python3_FOUND AND pybind11_FOUND))
+  message(FATAL_ERROR "MAPDIFF_BUILD_PYTHON needs Python 3 with its headers and pybind11 "
+                      "(Debian: python3-dev pybind11-dev)")
+endif()
+
 if(MAPDIFF_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(MAPDIFF_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 if(MAPDIFF_BUILD_BENCH)
   add_subdirectory(bench)

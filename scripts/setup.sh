@@ -10,9 +10,10 @@ packages=(
   libeigen3-dev libtbb-dev libnanoflann-dev libcli11-dev nlohmann-json3-dev
   libtsl-hopscotch-map-dev liblzf-dev libembree-dev liboctomap-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  pybind11-dev python3-dev python3-numpy python3-pytest
 )
 if [[ "${1:-}" == "--peers" ]]; then
-  packages+=(cloudcompare python3-open3d python3-numpy python3-matplotlib libpcl-dev hyperfine)
+  packages+=(cloudcompare python3-open3d python3-matplotlib libpcl-dev hyperfine)
 fi
 
 missing=()

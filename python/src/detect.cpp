@@ -1,0 +1,405 @@
+// mapdiff.methods, detect, build_model, load_model: the CLI's `methods` and `detect` (with
+// --model / --save-model), as functions on in-memory clouds.
+
+#include <pybind11/stl.h>
+
+#include <optional>
+
+#include "bindings.hpp"
+#include "convert.hpp"
+#include "mapdiff/core/transform.hpp"
+#include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/registry.hpp"
+
+namespace mapdiff::python {
+
+namespace {
+
+// A model built once from a reference (or read from a file) with the detector that made it, so
+// that detecting with it uses the same parameters.
+struct BuiltModel {
+    std::shared_ptr<const Detector> detector;
+    std::shared_ptr<const Model> model;
+    std::size_t reference_size = 0;  // 0: unknown (loaded from a file)
+    std::string source;              // the model file, when loaded
+};
+
+struct Result {
+    ChangeResult result;
+    std::string method;
+    std::vector<ParamInfo> parameters;
+    Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // of the reference frame's coordinates
+};
+
+py::object typed_value(const ParamInfo& p) {
+    if (p.type == "float") return py::float_(std::stod(p.value));
+    if (p.type == "int") return py::int_(std::stoi(p.value));
+    if (p.type == "bool") return py::bool_(p.value == "true");
+    return py::str(p.value);
+}
+
+py::dict parameters_dict(const std::vector<ParamInfo>& params) {
+    py::dict out;
+    for (const ParamInfo& p : params) out[py::str(p.key)] = typed_value(p);
+    return out;
+}
+
+py::list parameter_list(const std::vector<ParamInfo>& params) {
+    py::list out;
+    for (const ParamInfo& p : params) {
+        py::dict d;
+        d["key"] = p.key;
+        d["type"] = p.type;
+        d["default"] = typed_value(p);
+        d["unit"] = p.unit;
+        d["help"] = p.help;
+        out.append(d);
+    }
+    return out;
+}
+
+py::list methods_list() {
+    py::list out;
+    for (const MethodEntry& e : method_registry()) {
+        py::dict d;
+        d["name"] = e.name;
+        d["summary"] = e.summary;
+        d["source"] = e.source;
+        d["parameters"] = parameter_list(e.defaults);
+        auto detector = e.make({});
+        d["model_files"] = detector && (*detector)->has_model_files();
+        d["reads_free_space"] = e.reads_free_space;
+        out.append(d);
+    }
+    return out;
+}
+
+std::shared_ptr<const Detector> detector_for(const std::string& method, const Settings& settings) {
+    return value_or_raise(make_detector(method, settings));
+}
+
+void check_cloud(const Cloud& c, const std::string& role) {
+    if (std::string p = check_input(c.cloud); !p.empty()) raise_value(c.name(role) + ": " + p);
+}
+
+// A Cloud, or a list of them merged as the CLI merges repeated --reference files.
+struct Reference {
+    std::optional<PointCloud> merged;
+    const PointCloud* cloud = nullptr;
+    std::string name;
+};
+
+Reference reference_from(const py::object& reference) {
+    Reference r;
+    if (py::isinstance<Cloud>(reference)) {
+        const Cloud& c = reference.cast<const Cloud&>();
+        check_cloud(c, "reference");
+        r.cloud = &c.cloud;
+        r.name = c.name("reference");
+        return r;
+    }
+    std::vector<PointCloud> clouds;
+    for (const auto& item : reference.cast<py::list>()) {
+        const Cloud& c = item.cast<const Cloud&>();
+        check_cloud(c, "reference");
+        clouds.push_back(c.cloud);
+    }
+    if (clouds.empty()) raise_value("reference: an empty list");
+    std::vector<std::string> dropped;
+    r.merged = concatenate(clouds, &dropped);
+    for (const auto& name : dropped) {
+        const std::string warning =
+            "reference field '" + name + "' is not in every reference cloud; dropped";
+        if (PyErr_WarnEx(PyExc_UserWarning, warning.c_str(), 1) != 0) throw py::error_already_set();
+    }
+    r.cloud = &*r.merged;
+    r.name = "references";
+    return r;
+}
+
+Result run_detect(const Detector& detector,
+                  const BuiltModel* model,
+                  const Reference* reference,
+                  const Cloud& scan,
+                  const py::object& scan_pose,
+                  const py::object& core_points,
+                  int threads) {
+    check_cloud(scan, "scan");
+    const Eigen::Isometry3d pose = pose_from(scan_pose, "scan_pose");
+    const Cloud* cores = core_points.is_none() ? nullptr : &core_points.cast<const Cloud&>();
+    if (cores) check_cloud(*cores, "cores");
+    RunContext ctx;
+    ctx.threads = threads;
+    const std::string method(detector.name());
+    Expected<ChangeResult> result = make_error("");
+    {
+        py::gil_scoped_release release;
+        const PointCloud* c = cores ? &cores->cloud : nullptr;
+        result = model ? detect_with_model(detector, *model->model, model->reference_size,
+                                           scan.cloud, pose, ctx, c)
+                       : detect_change(detector, *reference->cloud, scan.cloud, pose, ctx, c);
+    }
+    if (!result) {
+        const std::string message = method + ": " + result.error().message;
+        if (message.find("broke its contract") != std::string::npos) raise_runtime(message);
+        raise_value(message);
+    }
+    return Result{std::move(result).value(), method, detector.parameters(),
+                  model ? model->model->origin : reference->cloud->origin};
+}
+
+Result detect(const std::string& method,
+              const py::object& reference,
+              const Cloud& scan,
+              const py::object& scan_pose,
+              const py::object& model,
+              const py::object& core_points,
+              int threads,
+              const py::kwargs& params) {
+    const Settings settings = settings_from(params);
+    if (model.is_none() == reference.is_none()) raise_value("give either a reference or a model");
+    if (!model.is_none()) {
+        const BuiltModel& m = model.cast<const BuiltModel&>();
+        if (!settings.empty())
+            raise_value("parameters come with the model: give them to build_model or load_model");
+        if (m.detector->name() != method)
+            raise_value("the model was built by method " + std::string(m.detector->name()) +
+                        ", not " + method);
+        return run_detect(*m.detector, &m, nullptr, scan, scan_pose, core_points, threads);
+    }
+    const auto detector = detector_for(method, settings);
+    const Reference ref = reference_from(reference);
+    return run_detect(*detector, nullptr, &ref, scan, scan_pose, core_points, threads);
+}
+
+BuiltModel build_model(const std::string& method,
+                       const py::object& reference,
+                       int threads,
+                       const py::kwargs& params) {
+    BuiltModel out;
+    out.detector = detector_for(method, settings_from(params));
+    const Reference ref = reference_from(reference);
+    RunContext ctx;
+    ctx.threads = threads;
+    Expected<std::shared_ptr<const Model>> built = make_error("");
+    {
+        py::gil_scoped_release release;
+        built = out.detector->build(*ref.cloud, ctx);
+    }
+    out.model = value_or_raise(std::move(built), ref.name);
+    out.reference_size = ref.cloud->size();
+    return out;
+}
+
+BuiltModel load_model(const std::string& method,
+                      const std::string& path,
+                      const py::kwargs& params) {
+    BuiltModel out;
+    out.detector = detector_for(method, settings_from(params));
+    if (!out.detector->has_model_files()) raise_value("method " + method + " has no model files");
+    Expected<std::shared_ptr<const Model>> loaded = make_error("");
+    {
+        py::gil_scoped_release release;
+        loaded = out.detector->load_model(path);
+    }
+    if (!loaded) {
+        std::error_code ec;
+        if (!std::filesystem::exists(path, ec)) raise_os(loaded.error().message, path);
+        raise_value(loaded.error().message);
+    }
+    out.model = std::move(loaded).value();
+    out.source = path;
+    return out;
+}
+
+void save_model(const BuiltModel& m, const std::string& path) {
+    if (!m.detector->has_model_files())
+        raise_value("method " + std::string(m.detector->name()) + " has no model files");
+    Expected<void> saved;
+    {
+        py::gil_scoped_release release;
+        saved = m.detector->save_model(*m.model, path);
+    }
+    std::filesystem::path dir = std::filesystem::path(path).parent_path();
+    if (!saved) raise_os(saved.error().message, dir.empty() ? "." : dir);
+}
+
+template <class T>
+py::array_t<T> array_of(const std::vector<T>& v) {
+    return py::array_t<T>(static_cast<py::ssize_t>(v.size()), v.data());
+}
+
+py::array_t<std::int64_t> changed_indices(const std::vector<std::uint8_t>& change) {
+    std::vector<std::int64_t> idx;
+    for (std::size_t i = 0; i < change.size(); ++i)
+        if (change[i]) idx.push_back(static_cast<std::int64_t>(i));
+    return array_of(idx);
+}
+
+py::list clusters_list(const Result& r) {
+    py::list out;
+    for (const Cluster& c : r.result.clusters) {
+        py::dict d;
+        d["id"] = c.id;
+        d["appeared"] = c.appeared;
+        d["points"] = c.num_points;
+        d["score"] = c.score;
+        const Eigen::Vector3d lo = r.origin + c.box_min.cast<double>();
+        const Eigen::Vector3d hi = r.origin + c.box_max.cast<double>();
+        d["box_min"] = py::make_tuple(lo.x(), lo.y(), lo.z());
+        d["box_max"] = py::make_tuple(hi.x(), hi.y(), hi.z());
+        out.append(d);
+    }
+    return out;
+}
+
+py::dict timings_dict(const ChangeResult& r) {
+    py::dict out;
+    double total = 0;
+    for (const StageTime& t : r.timings) {
+        out[py::str(t.stage)] = t.ms;
+        total += t.ms;
+    }
+    out["total"] = total;
+    return out;
+}
+
+void bind_result(py::module_& m) {
+    py::class_<Result>(m, "Result", R"(What detect found, as arrays.
+
+Scan side (one entry per scan point, in input order; per core point with core_points or
+m3c2's voxel cores): change (uint8, 1 = new), score (float32, higher = more likely changed,
+NaN for NaN points), fields (the method's extra outputs). Reference side (one entry per
+reference point, or per voxel when removed_points is not None): removed (uint8, 1 = gone),
+removed_score, observed (1 = the scan saw that place), removed_indices.)")
+        .def_property_readonly("method", [](const Result& r) { return r.method; })
+        .def_property_readonly(
+            "parameters", [](const Result& r) { return parameters_dict(r.parameters); },
+            "the parameter values used")
+        .def_property_readonly("change",
+                               [](const Result& r) { return array_of(r.result.scan_change); })
+        .def_property_readonly("score",
+                               [](const Result& r) { return array_of(r.result.scan_score); })
+        .def_property_readonly(
+            "fields",
+            [](const Result& r) {
+                py::dict out;
+                for (const Field& f : r.result.scan_fields) out[py::str(f.name)] = field_array(f);
+                return out;
+            },
+            "the method's extra per-point outputs (e.g. m3c2_distance)")
+        .def_property_readonly(
+            "output_points",
+            [](const Result& r) -> py::object {
+                if (!r.result.output_points) return py::none();
+                return py::cast(Cloud{*r.result.output_points, ""});
+            },
+            "the points the scan side describes when they are not the scan's (m3c2 cores), in "
+            "the reference frame; None otherwise")
+        .def_property_readonly("removed",
+                               [](const Result& r) { return array_of(r.result.reference_change); })
+        .def_property_readonly("removed_score",
+                               [](const Result& r) { return array_of(r.result.reference_score); })
+        .def_property_readonly(
+            "observed", [](const Result& r) { return array_of(r.result.reference_observed); })
+        .def_property_readonly(
+            "removed_indices",
+            [](const Result& r) { return changed_indices(r.result.reference_change); },
+            "indices of the reference entries that are gone")
+        .def_property_readonly(
+            "removed_points",
+            [](const Result& r) -> py::object {
+                if (r.result.reference_points.empty()) return py::none();
+                return world_points(r.result.reference_points, r.origin);
+            },
+            "(M, 3) world coordinates of the voxel centres the reference side describes, or None "
+            "when it describes the reference points themselves")
+        .def_property_readonly("clusters", &clusters_list,
+                               "list of dicts: id, appeared, points, score, box_min, box_max "
+                               "(world coordinates)")
+        .def_property_readonly("timings_ms", [](const Result& r) { return timings_dict(r.result); })
+        .def_property_readonly(
+            "derived",
+            [](const Result& r) {
+                py::dict out;
+                for (const auto& [k, v] : r.result.derived) out[py::str(k)] = v;
+                return out;
+            },
+            "values the method derived from the data (e.g. m3c2's radii)")
+        .def_property_readonly("scan_changed",
+                               [](const Result& r) { return r.result.scan_changed_count(); })
+        .def_property_readonly("reference_changed",
+                               [](const Result& r) { return r.result.reference_changed_count(); })
+        .def(
+            "annotate",
+            [](const Result& r, const Cloud& scan) {
+                return Cloud{annotate_scan(scan.cloud, r.result), ""};
+            },
+            py::arg("scan"),
+            "the scan with change, score and the method's fields: what `detect --output` writes")
+        .def(
+            "annotate_reference",
+            [](const Result& r, const Cloud& reference) {
+                if (r.result.reference_change.empty())
+                    raise_value("method " + r.method + " computed no reference side");
+                if (r.result.reference_points.empty() &&
+                    reference.cloud.size() != r.result.reference_change.size())
+                    raise_value(reference.name("reference") + ": " +
+                                std::to_string(reference.cloud.size()) +
+                                " points, but the result has " +
+                                std::to_string(r.result.reference_change.size()) + " entries");
+                return Cloud{annotate_reference(reference.cloud, r.result), ""};
+            },
+            py::arg("reference"),
+            "the reference with change (1 = gone), score, observed: what `detect --removed` "
+            "writes");
+}
+
+}  // namespace
+
+void bind_detect(py::module_& m) {
+    bind_result(m);
+    py::class_<BuiltModel>(m, "Model", "A method's model of a reference, built once, saveable.")
+        .def_property_readonly("method",
+                               [](const BuiltModel& b) { return std::string(b.detector->name()); })
+        .def_property_readonly(
+            "parameters",
+            [](const BuiltModel& b) { return parameters_dict(b.detector->parameters()); })
+        .def_property_readonly(
+            "origin",
+            [](const BuiltModel& b) { return py::array_t<double>(3, b.model->origin.data()); })
+        .def_property_readonly("source", [](const BuiltModel& b) { return b.source; })
+        .def("save", &save_model, py::arg("path"),
+             "writes the model file (the NDT methods and gmm-sdp; others raise ValueError)")
+        .def(
+            "detect",
+            [](const BuiltModel& b, const Cloud& scan, const py::object& scan_pose,
+               const py::object& core_points, int threads) {
+                return run_detect(*b.detector, &b, nullptr, scan, scan_pose, core_points, threads);
+            },
+            py::arg("scan"), py::kw_only(), py::arg("scan_pose") = py::none(),
+            py::arg("core_points") = py::none(), py::arg("threads") = 0,
+            "detect(scan, ...) with this model: as mapdiff.detect(method, None, scan, model=self)");
+
+    m.def("methods", &methods_list,
+          "every method: name, summary, source, parameters (key, type, default, unit, help), "
+          "model_files, reads_free_space");
+    m.def("detect", &detect, py::arg("method"), py::arg("reference"), py::arg("scan"),
+          py::kw_only(), py::arg("scan_pose") = py::none(), py::arg("model") = py::none(),
+          py::arg("core_points") = py::none(), py::arg("threads") = 0,
+          R"(detect(method, reference, scan, *, scan_pose=None, model=None, core_points=None,
+       threads=0, **params) -> Result
+
+`mapdiff detect`: reference is a Cloud or a list of Clouds (merged), or None with model=.
+scan_pose (scan -> reference frame): 4x4 array, 7 numbers x y z qx qy qz qw, or the CLI's
+string; identity when None. core_points: a Cloud in the scan's frame (m3c2). params: the
+method's parameters (see methods()), e.g. threshold_m=0.05. Unknown methods or parameters,
+bad values and unusable clouds raise ValueError with the CLI's message.)");
+    m.def("build_model", &build_model, py::arg("method"), py::arg("reference"), py::kw_only(),
+          py::arg("threads") = 0,
+          "build_model(method, reference, *, threads=0, **params) -> Model");
+    m.def("load_model", &load_model, py::arg("method"), py::arg("path"),
+          "load_model(method, path, **params) -> Model; params must match those it was built with");
+}
+
+}  // namespace mapdiff::python
