@@ -272,6 +272,16 @@ m3c2's voxel cores): change (uint8, 1 = new), score (float32, higher = more like
 NaN for NaN points), fields (the method's extra outputs). Reference side (one entry per
 reference point, or per voxel when removed_points is not None): removed (uint8, 1 = gone),
 removed_score, observed (1 = the scan saw that place), removed_indices.)")
+        .def("__repr__",
+             [](const Result& r) {
+                 std::string out = "<mapdiff.Result " + r.method + ": " +
+                                   std::to_string(r.result.scan_changed_count()) + " of " +
+                                   std::to_string(r.result.scan_change.size()) + " new";
+                 if (!r.result.reference_change.empty())
+                     out += ", " + std::to_string(r.result.reference_changed_count()) + " of " +
+                            std::to_string(r.result.reference_change.size()) + " gone";
+                 return out + ">";
+             })
         .def_property_readonly("method", [](const Result& r) { return r.method; })
         .def_property_readonly(
             "parameters", [](const Result& r) { return parameters_dict(r.parameters); },
