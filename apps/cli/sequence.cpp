@@ -13,8 +13,8 @@
 #include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/io/trajectory_io.hpp"
 #include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
-#include "online.hpp"
 #include "report.hpp"
 #include "staging.hpp"
 
@@ -207,9 +207,7 @@ int run_sequence(const SequenceOptions& o) {
     for (std::size_t i = 0; i < scans.size(); ++i) {
         progress.stage("scan " + std::to_string(i + 1) + " of " + std::to_string(scans.size()));
         const PointCloud scan = load_cloud(scans[i]);
-        PointCloud aligned = transform_to_origin(scan, (*poses)[i].pose, reference.origin);
-        // A scan without a sensor pose was taken at its frame's origin (methods casting rays).
-        if (!scan.sensor_pose) aligned.sensor_pose = (*poses)[i].pose;
+        const PointCloud aligned = to_reference_frame(scan, (*poses)[i].pose, reference.origin);
         auto result = online.detect(aligned, ctx);
         if (!result) throw Failure(scans[i].string() + ": " + result.error().message);
         if (std::string p = check_result(*result, reference.size(), scan.size()); !p.empty())

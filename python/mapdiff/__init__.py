@@ -18,6 +18,7 @@ from ._core import (  # noqa: F401
     Cloud,
     Model,
     Result,
+    Sequence,
     __version__,
     align,
     align_parameters,

@@ -1,5 +1,5 @@
-// mapdiff.methods, detect, build_model, load_model: the CLI's `methods` and `detect` (with
-// --model / --save-model), as functions on in-memory clouds.
+// mapdiff.methods, detect, build_model, load_model, Sequence: the CLI's `methods`, `detect`
+// (with --model / --save-model) and `sequence`, on in-memory clouds.
 
 #include <pybind11/stl.h>
 
@@ -9,6 +9,7 @@
 #include "convert.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
 
 namespace mapdiff::python {
@@ -224,6 +225,57 @@ void save_model(const BuiltModel& m, const std::string& path) {
     if (!saved) raise_os(saved.error().message, dir.empty() ? "." : dir);
 }
 
+// `mapdiff sequence` one scan at a time: the model built once, then each scan judged in turn
+// (ndt-class with voting votes over the sequence; every other method detects per scan).
+struct Sequence {
+    std::shared_ptr<const Detector> detector;  // before `online`, which refers to it
+    std::unique_ptr<OnlineDetector> online;
+    Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+    std::size_t reference_size = 0;
+    std::size_t scans = 0;
+    int threads = 0;
+};
+
+std::unique_ptr<Sequence> make_sequence(const std::string& method,
+                                        const py::object& reference,
+                                        int threads,
+                                        const py::kwargs& params) {
+    auto s = std::make_unique<Sequence>();
+    s->detector = detector_for(method, settings_from(params));
+    s->online = std::make_unique<OnlineDetector>(*s->detector);
+    s->threads = threads;
+    const Reference ref = reference_from(reference);
+    RunContext ctx;
+    ctx.threads = threads;
+    Expected<void> built;
+    {
+        py::gil_scoped_release release;
+        built = s->online->build(*ref.cloud, ctx);
+    }
+    if (!built) raise_value(ref.name + ": " + built.error().message);
+    s->origin = ref.cloud->origin;
+    s->reference_size = ref.cloud->size();
+    return s;
+}
+
+Result sequence_detect(Sequence& s, const Cloud& scan, const py::object& scan_pose) {
+    check_cloud(scan, "scan");
+    const Eigen::Isometry3d pose = pose_from(scan_pose, "scan_pose");
+    RunContext ctx;
+    ctx.threads = s.threads;
+    Expected<ChangeResult> result = make_error("");
+    {
+        py::gil_scoped_release release;
+        result = s.online->detect(to_reference_frame(scan.cloud, pose, s.origin), ctx);
+    }
+    if (!result) raise_value(scan.name("scan") + ": " + result.error().message);
+    const std::string method(s.detector->name());
+    if (std::string p = check_result(*result, s.reference_size, scan.cloud.size()); !p.empty())
+        raise_runtime(method + " broke its contract: " + p);
+    ++s.scans;
+    return Result{std::move(result).value(), method, s.detector->parameters(), s.origin};
+}
+
 template <class T>
 py::array_t<T> array_of(const std::vector<T>& v) {
     return py::array_t<T>(static_cast<py::ssize_t>(v.size()), v.data());
@@ -390,6 +442,26 @@ void bind_detect(py::module_& m) {
             py::arg("scan"), py::kw_only(), py::arg("scan_pose") = py::none(),
             py::arg("core_points") = py::none(), py::arg("threads") = 0,
             "detect(scan, ...) with this model: as mapdiff.detect(method, None, scan, model=self)");
+
+    py::class_<Sequence>(m, "Sequence", R"(Sequence(method, reference, *, threads=0, **params)
+
+`mapdiff sequence`, one scan at a time: the model is built once from the reference, then
+detect(scan, scan_pose) judges each scan in turn, as the CLI does; ndt-class with voting
+accumulates its votes over the scans, so a scan's verdict depends on those before it.)")
+        .def(py::init(&make_sequence), py::arg("method"), py::arg("reference"), py::kw_only(),
+             py::arg("threads") = 0)
+        .def("detect", &sequence_detect, py::arg("scan"), py::arg("scan_pose") = py::none(),
+             "the next scan (scan_pose: scan -> reference, as detect's) -> Result")
+        .def_property_readonly("method",
+                               [](const Sequence& s) { return std::string(s.detector->name()); })
+        .def_property_readonly(
+            "parameters",
+            [](const Sequence& s) { return parameters_dict(s.detector->parameters()); })
+        .def_property_readonly(
+            "voting", [](const Sequence& s) { return s.online->voting(); },
+            "True for ndt-class with voting")
+        .def_property_readonly(
+            "scans", [](const Sequence& s) { return s.scans; }, "scans judged so far");
 
     m.def("methods", &methods_list,
           "every method: name, summary, source, parameters (key, type, default, unit, help), "

@@ -6,6 +6,7 @@
 #include "mapdiff/methods/m3c2.hpp"
 #include "mapdiff/methods/ndt_traits.hpp"
 #include "mapdiff/methods/occupancy.hpp"
+#include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/xor.hpp"
 
 namespace mapdiff {
@@ -195,10 +196,7 @@ Expected<ChangeResult> detect_with_model(const Detector& detector,
         scan_pose.matrix() == Eigen::Matrix4d::Identity() && scan.origin == model.origin;
     std::optional<PointCloud> moved;
     if (!same_frame) {
-        moved = transform_to_origin(scan, scan_pose, model.origin);
-        // A scan without a sensor pose was taken at its frame's origin: after the move the sensor
-        // sits at scan_pose (methods that cast rays need it).
-        if (!scan.sensor_pose) moved->sensor_pose = scan_pose;
+        moved = to_reference_frame(scan, scan_pose, model.origin);
     }
     const PointCloud& aligned = same_frame ? scan : *moved;
     std::optional<PointCloud> aligned_cores;

@@ -1,10 +1,11 @@
 #pragma once
-// A method run online over a sequence of scans, as `mapdiff sequence` and `mapdiff bench` run
-// it: the model is built once from the reference, then each scan (already in the reference's
-// frame and origin) is judged in turn. ndt-class with `voting` runs its stages itself so that
-// each scan votes into the sequence's grid before it is judged (ndt_class.hpp, stage 3); every
-// other method is its detector's build and detect.
+// A method run online over a sequence of scans, as `mapdiff sequence`, `mapdiff bench` and the
+// bindings' Sequence run it: the model is built once from the reference, then each scan
+// (already in the reference's frame and origin) is judged in turn. ndt-class with `voting` runs
+// its stages itself so that each scan votes into the sequence's grid before it is judged
+// (ndt_class.hpp, stage 3); every other method is its detector's build and detect.
 
+#include <Eigen/Geometry>
 #include <memory>
 #include <optional>
 #include <span>
@@ -12,7 +13,14 @@
 #include "mapdiff/methods/detector.hpp"
 #include "mapdiff/methods/ndt_class.hpp"
 
-namespace mapdiff::cli {
+namespace mapdiff {
+
+// A scan put into the reference's frame and origin by `scan_pose` (scan -> reference, world
+// coordinates, double precision). A scan without a sensor pose was taken at its own frame's
+// origin, so after the move its sensor sits at scan_pose (methods that cast rays need it).
+PointCloud to_reference_frame(const PointCloud& scan,
+                              const Eigen::Isometry3d& scan_pose,
+                              const Eigen::Vector3d& reference_origin);
 
 class OnlineDetector {
   public:
@@ -42,4 +50,4 @@ class OnlineDetector {
     std::optional<ndt_class::VoteGrid> votes_;
 };
 
-}  // namespace mapdiff::cli
+}  // namespace mapdiff

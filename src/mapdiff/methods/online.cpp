@@ -1,8 +1,17 @@
-#include "online.hpp"
+#include "mapdiff/methods/online.hpp"
 
+#include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/ndt_traits.hpp"
 
-namespace mapdiff::cli {
+namespace mapdiff {
+
+PointCloud to_reference_frame(const PointCloud& scan,
+                              const Eigen::Isometry3d& scan_pose,
+                              const Eigen::Vector3d& reference_origin) {
+    PointCloud moved = transform_to_origin(scan, scan_pose, reference_origin);
+    if (!scan.sensor_pose) moved.sensor_pose = scan_pose;
+    return moved;
+}
 
 OnlineDetector::OnlineDetector(const Detector& detector) : detector_(detector) {
     using ClassDetector = MethodDetector<ndt::ClassMethod>;
@@ -54,4 +63,4 @@ Expected<ChangeResult> OnlineDetector::detect(const PointCloud& aligned, const R
     return r;
 }
 
-}  // namespace mapdiff::cli
+}  // namespace mapdiff
