@@ -79,9 +79,12 @@ target_compile_definitions(mapdiff PRIVATE
 target_link_libraries(mapdiff PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
                                       mapdiff::align CLI11::CLI11 nlohmann_json::nlohmann_json)
 
-# The Python module (python/): pybind11 against the Python that configure is given. Pass
-# -DPython3_EXECUTABLE=/usr/bin/python3 (scripts/build.sh does): Debian's numpy and pytest live
-# there, and CMake would otherwise take the first python3 on PATH.
+# The Python module (python/): pybind11 against Debian's /usr/bin/python3, where python3-numpy
+# and python3-pytest are, unless -DPython3_EXECUTABLE names another: CMake would otherwise take
+# the first python3 on PATH (here a pyenv build that cannot see Debian's modules).
+if(NOT Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python for the bindings and their tests")
+endif()
 find_package(Python3 3.8 COMPONENTS Interpreter Development.Module QUIET)
 if(Python3_FOUND)
   find_package(pybind11 2.6 CONFIG QUIET)
