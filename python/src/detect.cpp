@@ -126,6 +126,12 @@ Result run_detect(const Detector& detector,
                   const py::object& core_points,
                   int threads) {
     check_cloud(scan, "scan");
+    if (std::size_t bad = count_nonfinite(scan.cloud)) {
+        // The CLI's stderr line, as a warning: NaN points (organized RGB-D frames) are expected.
+        const std::string warning = scan.name("scan") + ": " + std::to_string(bad) +
+                                    " non-finite points kept in place, marked unchanged";
+        if (PyErr_WarnEx(PyExc_UserWarning, warning.c_str(), 1) != 0) throw py::error_already_set();
+    }
     const Eigen::Isometry3d pose = pose_from(scan_pose, "scan_pose");
     const Cloud* cores = core_points.is_none() ? nullptr : &core_points.cast<const Cloud&>();
     if (cores) check_cloud(*cores, "cores");

@@ -214,3 +214,12 @@ def test_the_gil_is_released_while_detecting(scene):
     # Holding the GIL, the worker would leave this loop a few switch intervals at most.
     print("main-thread ticks while detecting:", ticks)
     assert ticks > 100000, ticks
+
+
+def test_nan_points_are_kept_unchanged_with_a_warning(scene):
+    pts = scene["scan"].points.copy()
+    pts[[3, 10]] = np.nan
+    with pytest.warns(UserWarning, match="scan: 2 non-finite points kept in place"):
+        r = mapdiff.detect("c2c", scene["reference"], mapdiff.Cloud(pts))
+    assert len(r.change) == len(pts)
+    assert r.change[3] == r.change[10] == 0 and np.isnan(r.score[[3, 10]]).all()
