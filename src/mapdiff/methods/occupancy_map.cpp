@@ -48,13 +48,45 @@ OccupancyMap::OccupancyMap(double resolution_m, const LogOddsConfig& log_odds)
       threshold_(logit(log_odds.occupancy_threshold)) {}
 
 OccupancyMap::Block& OccupancyMap::block(const VoxelKey& block_key) {
-    auto [it, inserted] = index_.try_emplace(block_key, static_cast<std::uint32_t>(blocks_.size()));
-    if (inserted) {
-        block_keys_.push_back(block_key);
-        blocks_.emplace_back();
-        blocks_.back().log_odds.fill(std::numeric_limits<float>::quiet_NaN());
+    const std::int64_t known = block_index(block_key);
+    if (known >= 0) return blocks_[static_cast<std::size_t>(known)];
+    const auto number = static_cast<std::uint32_t>(blocks_.size());
+    index_.emplace(block_key, number);
+    block_keys_.push_back(block_key);
+    blocks_.emplace_back();
+    blocks_.back().log_odds.fill(std::numeric_limits<float>::quiet_NaN());
+    box_lo_ = {std::min(box_lo_.x, block_key.x), std::min(box_lo_.y, block_key.y),
+               std::min(box_lo_.z, block_key.z)};
+    box_hi_ = {std::max(box_hi_.x, block_key.x), std::max(box_hi_.y, block_key.y),
+               std::max(box_hi_.z, block_key.z)};
+    const std::int64_t slot = grid_.slot(block_key);
+    if (slot >= 0) {
+        grid_.blocks[static_cast<std::size_t>(slot)] = number + 1;
+    } else if (++outside_grid_ > std::max<std::size_t>(64, blocks_.size() / 4)) {
+        regrow_grid();
     }
-    return blocks_[it->second];
+    return blocks_.back();
+}
+
+// The grid over the box of all blocks, when that box holds at most 32 slots per block (4 bytes
+// each, against 2 KiB a block): maps as dense as a building or a street. Called after a quarter
+// of the blocks were created outside the grid, so rebuilding costs O(1) per block overall.
+void OccupancyMap::regrow_grid() {
+    outside_grid_ = 0;
+    const std::int64_t nx = std::int64_t{box_hi_.x} - box_lo_.x + 1,
+                       ny = std::int64_t{box_hi_.y} - box_lo_.y + 1,
+                       nz = std::int64_t{box_hi_.z} - box_lo_.z + 1;
+    const auto limit =
+        static_cast<std::int64_t>(std::max<std::size_t>(1 << 16, 32 * blocks_.size()));
+    if (nx > limit || ny > limit || nz > limit || nx * ny > limit || nx * ny * nz > limit) return;
+    grid_.lo = box_lo_;
+    grid_.nx = nx;
+    grid_.ny = ny;
+    grid_.nz = nz;
+    grid_.blocks.assign(static_cast<std::size_t>(nx * ny * nz), 0);
+    for (std::size_t b = 0; b < block_keys_.size(); ++b)
+        grid_.blocks[static_cast<std::size_t>(grid_.slot(block_keys_[b]))] =
+            static_cast<std::uint32_t>(b + 1);
 }
 
 std::size_t OccupancyMap::observed_count() const {
@@ -64,17 +96,18 @@ std::size_t OccupancyMap::observed_count() const {
     return n;
 }
 
+std::size_t OccupancyMap::occupied_count() const {
+    std::size_t n = 0;
+    for (const Block& b : blocks_)
+        for (std::uint64_t w : b.occupied) n += static_cast<std::size_t>(std::popcount(w));
+    return n;
+}
+
 std::vector<VoxelKey> OccupancyMap::occupied_keys() const {
     std::vector<VoxelKey> out;
-    for (std::size_t b = 0; b < blocks_.size(); ++b) {
-        const VoxelKey base{block_keys_[b].x << kBlockBits, block_keys_[b].y << kBlockBits,
-                            block_keys_[b].z << kBlockBits};
-        for (int i = 0; i < kBlockVoxels; ++i)
-            if (blocks_[b].log_odds[i] > threshold_)
-                out.push_back({base.x + (i & (kBlockSide - 1)),
-                               base.y + ((i >> kBlockBits) & (kBlockSide - 1)),
-                               base.z + (i >> (2 * kBlockBits))});
-    }
+    out.reserve(occupied_count());
+    for (std::size_t b = 0; b < blocks_.size(); ++b)
+        for_each_occupied(b, [&](int, const VoxelKey& k) { out.push_back(k); });
     return out;
 }
 
@@ -99,7 +132,7 @@ void OccupancyMap::insert_scan(std::span<const Eigen::Vector3f> points,
                 const VoxelKey b = block_of(k);
                 if (!(b == last)) {
                     last = b;
-                    if (index_.find(b) == index_.end()) local.push_back(b);
+                    if (block_index(b) < 0) local.push_back(b);
                 }
                 return true;
             });
@@ -112,6 +145,8 @@ void OccupancyMap::insert_scan(std::span<const Eigen::Vector3f> points,
     std::sort(missing.begin(), missing.end(), key_less);
     missing.erase(std::unique(missing.begin(), missing.end()), missing.end());
     index_.reserve(blocks_.size() + missing.size());
+    blocks_.reserve(blocks_.size() + missing.size());
+    block_keys_.reserve(blocks_.size() + missing.size());
     for (const VoxelKey& b : missing) block(b);
 
     // 2. Mark what each beam did (parallel; marks only ever gain bits, so order is irrelevant).
@@ -124,20 +159,24 @@ void OccupancyMap::insert_scan(std::span<const Eigen::Vector3f> points,
             const bool hit = beam_end(sensor, points[i], max_range, stop);
             const VoxelKey end_key = voxel_key(stop, inv);
             VoxelKey last{INT32_MIN, INT32_MIN, INT32_MIN};
-            std::uint32_t block_index = 0;
+            std::uint32_t number = 0;
             traverse_segment(sensor, stop, inv, [&](const VoxelKey& k) {
                 const bool is_end = k == end_key;
                 if (is_end && !hit) return false;  // OctoMap leaves a cut beam's last voxel out
                 const VoxelKey b = block_of(k);
                 if (!(b == last)) {
                     last = b;
-                    block_index = index_.find(b)->second;
-                    std::atomic_ref<std::uint8_t>(touched[block_index])
+                    number = static_cast<std::uint32_t>(block_index(b));
+                    std::atomic_ref<std::uint8_t>(touched[number])
                         .store(1, std::memory_order_relaxed);
                 }
-                std::atomic_ref<std::uint8_t>(
-                    marks[std::size_t{block_index} * kBlockVoxels + local_index(k)])
-                    .fetch_or(is_end ? kHit : kMiss, std::memory_order_relaxed);
+                // Beams near the sensor share voxels: most marks are there already, and a read
+                // costs far less than an atomic read-modify-write.
+                const std::uint8_t mark = is_end ? kHit : kMiss;
+                std::atomic_ref<std::uint8_t> m(
+                    marks[std::size_t{number} * kBlockVoxels + local_index(k)]);
+                if ((m.load(std::memory_order_relaxed) & mark) != mark)
+                    m.fetch_or(mark, std::memory_order_relaxed);
                 return !is_end;
             });
         }
@@ -152,9 +191,10 @@ void OccupancyMap::insert_scan(std::span<const Eigen::Vector3f> points,
                 const std::uint8_t* m = &marks[b * kBlockVoxels];
                 for (int i = 0; i < kBlockVoxels; ++i) {
                     if (!m[i]) continue;
-                    float& l = blocks_[b].log_odds[i];
+                    const float l = blocks_[b].log_odds[i];
                     const float base = std::isnan(l) ? 0.0f : l;
-                    l = std::clamp(base + ((m[i] & kHit) ? hit_ : miss_), min_, max_);
+                    write(blocks_[b], i,
+                          std::clamp(base + ((m[i] & kHit) ? hit_ : miss_), min_, max_));
                 }
             }
         },

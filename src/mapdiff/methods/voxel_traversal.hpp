@@ -7,6 +7,17 @@
 // t_max). The number of steps is fixed in advance, |kb - ka| summed over the axes, and only axes
 // that still have steps left may be chosen (an exhausted axis's t_max becomes infinite), so
 // rounding can never overshoot b's voxel or loop: the walk always ends exactly in b's voxel.
+//
+// traverse_segment_blocks is the same walk that crosses whole blocks of 2^bits voxels a side
+// without visiting their voxels when the caller says it does not need them (free or unobserved
+// space), and visits exactly the voxels traverse_segment visits in the other blocks. Why that
+// is exact, float rounding included: axis i's boundary crossings happen at t_max_i, t_max_i +
+// t_delta_i, (t_max_i + t_delta_i) + t_delta_i, ... (the float sums the walk makes), a
+// non-decreasing sequence, and each step takes the smallest head of the three sequences, ties to
+// the higher axis (see next_axis). That is a merge of sorted lists, so the steps come in the
+// sorted order of (t, -axis) over all crossings: the steps before the one that leaves the block
+// are, on every axis, its crossings that sort before that one. Counting them takes the same
+// float sums per axis (at most 2^bits each) but no visits and no unpredictable branches.
 
 #include <Eigen/Core>
 #include <cmath>
@@ -18,44 +29,165 @@
 
 namespace mapdiff::occupancy {
 
+// The walk's state: the current voxel, and per axis the direction, the steps left and the t of
+// the next boundary crossing (infinite once no steps are left).
+struct SegmentWalk {
+    std::int32_t key[3];
+    std::int32_t step[3], left[3];
+    float t_max[3], t_delta[3];
+    // Every axis with steps left has finite t_max and t_delta: false only for segments so short
+    // in one axis (about 1e-38 voxels) that t_delta overflows; such walks are stepped one voxel
+    // at a time.
+    bool finite = true;
+
+    SegmentWalk(const Eigen::Vector3f& a, const Eigen::Vector3f& b, float inv_voxel_size) {
+        const Eigen::Vector3f pa = a * inv_voxel_size, pb = b * inv_voxel_size;  // voxel units
+        key[0] = floor_to_int(pa.x());
+        key[1] = floor_to_int(pa.y());
+        key[2] = floor_to_int(pa.z());
+        const std::int32_t end[3] = {floor_to_int(pb.x()), floor_to_int(pb.y()),
+                                     floor_to_int(pb.z())};
+        constexpr float kInf = std::numeric_limits<float>::infinity();
+        for (int i = 0; i < 3; ++i) {
+            const float d = pb[i] - pa[i];
+            left[i] = std::abs(end[i] - key[i]);
+            step[i] = end[i] > key[i] ? 1 : -1;
+            if (left[i] == 0 || d == 0.0f) {
+                t_max[i] = kInf;
+                t_delta[i] = kInf;
+                continue;
+            }
+            const float boundary = static_cast<float>(key[i] + (step[i] > 0 ? 1 : 0));
+            t_max[i] = (boundary - pa[i]) / d;
+            t_delta[i] = static_cast<float>(step[i]) / d;
+            finite = finite && std::isfinite(t_max[i]) && std::isfinite(t_delta[i]);
+        }
+    }
+
+    std::int32_t steps_left() const { return left[0] + left[1] + left[2]; }
+    VoxelKey voxel() const { return {key[0], key[1], key[2]}; }
+
+    // The axis whose next boundary comes first; ties go to the higher axis; an axis with no
+    // steps left has t_max = inf.
+    int next_axis() const {
+        return t_max[0] < t_max[1] ? (t_max[0] < t_max[2] ? 0 : 2) : (t_max[1] < t_max[2] ? 1 : 2);
+    }
+    // One step (steps_left() > 0); returns the axis moved along.
+    int advance() {
+        const int axis = next_axis();
+        key[axis] += step[axis];
+        t_max[axis] = --left[axis] > 0 ? t_max[axis] + t_delta[axis] : kInfinity;
+        return axis;
+    }
+
+    // Steps, none visited, until the walk leaves the block of 2^bits voxels it is in; false when
+    // the segment ends inside it first (the walk is then left at an arbitrary voxel of it).
+    template <int Bits>
+    bool cross_block() {
+        constexpr std::int32_t kSide = 1 << Bits;
+        if (!finite) return step_out_of_block<Bits>();
+        // n[i]: the steps along i that leave the block; exit[i]: the t of the last of them.
+        std::int32_t n[3];
+        float exit[3];
+        for (int i = 0; i < 3; ++i) {
+            const std::int32_t local = key[i] & (kSide - 1);
+            n[i] = step[i] > 0 ? kSide - local : local + 1;
+            exit[i] = kInfinity;
+            if (left[i] < n[i]) continue;
+            float t = t_max[i];
+            for (std::int32_t m = 1; m < n[i]; ++m) t += t_delta[i];
+            exit[i] = t;
+        }
+        const int e = exit[0] < exit[1] ? (exit[0] < exit[2] ? 0 : 2) : (exit[1] < exit[2] ? 1 : 2);
+        if (exit[e] == kInfinity) return false;
+        for (int i = 0; i < 3; ++i) {
+            if (i == e) {
+                take(i, n[i]);
+                continue;
+            }
+            // Crossings of axis i that sort before axis e's exit: t smaller, or equal and i > e.
+            std::int32_t c = 0;
+            float t = t_max[i];
+            while (c < left[i] && (t < exit[e] || (t == exit[e] && i > e))) {
+                ++c;
+                t += t_delta[i];
+            }
+            take(i, c);
+        }
+        return true;
+    }
+
+  private:
+    static constexpr float kInfinity = std::numeric_limits<float>::infinity();
+
+    // c steps along axis i, with the float sums advance() would make.
+    void take(int i, std::int32_t c) {
+        if (c == 0) return;
+        key[i] += c * step[i];
+        left[i] -= c;
+        if (left[i] == 0) {
+            t_max[i] = kInfinity;
+            return;
+        }
+        for (std::int32_t m = 0; m < c; ++m) t_max[i] += t_delta[i];
+    }
+
+    template <int Bits>
+    bool step_out_of_block() {
+        const std::int32_t block[3] = {key[0] >> Bits, key[1] >> Bits, key[2] >> Bits};
+        while (steps_left() > 0) {
+            const int axis = advance();
+            if ((key[axis] >> Bits) != block[axis]) return true;
+        }
+        return false;
+    }
+};
+
 // visit(const VoxelKey&) -> bool: false stops the walk. Returns the number of voxels visited.
 template <class Visit>
 std::uint32_t traverse_segment(const Eigen::Vector3f& a,
                                const Eigen::Vector3f& b,
                                float inv_voxel_size,
                                Visit&& visit) {
-    const Eigen::Vector3f pa = a * inv_voxel_size, pb = b * inv_voxel_size;  // voxel units
-    std::int32_t key[3] = {floor_to_int(pa.x()), floor_to_int(pa.y()), floor_to_int(pa.z())};
-    const std::int32_t end[3] = {floor_to_int(pb.x()), floor_to_int(pb.y()), floor_to_int(pb.z())};
-    std::int32_t step[3], left[3];
-    float t_max[3], t_delta[3];
-    constexpr float kInf = std::numeric_limits<float>::infinity();
-    for (int i = 0; i < 3; ++i) {
-        const float d = pb[i] - pa[i];
-        left[i] = std::abs(end[i] - key[i]);
-        step[i] = end[i] > key[i] ? 1 : -1;
-        if (left[i] == 0 || d == 0.0f) {
-            t_max[i] = kInf;
-            t_delta[i] = kInf;
-            continue;
-        }
-        const float boundary = static_cast<float>(key[i] + (step[i] > 0 ? 1 : 0));
-        t_max[i] = (boundary - pa[i]) / d;
-        t_delta[i] = static_cast<float>(step[i]) / d;
-    }
+    SegmentWalk w(a, b, inv_voxel_size);
     std::uint32_t visited = 1;
-    if (!visit(VoxelKey{key[0], key[1], key[2]})) return visited;
-    std::int32_t steps = left[0] + left[1] + left[2];
+    if (!visit(w.voxel())) return visited;
+    std::int32_t steps = w.steps_left();
     while (steps-- > 0) {
-        // The axis whose next boundary comes first; an axis with no steps left has t_max = inf.
-        const int axis =
-            t_max[0] < t_max[1] ? (t_max[0] < t_max[2] ? 0 : 2) : (t_max[1] < t_max[2] ? 1 : 2);
-        key[axis] += step[axis];
-        t_max[axis] = --left[axis] > 0 ? t_max[axis] + t_delta[axis] : kInf;
+        w.advance();
         ++visited;
-        if (!visit(VoxelKey{key[0], key[1], key[2]})) return visited;
+        if (!visit(w.voxel())) return visited;
     }
     return visited;
+}
+
+// The walk of traverse_segment over blocks of 2^Bits voxels a side. need(block_key) -> bool is
+// asked once per block the segment enters (block_key = voxel key >> Bits): true visits that
+// block's voxels as traverse_segment does, in order (visit(const VoxelKey&) -> bool, false
+// stops the walk), false crosses it unseen. Returns the voxels the walk passes through, visited
+// or not, up to where it stopped: traverse_segment's count.
+template <int Bits, class Need, class Visit>
+std::uint32_t traverse_segment_blocks(const Eigen::Vector3f& a,
+                                      const Eigen::Vector3f& b,
+                                      float inv_voxel_size,
+                                      Need&& need,
+                                      Visit&& visit) {
+    SegmentWalk w(a, b, inv_voxel_size);
+    const auto total = static_cast<std::uint32_t>(w.steps_left()) + 1;
+    while (true) {
+        const std::int32_t block[3] = {w.key[0] >> Bits, w.key[1] >> Bits, w.key[2] >> Bits};
+        if (!need(VoxelKey{block[0], block[1], block[2]})) {
+            if (!w.template cross_block<Bits>()) return total;
+            continue;
+        }
+        // Voxel by voxel until the walk leaves the block (only the axis stepped along can).
+        while (true) {
+            if (!visit(w.voxel())) return total - static_cast<std::uint32_t>(w.steps_left());
+            if (w.steps_left() == 0) return total;
+            const int axis = w.advance();
+            if ((w.key[axis] >> Bits) != block[axis]) break;
+        }
+    }
 }
 
 }  // namespace mapdiff::occupancy

@@ -1,0 +1,284 @@
+// occupancy, the fast paths against brute-force oracles: the block-skipping voxel walk against
+// the plain Amanatides-Woo walk (the same voxels, float rounding included), the map's dense block
+// grid and occupied masks against a std::map of every voxel set, and the ray-casting stage
+// against the straightforward implementation it replaced (every beam walked voxel by voxel,
+// occupied voxels numbered through the hash) on random maps and a simulated scene.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <random>
+#include <tuple>
+
+#include "mapdiff/core/transform.hpp"
+#include "mapdiff/methods/occupancy.hpp"
+#include "mapdiff/methods/occupancy_map.hpp"
+#include "mapdiff/methods/occupancy_visibility.hpp"
+#include "mapdiff/methods/registry.hpp"
+#include "mapdiff/methods/voxel_traversal.hpp"
+#include "mapdiff/sim/scenario.hpp"
+
+using namespace mapdiff;
+using namespace mapdiff::occupancy;
+
+namespace {
+
+using Key3 = std::tuple<int, int, int>;
+Key3 tup(const VoxelKey& k) {
+    return {k.x, k.y, k.z};
+}
+
+// Random points, a third of them snapped to voxel and block boundaries (where rounding bites).
+Eigen::Vector3f random_point(std::mt19937& rng, float extent, float res) {
+    std::uniform_real_distribution<float> u(-extent, extent);
+    Eigen::Vector3f p(u(rng), u(rng), u(rng));
+    const int snap = static_cast<int>(rng() % 6);
+    if (snap == 1) p.x() = std::round(p.x() / res) * res;                     // on a voxel face
+    if (snap == 2) p = (p / (8 * res)).array().round().matrix() * (8 * res);  // block corner
+    return p;
+}
+
+// The oracle of cast_visibility: what it computed before block skipping, beam by beam and voxel
+// by voxel, each occupied voxel numbered through `occupied`'s hash.
+Visibility plain_visibility(const OccupancyMap& map,
+                            const VoxelMap<std::uint8_t>& occupied,
+                            const std::vector<Eigen::Vector3f>& points,
+                            const Eigen::Vector3f& sensor,
+                            double max_range_m) {
+    Visibility v;
+    v.point_observed.assign(points.size(), 0);
+    v.voxel_crossed.assign(occupied.size(), 0);
+    const auto max_range = static_cast<float>(max_range_m);
+    for (std::size_t i = 0; i < points.size(); ++i) {
+        Eigen::Vector3f stop = points[i];
+        const Eigen::Vector3f d = stop - sensor;
+        const float r = d.norm();
+        const bool cut = max_range > 0 && r > max_range;
+        if (cut) stop = sensor + d * (max_range / r);
+        float end_value = std::numeric_limits<float>::quiet_NaN();
+        v.voxels_walked +=
+            traverse_segment(sensor, stop, map.inv_resolution(), [&](const VoxelKey& k) {
+                end_value = map.log_odds(k);
+                if (end_value > map.occupied_log_odds()) {
+                    const std::int64_t idx = occupied.index_of(k);
+                    if (idx >= 0) v.voxel_crossed[static_cast<std::size_t>(idx)] = 1;
+                }
+                return true;
+            });
+        v.point_observed[i] = !cut && !std::isnan(end_value);
+    }
+    return v;
+}
+
+VoxelMap<std::uint8_t> numbering(const OccupancyMap& map) {
+    VoxelMap<std::uint8_t> occ(map.resolution_m());
+    for (const VoxelKey& k : map.occupied_keys()) occ.insert(k);
+    return occ;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// The block-skipping walk.
+
+TEST(VoxelTraversalBlocks, VisitsExactlyThePlainWalksVoxelsInTheBlocksItNeeds) {
+    std::mt19937 rng(11);
+    const float res = 0.075f, inv = 1.0f / res;
+    for (int trial = 0; trial < 20000; ++trial) {
+        const float extent = trial % 3 == 0 ? 0.5f : 6.0f;
+        const Eigen::Vector3f a = random_point(rng, extent, res);
+        Eigen::Vector3f b = random_point(rng, extent, res);
+        if (trial % 10 == 0) b.z() = a.z();  // planar and axis-parallel segments
+        if (trial % 20 == 0) b.y() = a.y();
+        if (trial % 97 == 0) b = a;  // a single voxel
+        // A random half of the blocks is needed, decided by a hash of the block key.
+        const std::uint32_t salt = rng();
+        auto needed = [&](const VoxelKey& blk) {
+            return ((VoxelKeyHash{}(blk) ^ salt) * 2654435761u >> 7) & 1u;
+        };
+        std::vector<VoxelKey> expected;
+        const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+            if (needed(OccupancyMap::block_of(k))) expected.push_back(k);
+            return true;
+        });
+        std::vector<VoxelKey> got;
+        const std::uint32_t count =
+            traverse_segment_blocks<3>(a, b, inv, needed, [&](const VoxelKey& k) {
+                got.push_back(k);
+                return true;
+            });
+        ASSERT_EQ(count, plain) << "trial " << trial;
+        ASSERT_EQ(got.size(), expected.size()) << "trial " << trial;
+        for (std::size_t i = 0; i < got.size(); ++i)
+            ASSERT_TRUE(got[i] == expected[i]) << "trial " << trial << " voxel " << i;
+    }
+}
+
+TEST(VoxelTraversalBlocks, AllOrNothingAndStoppingEarly) {
+    std::mt19937 rng(5);
+    const float inv = 1.0f / 0.1f;
+    for (int trial = 0; trial < 2000; ++trial) {
+        const Eigen::Vector3f a = random_point(rng, 4.0f, 0.1f), b = random_point(rng, 4.0f, 0.1f);
+        std::vector<VoxelKey> plain, all;
+        traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+            plain.push_back(k);
+            return true;
+        });
+        traverse_segment_blocks<3>(
+            a, b, inv, [](const VoxelKey&) { return true; },
+            [&](const VoxelKey& k) {
+                all.push_back(k);
+                return true;
+            });
+        ASSERT_EQ(all.size(), plain.size());
+        for (std::size_t i = 0; i < all.size(); ++i) ASSERT_TRUE(all[i] == plain[i]);
+        std::size_t visits = 0;
+        const std::uint32_t none = traverse_segment_blocks<3>(
+            a, b, inv, [](const VoxelKey&) { return false; },
+            [&](const VoxelKey&) {
+                ++visits;
+                return true;
+            });
+        ASSERT_EQ(visits, 0u);
+        ASSERT_EQ(none, plain.size());
+        // Stopping at the plain walk's middle voxel: the same count as traverse_segment's.
+        const std::size_t stop_at = plain.size() / 2;
+        std::size_t seen = 0;
+        const std::uint32_t stopped = traverse_segment_blocks<3>(
+            a, b, inv, [](const VoxelKey&) { return true; },
+            [&](const VoxelKey&) { return seen++ != stop_at; });
+        ASSERT_EQ(stopped, stop_at + 1);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The map's block grid and occupied masks.
+
+TEST(OccupancyMapGrid, LookupsAndOccupiedKeysMatchAStdMap) {
+    std::mt19937 rng(3);
+    OccupancyMap map(0.1);
+    std::map<Key3, float> oracle;
+    std::vector<VoxelKey> order;  // blocks in creation order
+    // A dense room, a sparse far-away scatter (outside any grid the room allows) and rewrites
+    // of earlier voxels, occupied and free, interleaved.
+    std::uniform_int_distribution<int> room(-60, 60), far(-200000, 200000), value(0, 3);
+    const float values[4] = {2.0f, -1.0f, 0.5f, std::numeric_limits<float>::quiet_NaN()};
+    for (int i = 0; i < 60000; ++i) {
+        VoxelKey k{room(rng), room(rng), room(rng) / 4};
+        if (i % 50 == 0) k = {far(rng), far(rng), far(rng)};
+        if (i % 7 == 0 && !oracle.empty()) {
+            auto it = oracle.begin();
+            std::advance(it, static_cast<long>(rng() % std::min<std::size_t>(oracle.size(), 500)));
+            k = {std::get<0>(it->first), std::get<1>(it->first), std::get<2>(it->first)};
+        }
+        const float v = values[value(rng)];
+        const VoxelKey blk = OccupancyMap::block_of(k);
+        if (std::find(order.begin(), order.end(), blk) == order.end()) order.push_back(blk);
+        map.set(k, v);
+        oracle[tup(k)] = v;
+    }
+    ASSERT_EQ(map.block_keys().size(), order.size());
+    for (std::size_t b = 0; b < order.size(); ++b) {
+        ASSERT_TRUE(map.block_keys()[b] == order[b]);
+        ASSERT_EQ(map.block_index(order[b]), static_cast<std::int64_t>(b));
+        ASSERT_EQ(map.find_block(order[b]), &map.blocks()[b]);
+    }
+    // Every voxel set reads back; blocks never created are absent.
+    for (const auto& [key, v] : oracle) {
+        const VoxelKey k{std::get<0>(key), std::get<1>(key), std::get<2>(key)};
+        const float got = map.log_odds(k);
+        ASSERT_TRUE(std::isnan(v) ? std::isnan(got) : got == v);
+        ASSERT_EQ(map.occupied(k), v > map.occupied_log_odds());
+    }
+    for (int i = 0; i < 20000; ++i) {
+        const VoxelKey blk{room(rng) / 8 + static_cast<int>(rng() % 40) - 20, room(rng) / 8,
+                           room(rng) / 8};
+        const bool known = std::find(order.begin(), order.end(), blk) != order.end();
+        ASSERT_EQ(map.block_index(blk) >= 0, known);
+    }
+    // Occupied voxels: blocks in creation order, voxels by index in a block (brute force over the
+    // log-odds, as occupied_keys() did before the masks).
+    std::vector<VoxelKey> expected;
+    for (std::size_t b = 0; b < map.blocks().size(); ++b) {
+        const VoxelKey base{order[b].x * 8, order[b].y * 8, order[b].z * 8};
+        for (int i = 0; i < OccupancyMap::kBlockVoxels; ++i)
+            if (map.blocks()[b].log_odds[static_cast<std::size_t>(i)] > map.occupied_log_odds())
+                expected.push_back({base.x + (i & 7), base.y + ((i >> 3) & 7), base.z + (i >> 6)});
+    }
+    const std::vector<VoxelKey> got = map.occupied_keys();
+    ASSERT_EQ(got.size(), expected.size());
+    ASSERT_EQ(map.occupied_count(), expected.size());
+    for (std::size_t i = 0; i < got.size(); ++i) ASSERT_TRUE(got[i] == expected[i]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ray casting against the plain walk.
+
+TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnRandomMaps) {
+    std::mt19937 rng(17);
+    for (int trial = 0; trial < 6; ++trial) {
+        const double res = trial % 2 ? 0.075 : 0.2;
+        OccupancyMap map(res);
+        // A free room with occupied clutter (isolated voxels and slabs), unobserved holes.
+        std::uniform_int_distribution<int> u(-40, 40), v(0, 99);
+        for (int x = -40; x <= 40; ++x)
+            for (int y = -40; y <= 40; ++y)
+                for (int z = -10; z <= 10; ++z) {
+                    const int r = v(rng);
+                    if (r < 3) continue;  // unobserved
+                    map.set({x, y, z}, r < 6 || std::abs(x) == 40 || z == -10 ? 2.0f : -1.0f);
+                }
+        const VoxelMap<std::uint8_t> occ = numbering(map);
+        std::vector<Eigen::Vector3f> points;
+        const Eigen::Vector3f sensor = random_point(rng, 1.0f, static_cast<float>(res));
+        for (int i = 0; i < 3000; ++i)
+            points.push_back(
+                random_point(rng, 45.0f * static_cast<float>(res), static_cast<float>(res)));
+        for (const double max_range : {0.0, 2.0}) {
+            const Visibility want = plain_visibility(map, occ, points, sensor, max_range);
+            for (const int threads : {1, 2}) {
+                const Visibility got =
+                    cast_visibility(map, occ, points, {}, sensor, max_range, threads);
+                ASSERT_EQ(got.voxels_walked, want.voxels_walked);
+                ASSERT_EQ(got.point_observed, want.point_observed);
+                ASSERT_EQ(got.voxel_crossed, want.voxel_crossed) << "trial " << trial;
+            }
+        }
+        // A numbering of only some occupied voxels (not the map's order) goes through its hash.
+        VoxelMap<std::uint8_t> some(res);
+        const std::vector<VoxelKey> keys = map.occupied_keys();
+        for (std::size_t i = keys.size(); i-- > 0;)
+            if (i % 3 == 0) some.insert(keys[i]);
+        const Visibility want = plain_visibility(map, some, points, sensor, 0.0);
+        const Visibility got = cast_visibility(map, some, points, {}, sensor, 0.0, 2);
+        ASSERT_EQ(got.voxel_crossed, want.voxel_crossed);
+    }
+}
+
+TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnASimulatedScene) {
+    // The office scenario: a map built from its reference sweep, its first scan cast into it.
+    auto sim = sim::simulate_scenario("office", 1, {}, RunContext{});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    OccupancyMap map(0.075);
+    const Eigen::Vector3f ref_sensor =
+        (sim->stations.front().translation() - sim->reference.origin).cast<float>();
+    map.insert_scan(sim->reference.points, ref_sensor, 0.0, 0);
+    const VoxelMap<std::uint8_t> occ = numbering(map);
+    ASSERT_GT(occ.size(), 1000u);
+    const auto& scan = sim->scans.front();
+    PointCloud world = transform_to_origin(scan.cloud, scan.estimated_pose, sim->reference.origin);
+    const Eigen::Vector3f sensor =
+        (scan.estimated_pose.translation() - sim->reference.origin).cast<float>();
+    std::vector<Eigen::Vector3f> points;
+    for (const auto& p : world.points)
+        if (is_finite(p)) points.push_back(p);
+    const Visibility want = plain_visibility(map, occ, points, sensor, 0.0);
+    const Visibility got = cast_visibility(map, occ, points, {}, sensor, 0.0, 0);
+    EXPECT_EQ(got.voxels_walked, want.voxels_walked);
+    EXPECT_EQ(got.point_observed, want.point_observed);
+    EXPECT_EQ(got.voxel_crossed, want.voxel_crossed);
+    EXPECT_GT(std::count(got.voxel_crossed.begin(), got.voxel_crossed.end(), 1), 100);
+}
