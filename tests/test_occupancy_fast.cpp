@@ -10,11 +10,14 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <numbers>
 #include <random>
 #include <tuple>
 
+#include "mapdiff/core/kdtree.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/occupancy.hpp"
+#include "mapdiff/methods/occupancy_distance.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
 #include "mapdiff/methods/registry.hpp"
@@ -281,4 +284,119 @@ TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnASimulatedScene) {
     EXPECT_EQ(got.point_observed, want.point_observed);
     EXPECT_EQ(got.voxel_crossed, want.voxel_crossed);
     EXPECT_GT(std::count(got.voxel_crossed.begin(), got.voxel_crossed.end(), 1), 100);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The spherical k-NN index against brute force, and the distance stage against the kd-tree it
+// replaced.
+
+namespace {
+
+float l2(const Eigen::Vector3f& q, const Eigen::Vector3f& p) {
+    float r = 0.0f;
+    for (int i = 0; i < 3; ++i) r += (q[i] - p[i]) * (q[i] - p[i]);
+    return r;
+}
+
+std::vector<Eigen::Vector3f> cloud_around(std::mt19937& rng, std::size_t n, bool flat) {
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    std::vector<Eigen::Vector3f> out;
+    for (std::size_t i = 0; i < n; ++i) {
+        Eigen::Vector3f p(8 * u(rng), 8 * u(rng), flat ? 0.0f : 3 * u(rng));
+        if (i % 5 == 0) p = Eigen::Vector3f(-6.0f, 0.02f * u(rng), 0.5f * u(rng));  // at the seam
+        if (i % 11 == 0 && !out.empty()) p = out[rng() % out.size()];               // duplicates
+        out.push_back(p);
+    }
+    return out;
+}
+
+}  // namespace
+
+TEST(SphericalIndexFast, KnnMatchesBruteForce) {
+    std::mt19937 rng(23);
+    const SphericalNoise noise{0.05, 0.0175, 0.0175};
+    const Eigen::Vector3f sensor(0.1f, -0.2f, 0.3f);
+    for (int trial = 0; trial < 8; ++trial) {
+        const std::size_t n = trial == 0 ? 1 : (trial == 1 ? 7 : 3000);
+        const std::vector<Eigen::Vector3f> set = cloud_around(rng, n, trial == 2);
+        const SphericalIndex index(set, sensor, noise, 0.7, trial % 2 ? 2 : 1);
+        std::vector<SphericalNeighbor> got;
+        for (const Eigen::Vector3f& q : cloud_around(rng, 300, false)) {
+            const Eigen::Vector3f w = whiten(to_spherical(q, sensor), noise);
+            std::vector<float> all;
+            for (std::size_t i = 0; i < index.size(); ++i) all.push_back(l2(w, index.whitened(i)));
+            std::sort(all.begin(), all.end());
+            for (const std::size_t k : {1u, 4u, 9u}) {
+                index.knn(w, k, got);
+                ASSERT_EQ(got.size(), std::min(k, all.size()));
+                for (std::size_t j = 0; j < got.size(); ++j) {
+                    ASSERT_EQ(got[j].distance_sq, all[j]) << "trial " << trial << " k " << k;
+                    ASSERT_EQ(got[j].distance_sq, l2(w, index.whitened(got[j].index)));
+                }
+            }
+        }
+    }
+}
+
+TEST(OccupancyDistanceFast, SameScoresAsTheKdTreeOnASimulatedScene) {
+    // The office scenario: the appearing side (scan points against the map's occupied voxels) and
+    // the disappearing side (the voxels against the scan), scored as before through a KdTree.
+    auto sim = sim::simulate_scenario("office", 1, {}, RunContext{});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    OccupancyMap map(0.075);
+    map.insert_scan(sim->reference.points,
+                    (sim->stations.front().translation() - sim->reference.origin).cast<float>(),
+                    0.0, 0);
+    std::vector<Eigen::Vector3f> centres;
+    for (const VoxelKey& k : map.occupied_keys()) centres.push_back(map.centre(k));
+    const auto& scan = sim->scans.front();
+    const PointCloud world =
+        transform_to_origin(scan.cloud, scan.estimated_pose, sim->reference.origin);
+    const Eigen::Vector3f sensor =
+        (scan.estimated_pose.translation() - sim->reference.origin).cast<float>();
+    DistanceConfig config;
+    config.noise = {0.05, 0.0175, 0.0175};
+    config.half_voxel_m = 0.0375f;
+    auto kdtree_scores = [&](const SphericalIndex& index,
+                             std::span<const Eigen::Vector3f> queries) {
+        std::vector<Eigen::Vector3f> w(index.size());
+        for (std::size_t i = 0; i < w.size(); ++i) w[i] = index.whitened(i);
+        const KdTree tree(w, 16, 1);
+        std::vector<float> out;
+        std::vector<Neighbor> nb;
+        for (const Eigen::Vector3f& q : queries) {
+            if (!is_finite(q)) {
+                out.push_back(std::numeric_limits<float>::quiet_NaN());
+                continue;
+            }
+            const Eigen::Vector3f s = to_spherical(q, sensor), wq = whiten(s, config.noise);
+            tree.knn(wq, 4, nb);
+            float best = std::numeric_limits<float>::infinity();
+            for (const Neighbor& n : nb)
+                best =
+                    std::min(best, corrected_distance_sq(wq - w[static_cast<std::size_t>(n.index)],
+                                                         s.x(), config.half_voxel_m, config.noise));
+            out.push_back(best);
+        }
+        return out;
+    };
+    const double seam = std::min(std::numbers::pi, 40 * 0.0175);
+    const SphericalIndex map_index(centres, sensor, config.noise, seam, 2);
+    const std::vector<float> appearing = distances(map_index, world.points, {}, sensor, config, 2);
+    const std::vector<float> want_appearing = kdtree_scores(map_index, world.points);
+    const SphericalIndex scan_index(world.points, sensor, config.noise, seam, 1);
+    const std::vector<float> gone = distances(scan_index, centres, {}, sensor, config, 1);
+    const std::vector<float> want_gone = kdtree_scores(scan_index, centres);
+    ASSERT_EQ(appearing.size(), want_appearing.size());
+    std::size_t over = 0;
+    for (std::size_t i = 0; i < appearing.size(); ++i) {
+        if (std::isnan(want_appearing[i])) {
+            ASSERT_TRUE(std::isnan(appearing[i]));
+            continue;
+        }
+        ASSERT_EQ(appearing[i], want_appearing[i]) << "scan point " << i;
+        over += appearing[i] > 16.0f;
+    }
+    for (std::size_t i = 0; i < gone.size(); ++i) ASSERT_EQ(gone[i], want_gone[i]) << "voxel " << i;
+    EXPECT_GT(over, 100u);  // the scene has changes: the comparison covers large scores too
 }

@@ -28,14 +28,18 @@
 //
 // Azimuth wraps at +-pi: points within `seam_margin_rad` of the seam are also indexed shifted by
 // -+2 pi, so neighbours across it are found.
+//
+// The index is rebuilt for every scan (it depends on the sensor position), so it is built in
+// linear time: a grid over (azimuth arc, elevation) in whitened units, each cell's points sorted
+// by whitened range. k-NN searches rings of cells outwards from the query's cell, each cell from
+// the query's range outwards, until nothing nearer than the k-th found can be left; it returns
+// the k smallest squared distances, computed as a kd-tree (nanoflann's L2) computes them, so the
+// neighbours are those a kd-tree finds (tests/test_occupancy_fast.cpp).
 
 #include <Eigen/Core>
 #include <cstdint>
-#include <memory>
 #include <span>
 #include <vector>
-
-#include "mapdiff/core/kdtree.hpp"
 
 namespace mapdiff::occupancy {
 
@@ -58,6 +62,11 @@ float corrected_distance_sq(const Eigen::Vector3f& diff,
                             float half_voxel_m,
                             const SphericalNoise& noise);
 
+struct SphericalNeighbor {
+    std::uint32_t index = 0;  // into SphericalIndex::whitened()
+    float distance_sq = 0.0f;
+};
+
 // A point set in whitened spherical coordinates around one sensor, for k-NN queries.
 class SphericalIndex {
   public:
@@ -67,12 +76,29 @@ class SphericalIndex {
                    double seam_margin_rad,
                    int threads);
     std::size_t size() const { return whitened_.size(); }
-    const KdTree& tree() const { return *tree_; }
+    // The indexed points (with the seam duplicates), in the index's own order.
     const Eigen::Vector3f& whitened(std::size_t i) const { return whitened_[i]; }
+    // The min(k, size()) points nearest to the whitened query, closest first, into `out`
+    // (reused: a loop of queries allocates nothing).
+    void knn(const Eigen::Vector3f& query,
+             std::size_t k,
+             std::vector<SphericalNeighbor>& out) const;
 
   private:
-    std::vector<Eigen::Vector3f> whitened_;  // with the seam duplicates
-    std::unique_ptr<KdTree> tree_;
+    // Cells of `cell` whitened units over (azimuth arc, elevation), u fastest.
+    struct Grid {
+        float lo_u = 0, lo_e = 0, cell = 1, inv_cell = 1;
+        std::int32_t nu = 0, ne = 0;
+        std::vector<std::uint32_t> start;  // first point of each cell, then one past the last
+    };
+    void search_cell(std::int32_t iu,
+                     std::int32_t ie,
+                     const Eigen::Vector3f& query,
+                     std::size_t k,
+                     std::vector<SphericalNeighbor>& out) const;
+
+    std::vector<Eigen::Vector3f> whitened_;  // with the seam duplicates, by cell, then range
+    Grid grid_;
 };
 
 struct DistanceConfig {
