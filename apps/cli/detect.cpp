@@ -36,26 +36,58 @@ struct DetectOptions {
     int threads = 0;
 };
 
-// An OctoMap reads with its free leaves for a method that uses free space (load_reference).
-PointCloud load_references(const std::vector<std::string>& paths,
+// The reference files as read, and merged into one cloud (the first file's origin). An OctoMap
+// reads with its free leaves for a method that uses free space (load_reference).
+struct References {
+    std::vector<PointCloud> clouds;  // one per file when there are several
+    PointCloud merged;
+};
+
+References load_references(const std::vector<std::string>& paths,
                            const std::string& method,
                            Progress& progress) {
-    std::vector<PointCloud> clouds;
+    References refs;
     for (const auto& p : paths) {
         progress.stage("reading " + p);
         if (paths.size() > 1 && io::is_octomap_path(p))
             throw Failure(p + ": an OctoMap reference cannot be merged with others");
-        clouds.push_back(load_reference(p, method));
+        refs.clouds.push_back(load_reference(p, method));
     }
-    if (clouds.size() == 1) return std::move(clouds.front());
+    if (refs.clouds.size() == 1) {
+        refs.merged = std::move(refs.clouds.front());
+        refs.clouds.clear();
+        return refs;
+    }
     std::vector<std::string> dropped;
-    PointCloud merged = concatenate(clouds, &dropped);
+    refs.merged = concatenate(refs.clouds, &dropped);
     for (const auto& name : dropped)
         std::fprintf(stderr,
                      "mapdiff: reference field '%s' is not in every reference file; "
                      "not carried into --removed\n",
                      name.c_str());
-    return merged;
+    return refs;
+}
+
+// Several references for a method that casts rays from each scan's own sensor (occupancy): the
+// scans as Detector::build_from_scans takes them, each with its sensor pose, in one origin.
+std::vector<PointCloud> reference_scans(const std::vector<std::string>& paths,
+                                        const References& refs,
+                                        const Detector& detector) {
+    std::vector<PointCloud> scans;
+    for (std::size_t k = 0; k < refs.clouds.size(); ++k) {
+        const PointCloud& c = refs.clouds[k];
+        if (!c.sensor_pose)
+            throw Failure(paths[k] + ": no sensor pose (PCD VIEWPOINT, PLY viewpoint); method " +
+                          std::string(detector.name()) +
+                          " casts each of several references from its own sensor");
+        if (std::string p = check_input(c); !p.empty()) throw Failure(paths[k] + ": " + p);
+        scans.push_back(transform_to_origin(c, Eigen::Isometry3d::Identity(), refs.merged.origin));
+    }
+    return scans;
+}
+
+bool builds_per_reference(const Detector& detector, const DetectOptions& o) {
+    return o.model.empty() && o.references.size() > 1 && detector.builds_from_scans();
 }
 
 // The options a model file cannot serve: it keeps each reference point's cell, not the points.
@@ -71,10 +103,11 @@ void check_model_options(const DetectOptions& o) {
     if (!o.save_model.empty()) throw Failure("--save-model with --model: the model exists already");
 }
 
-// With --model or --save-model the model is made here, else detect_change builds it.
+// With --model, --save-model or several references cast one by one the model is made here,
+// else detect_change builds it.
 std::shared_ptr<const Model> make_model(const Detector& detector,
                                         const DetectOptions& o,
-                                        const PointCloud& reference,
+                                        const References& refs,
                                         const RunContext& ctx,
                                         std::vector<StageTime>& timings) {
     Stopwatch clock;
@@ -84,8 +117,11 @@ std::shared_ptr<const Model> make_model(const Detector& detector,
         timings.push_back({"load_model", clock.ms()});
         return *loaded;
     }
-    if (o.save_model.empty()) return nullptr;
-    auto built = detector.build(reference, ctx);
+    const bool per_reference = builds_per_reference(detector, o);
+    if (o.save_model.empty() && !per_reference) return nullptr;
+    auto built = per_reference
+                     ? detector.build_from_scans(reference_scans(o.references, refs, detector), ctx)
+                     : detector.build(refs.merged, ctx);
     const std::string name = o.references.size() == 1 ? o.references[0] : "references";
     if (!built) throw Failure(name + ": " + built.error().message);
     timings.push_back({"build", clock.ms()});
@@ -98,8 +134,9 @@ int run_detect(const DetectOptions& o) {
     auto detector = make_detector(o.method, collect_settings(o.sets, o.config));
     if (!detector) throw Failure(detector.error().message);
 
-    const PointCloud reference =
-        o.references.empty() ? PointCloud{} : load_references(o.references, o.method, progress);
+    const References refs =
+        o.references.empty() ? References{} : load_references(o.references, o.method, progress);
+    const PointCloud& reference = refs.merged;
     progress.stage("reading " + o.scan);
     const PointCloud scan = load_cloud(o.scan);
     Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
@@ -139,7 +176,7 @@ int run_detect(const DetectOptions& o) {
     }
     progress.stage("detecting with " + o.method);
     std::vector<StageTime> model_timings;
-    const auto model = make_model(**detector, o, reference, ctx, model_timings);
+    const auto model = make_model(**detector, o, refs, ctx, model_timings);
     const PointCloud* core_points = cores ? &*cores : nullptr;
     auto result = model ? detect_with_model(**detector, *model, reference.size(), scan, pose, ctx,
                                             core_points)
@@ -188,7 +225,9 @@ std::function<int()> add_detect(CLI::App& app) {
     CLI::App* cmd =
         app.add_subcommand("detect", "find what changed between a reference and a scan");
     cmd->add_option("--method", o->method, "method name (see `mapdiff methods`)")->required();
-    cmd->add_option("--reference", o->references, "reference cloud; repeat to merge several");
+    cmd->add_option("--reference", o->references,
+                    "reference cloud; repeat to merge several (occupancy: casts each from its own "
+                    "sensor pose)");
     cmd->add_option(
         "--model", o->model,
         "a model file (from --save-model) instead of --reference (NDT methods, gmm-sdp)");

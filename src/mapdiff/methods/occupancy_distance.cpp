@@ -46,6 +46,7 @@ namespace {
 // never prune a point whose computed distance would have made the k nearest.
 constexpr float kBoundSlack = 1e-5f;
 constexpr float kCellSlack = 1e-4f;  // in cells
+constexpr float kPointsPerCell = 48;
 
 // The squared distance as nanoflann's L2_Simple_Adaptor sums it (query minus point, by axis).
 float distance_sq(const Eigen::Vector3f& q, const Eigen::Vector3f& p) {
@@ -120,7 +121,8 @@ SphericalIndex::SphericalIndex(std::span<const Eigen::Vector3f> points,
         whiten_all(points, sensor, noise, static_cast<float>(seam_margin_rad), threads);
     const std::size_t n = all.size();
     if (n == 0) return;
-    // The grid: about four points a cell were they spread evenly, at most 4 n + 64 cells.
+    // The grid: about kPointsPerCell points a cell were they spread evenly (a cell is searched
+    // by range, so a full one costs a binary search), at most 4 n + 64 cells.
     float lo_u = all[0].y(), hi_u = lo_u, lo_e = all[0].z(), hi_e = lo_e;
     for (const Eigen::Vector3f& w : all) {
         lo_u = std::min(lo_u, w.y());
@@ -130,7 +132,8 @@ SphericalIndex::SphericalIndex(std::span<const Eigen::Vector3f> points,
     }
     const float extent_u = std::max(hi_u - lo_u, 1e-3f), extent_e = std::max(hi_e - lo_e, 1e-3f);
     const auto cap = static_cast<float>(4 * n + 64);
-    float cell = std::sqrt(extent_u * extent_e / std::max(1.0f, static_cast<float>(n) / 4));
+    float cell =
+        std::sqrt(extent_u * extent_e / std::max(1.0f, static_cast<float>(n) / kPointsPerCell));
     cell = std::max({cell, extent_u / cap, extent_e / cap});
     Grid& g = grid_;
     g.lo_u = lo_u;

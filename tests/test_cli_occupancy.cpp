@@ -1,0 +1,100 @@
+// mapdiff detect --method occupancy with several --reference files: the map is built scan by
+// scan, each cast from its own sensor pose (Detector::build_from_scans), and the command's output
+// is the library's on the same scans; a reference without a sensor pose is an error naming it.
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <string>
+
+#include "cli_test_util.hpp"
+#include "mapdiff/core/transform.hpp"
+#include "mapdiff/io/cloud_io.hpp"
+#include "mapdiff/methods/registry.hpp"
+#include "mapdiff/sim/scenario.hpp"
+
+using namespace mapdiff;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string pose_text(const Eigen::Isometry3d& pose) {
+    const Eigen::Quaterniond q(pose.linear());
+    char text[256];
+    std::snprintf(text, sizeof text, "'%.17g %.17g %.17g %.17g %.17g %.17g %.17g'",
+                  pose.translation().x(), pose.translation().y(), pose.translation().z(), q.x(),
+                  q.y(), q.z(), q.w());
+    return text;
+}
+
+std::vector<std::uint8_t> change_of(const fs::path& file) {
+    auto cloud = io::read_cloud(file);
+    EXPECT_TRUE(cloud.ok()) << file;
+    if (!cloud.ok() || !cloud->field("change")) return {};
+    const auto c = cloud->field("change")->as<std::uint8_t>();
+    return {c.begin(), c.end()};
+}
+
+}  // namespace
+
+TEST(CliOccupancy, SeveralReferencesAreCastEachFromItsOwnSensor) {
+    const fs::path dir = test::fresh_test_dir("mapdiff_cli_occ_");
+    // The road scenario's three TLS stations, coarse, and its first stereo frame.
+    auto sim = sim::simulate_scenario("road", 1, {{"tls_step_deg", "1.2"}, {"frames", "1"}}, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    ASSERT_GE(sim->reference_scans.size(), 2u);
+    std::vector<PointCloud> scans;
+    std::string references;
+    for (std::size_t k = 0; k < sim->reference_scans.size(); ++k) {
+        PointCloud c =
+            transform_to_origin(sim->reference_scans[k], sim->stations[k], sim->reference.origin);
+        c.sensor_pose = sim->stations[k];
+        const fs::path file = dir / ("ref" + std::to_string(k) + ".ply");
+        ASSERT_TRUE(io::write_cloud(file, c).ok());
+        references.append(" --reference ").append(file.string());
+        scans.push_back(std::move(c));
+    }
+    const auto& frame = sim->scans.front();
+    ASSERT_TRUE(io::write_cloud(dir / "scan.ply", frame.cloud).ok());
+
+    const test::CliRun run = test::run_cli(
+        "detect --method occupancy" + references + " --scan " + (dir / "scan.ply").string() +
+            " --scan-pose " + pose_text(frame.estimated_pose) + " --output " +
+            (dir / "out.ply").string() + " --removed " + (dir / "gone.ply").string(),
+        dir);
+    ASSERT_EQ(run.exit_code, 0) << run.err;
+
+    // The library on the same scans (read back, as the command read them).
+    std::vector<PointCloud> read;
+    for (std::size_t k = 0; k < scans.size(); ++k) {
+        auto c = io::read_cloud(dir / ("ref" + std::to_string(k) + ".ply"));
+        ASSERT_TRUE(c.ok());
+        read.push_back(std::move(c).value());
+    }
+    auto scan = io::read_cloud(dir / "scan.ply");
+    ASSERT_TRUE(scan.ok());
+    auto detector = make_detector("occupancy", {});
+    ASSERT_TRUE(detector.ok());
+    auto model = (*detector)->build_from_scans(read, {});
+    ASSERT_TRUE(model.ok()) << model.error().message;
+    auto want = detect_with_model(**detector, **model, 0, *scan, frame.estimated_pose, {});
+    ASSERT_TRUE(want.ok()) << want.error().message;
+    EXPECT_EQ(change_of(dir / "out.ply"), want->scan_change);
+    EXPECT_EQ(change_of(dir / "gone.ply"), want->reference_change);
+    std::size_t changed = 0;
+    for (auto c : want->scan_change) changed += c;
+    EXPECT_GT(changed, 0u);  // the boxes that appeared
+    EXPECT_GT(want->reference_change.size(), 1000u);
+
+    // A reference without a sensor pose: one line naming it, no output.
+    PointCloud bare = read.front();
+    bare.sensor_pose.reset();
+    ASSERT_TRUE(io::write_cloud(dir / "bare.ply", bare).ok());
+    const test::CliRun bad = test::run_cli(
+        "detect --method occupancy --reference " + (dir / "bare.ply").string() + references +
+            " --scan " + (dir / "scan.ply").string() + " --output " + (dir / "bad.ply").string(),
+        dir);
+    EXPECT_NE(bad.exit_code, 0);
+    EXPECT_NE(bad.err.find("bare.ply: no sensor pose"), std::string::npos) << bad.err;
+    EXPECT_FALSE(fs::exists(dir / "bad.ply"));
+}
