@@ -13,7 +13,7 @@
 //
 // Goal cases (issue: "under 60 ms per 100k-point scan against a 600k-voxel map on one core"):
 // a 50 x 25 x 6 m hall with eight pillars and crates, mapped as an ideal occupancy grid at
-// 7.5 cm (every surface voxel occupied, 626k of them, the air free, 17M voxels observed), three
+// 7.5 cm (every surface voxel occupied, 639,568 of them, the air free), three
 // crates of the map gone and three new ones in the scan; the scan is the simulator's HDL-64E
 // (64 beams, -24.8 to +2 deg, its noise and dropouts) at 800 rpm from 1.8 m up: about 99k points.
 //   BM_GoalOctomapInsert  insertPointCloud of that scan into an empty OcTree.

@@ -5,9 +5,11 @@
 //    they can be reported gone ("unobserved means no change").
 //  - Appearing candidates: scan points whose voxel the reference observed (occupied or free); a
 //    point in space the reference never saw is not a change.
-// Each beam is walked voxel by voxel from the sensor to its point (voxel_traversal.hpp) over the
-// map's own blocks. Parallel over beams; marks only ever go from 0 to 1, so the result does not
-// depend on the thread count.
+// Each beam is walked from the sensor to its point (voxel_traversal.hpp) over the map's own
+// blocks, voxel by voxel only in blocks that hold an occupied voxel: the others (free space,
+// unobserved space) are crossed in a few float sums per axis, exactly as the plain walk would
+// cross them. Parallel over beams; marks only ever go from 0 to 1, so the result does not depend
+// on the thread count.
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -25,9 +27,10 @@ struct Visibility {
     std::uint64_t voxels_walked = 0;           // traversal steps over all beams
 };
 
-// `occupied` numbers the map's occupied voxels (its keys() order). Beams longer than
-// max_range_m (> 0) are followed only that far. `use[i] == 0` leaves point i out (no beam, not
-// observed), e.g. ground points; an empty `use` keeps every point.
+// `occupied` numbers the map's occupied voxels: in map.occupied_keys() order (the model's index)
+// the marks are read off the map's masks in one pass; any other numbering goes through its hash.
+// Beams longer than max_range_m (> 0) are followed only that far. `use[i] == 0` leaves point i out
+// (no beam, not observed), e.g. ground points; an empty `use` keeps every point.
 Visibility cast_visibility(const OccupancyMap& map,
                            const VoxelMap<std::uint8_t>& occupied,
                            std::span<const Eigen::Vector3f> points,
