@@ -16,6 +16,15 @@ option(MAPDIFF_BUILD_TESTS "Build the unit tests" ON)
 option(MAPDIFF_BUILD_BENCH "Build the Google Benchmark cases" ON)
 option(MAPDIFF_BUILD_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(MAPDIFF_WERROR "Treat warnings as errors" OFF)
+# ROS 1 (Debian's ros-desktop-dev, librosbag-dev): `mapdiff sequence --bag` and mapdiff_node.
+# On by default when rosbag's headers are there; ros/CMakeLists.txt finds the rest.
+find_path(MAPDIFF_ROSBAG_HEADER rosbag/bag.h)
+if(MAPDIFF_ROSBAG_HEADER)
+  set(ros_default ON)
+else()
+  set(ros_default OFF)
+endif()
+option(MAPDIFF_BUILD_ROS "Build ROS 1 bag input and mapdiff_node" ${ros_default})
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
@@ -68,6 +77,10 @@ find_package(embree 3 REQUIRED)
 mapdiff_layer(sim DEPS mapdiff::core)
 target_link_libraries(mapdiff_sim PRIVATE embree)
 
+if(MAPDIFF_BUILD_ROS)
+  add_subdirectory(ros)
+endif()
+
 add_executable(mapdiff apps/mapdiff.cpp)
 file(GLOB app_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/cli/*.cpp)
 target_sources(mapdiff PRIVATE ${app_sources})
@@ -77,6 +90,12 @@ target_compile_definitions(mapdiff PRIVATE
                            MAPDIFF_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/scripts/plot_curves.py")
 target_link_libraries(mapdiff PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
                                       mapdiff::align CLI11::CLI11 nlohmann_json::nlohmann_json)
+if(MAPDIFF_BUILD_ROS)
+  target_compile_definitions(mapdiff PRIVATE MAPDIFF_WITH_ROS=1)
+  target_link_libraries(mapdiff PRIVATE mapdiff::ros)
+else()
+  target_compile_definitions(mapdiff PRIVATE MAPDIFF_WITH_ROS=0)
+endif()
 
 if(MAPDIFF_BUILD_TESTS)
   enable_testing()

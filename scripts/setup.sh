@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs what mapdiff needs to build and test on Debian 12, from Debian's packages only.
-#   scripts/setup.sh          build and test dependencies
+#   scripts/setup.sh          build and test dependencies, ROS 1 included (the bag input of
+#                             `mapdiff sequence --bag` and mapdiff_node: a large install, boost
+#                             and log4cxx among it)
 #   scripts/setup.sh --peers  also the peer tools for docs/benchmarks.md (CloudCompare, Open3D,
 #                             PCL: about 1.5 GiB)
 set -euo pipefail
@@ -10,6 +12,12 @@ packages=(
   libeigen3-dev libtbb-dev libnanoflann-dev libcli11-dev nlohmann-json3-dev
   libtsl-hopscotch-map-dev liblzf-dev libembree-dev liboctomap-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  # ROS 1 (ros/): rosbag and roscpp, the message headers ros/ uses, ament_package for the
+  # configure step of rosbag's CMake config, roscore and ROS's Python PointCloud2 code for the
+  # tests. Not ros-desktop-dev: that brings rviz, Qt and OGRE, which nothing here needs.
+  librosbag-dev libroscpp-dev libsensor-msgs-dev libgeometry-msgs-dev libnav-msgs-dev
+  libvisualization-msgs-dev libstd-msgs-dev python3-ament-package
+  python3-rosbag python3-sensor-msgs python3-roslaunch
 )
 if [[ "${1:-}" == "--peers" ]]; then
   packages+=(cloudcompare python3-open3d python3-numpy python3-matplotlib libpcl-dev hyperfine)

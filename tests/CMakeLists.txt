@@ -10,7 +10,8 @@ foreach(src ${test_sources})
   add_executable(${name} ${src})
   target_compile_options(${name} PRIVATE ${MAPDIFF_WARNINGS})
   target_compile_definitions(${name} PRIVATE MAPDIFF_REAL_DATA="${MAPDIFF_REAL_DATA}"
-                                             MAPDIFF_CLI="$<TARGET_FILE:mapdiff>")
+                                             MAPDIFF_CLI="$<TARGET_FILE:mapdiff>"
+                                             MAPDIFF_WITH_ROS=$<BOOL:${MAPDIFF_BUILD_ROS}>)
   target_link_libraries(${name} PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
                                         mapdiff::align
                                         GTest::gtest_main nlohmann_json::nlohmann_json)

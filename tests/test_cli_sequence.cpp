@@ -186,3 +186,26 @@ TEST_F(Sequence, DetectWithSavedModelMatchesReference) {
           "method c2c has no model files");
     fails(base + " --model " + (dir_ / "absent.ndt").string(), "absent.ndt");
 }
+
+// --bag in any build: a build without ROS says so; one with ROS names the missing bag. Neither
+// --scans nor --bag is an error too. One line, exit 1, no output.
+TEST_F(Sequence, BagInputSaysWhatIsMissing) {
+    const std::string base =
+        "sequence --method c2c --reference " + (dir_ / "ref.ply").string() + " --output " +
+        (dir_ / "out").string();
+    std::string err;
+    EXPECT_EQ(run(base + " --bag " + (dir_ / "x.bag").string() +
+                      " --topic /points --pose-topic /pose",
+                  &err),
+              1);
+#if MAPDIFF_WITH_ROS
+    EXPECT_NE(err.find("x.bag: no such file"), std::string::npos) << err;
+#else
+    EXPECT_NE(err.find("built without ROS"), std::string::npos) << err;
+#endif
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+    EXPECT_FALSE(fs::exists(dir_ / "out"));
+    EXPECT_EQ(run(base, &err), 1);
+    EXPECT_NE(err.find("give --scans and --poses, or --bag"), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(dir_ / "out"));
+}

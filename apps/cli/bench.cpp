@@ -23,9 +23,9 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "mapdiff/core/transform.hpp"
+#include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
 #include "mapdiff/sim/scenario.hpp"
-#include "online.hpp"
 #include "report.hpp"
 #include "staging.hpp"
 

@@ -11,11 +11,11 @@
 #include "common.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/io/cloud_io.hpp"
-#include "mapdiff/io/trajectory_io.hpp"
 #include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
-#include "online.hpp"
 #include "report.hpp"
+#include "scan_input.hpp"
 #include "staging.hpp"
 
 namespace mapdiff::cli {
@@ -26,146 +26,37 @@ namespace {
 
 struct SequenceOptions {
     std::string method, reference, scans, poses, output, config;
+    BagInputOptions bag;
     std::vector<std::string> sets;
     int threads = 0;
 };
 
-// A folder: its files with a point-cloud extension, sorted by name. Otherwise a text file with
-// one path per line ('#' comments), relative paths taken from the list file's folder.
-std::vector<fs::path> list_scans(const fs::path& where) {
-    std::vector<fs::path> scans;
-    std::error_code ec;
-    if (fs::is_directory(where, ec)) {
-        for (const auto& entry : fs::directory_iterator(where, ec))
-            if (entry.is_regular_file() &&
-                io::format_from_path(entry.path()) != io::Format::Unknown)
-                scans.push_back(entry.path());
-        std::sort(scans.begin(), scans.end());
-        if (scans.empty()) throw Failure(where.string() + ": no point-cloud files in the folder");
-        return scans;
-    }
-    auto text = io::read_file(where);
-    if (!text) throw Failure(text.error().message);
-    std::size_t at = 0;
-    while (at < text->size()) {
-        std::size_t end = std::min(text->find('\n', at), text->size());
-        std::string line = text->substr(at, end - at);
-        at = end + 1;
-        line.erase(0, line.find_first_not_of(" \t"));
-        line.erase(line.find_last_not_of(" \t\r") + 1);
-        if (line.empty() || line[0] == '#') continue;
-        fs::path p(line);
-        scans.push_back(p.is_absolute() ? p : where.parent_path() / p);
-    }
-    if (scans.empty()) throw Failure(where.string() + ": the scan list names no files");
-    return scans;
-}
-
-// KITTI .bin holds only x y z intensity, so annotated scans from it are written as PLY.
-std::string output_extension(const fs::path& scan) {
-    return io::format_from_path(scan) == io::Format::KittiBin ? ".ply" : scan.extension().string();
-}
-
-std::string scan_name(std::size_t i, const fs::path& scan) {
+std::string scan_name(std::size_t i, const std::string& extension) {
     char digits[24];
     std::snprintf(digits, sizeof digits, "%06zu", i);
-    return std::string(digits).append(output_extension(scan));
+    return std::string(digits).append(extension);
 }
 
-// Reads every scan once so that a bad file fails before anything is written.
-void validate_scans(const std::vector<fs::path>& scans, Progress& progress) {
-    for (const auto& s : scans) {
-        progress.stage("checking " + s.string());
-        const PointCloud scan = load_cloud(s);
-        if (std::string p = check_input(scan); !p.empty()) throw Failure(s.string() + ": " + p);
+// Reads every scan once so that a bad one fails before anything is written.
+void validate_scans(const ScanInput& in, Progress& progress) {
+    for (std::size_t i = 0; i < in.labels.size(); ++i) {
+        progress.stage("checking " + in.labels[i]);
+        const PointCloud scan = in.load(i);
+        if (std::string p = check_input(scan); !p.empty()) throw Failure(in.labels[i] + ": " + p);
     }
 }
 
-// Accumulates the change map: votes for ndt-class with voting (held by the OnlineDetector),
-// else changed points.
-class ChangeMap {
-  public:
-    ChangeMap(const OnlineDetector& online, const PointCloud& reference)
-        : online_(online), origin_(reference.origin) {}
-    bool voting() const { return online_.voting(); }
-
-    void add_points(const PointCloud& aligned, const ChangeResult& r, std::uint32_t scan) {
-        for (std::size_t i = 0; i < aligned.size(); ++i)
-            if (r.scan_change[i]) {
-                points_.push_back(aligned.points[i]);
-                scores_.push_back(r.scan_score[i]);
-                scan_ids_.push_back(scan);
-            }
-    }
-    PointCloud cloud() const { return voting() ? vote_cloud() : point_cloud(); }
-
-  private:
-    PointCloud point_cloud() const;
-    PointCloud vote_cloud() const;
-    const OnlineDetector& online_;
-    Eigen::Vector3d origin_;
-    std::vector<Eigen::Vector3f> points_;
-    std::vector<float> scores_;
-    std::vector<std::uint32_t> scan_ids_;
-};
-
-template <class T>
-void fill(PointCloud& cloud, const std::string& name, const std::vector<T>& values) {
-    auto dst = cloud.add_field(name, scalar_type_of<T>()).template as<T>();
-    std::copy(values.begin(), values.end(), dst.begin());
-}
-
-PointCloud ChangeMap::point_cloud() const {
-    PointCloud out;
-    out.origin = origin_;
-    out.points = points_;
-    out.width = static_cast<std::uint32_t>(points_.size());
-    fill(out, "change", std::vector<std::uint8_t>(points_.size(), 1));
-    fill(out, "score", scores_);
-    fill(out, "scan", scan_ids_);
-    return out;
-}
-
-// One entry per voxel with votes either way: votes_new, votes_gone, change (1 where either
-// reaches vote_threshold) and gone (1 where the gone votes do).
-PointCloud ChangeMap::vote_cloud() const {
-    const ndt_class::VoteGrid& votes = *online_.votes();
-    VoxelMap<std::pair<float, float>> merged(votes.appeared.voxel_size_m());
-    for (std::size_t i = 0; i < votes.appeared.size(); ++i)
-        merged[votes.appeared.keys()[i]].first = votes.appeared.cells()[i];
-    for (std::size_t i = 0; i < votes.gone.size(); ++i)
-        merged[votes.gone.keys()[i]].second = votes.gone.cells()[i];
-    PointCloud out;
-    out.origin = origin_;
-    const auto s = static_cast<float>(merged.voxel_size_m());
-    const auto t = static_cast<float>(online_.class_config().vote_threshold);
-    std::vector<float> v_new, v_gone;
-    std::vector<std::uint8_t> change, gone;
-    for (std::size_t i = 0; i < merged.size(); ++i) {
-        const auto [a, g] = merged.cells()[i];
-        out.points.push_back(voxel_center(merged.keys()[i], s));
-        v_new.push_back(a);
-        v_gone.push_back(g);
-        change.push_back(a >= t || g >= t);
-        gone.push_back(g >= t);
-    }
-    out.width = static_cast<std::uint32_t>(out.points.size());
-    fill(out, "change", change);
-    fill(out, "votes_new", v_new);
-    fill(out, "votes_gone", v_gone);
-    fill(out, "gone", gone);
-    return out;
-}
-
-nlohmann::json scan_json(const fs::path& file,
+nlohmann::json scan_json(const std::string& label,
+                         const std::optional<double>& stamp,
                          const std::string& out,
                          const PointCloud& scan,
                          const ChangeResult& r) {
-    nlohmann::json j{{"file", file.string()},
+    nlohmann::json j{{"file", label},
                      {"output", out},
                      {"points", scan.size()},
                      {"nonfinite_points", count_nonfinite(scan)},
                      {"changed", r.scan_changed_count()}};
+    if (stamp) j["stamp"] = *stamp;
     if (!r.reference_change.empty()) j["reference_changed"] = r.reference_changed_count();
     nlohmann::json timings = nlohmann::json::object();
     for (const StageTime& t : r.timings) timings[t.stage] = t.ms;
@@ -180,13 +71,10 @@ int run_sequence(const SequenceOptions& o) {
     progress.stage("reading " + o.reference);
     const PointCloud reference = load_reference(o.reference, o.method);
     if (std::string p = check_input(reference); !p.empty()) throw Failure(o.reference + ": " + p);
-    const std::vector<fs::path> scans = list_scans(o.scans);
-    auto poses = io::read_trajectory(o.poses);
-    if (!poses) throw Failure(poses.error().message);
-    if (poses->size() != scans.size())
-        throw Failure(o.poses + ": " + std::to_string(poses->size()) + " poses for " +
-                      std::to_string(scans.size()) + " scans in " + o.scans);
-    validate_scans(scans, progress);
+    const ScanInput in =
+        o.bag.bag.empty() ? file_scan_input(o.scans, o.poses) : bag_scan_input(o.bag);
+    const std::size_t count = in.labels.size();
+    validate_scans(in, progress);
 
     RunContext ctx = progress.context(o.threads);
     progress.stage("building the " + o.method + " model");
@@ -194,7 +82,7 @@ int run_sequence(const SequenceOptions& o) {
     OnlineDetector online(**detector);
     if (auto built = online.build(reference, ctx); !built)
         throw Failure(o.reference + ": " + built.error().message);
-    ChangeMap map(online, reference);
+    SequenceChangeMap map(online, reference.origin);
     const double build_ms = build_clock.ms();
 
     StagedFolder staging(o.output);
@@ -204,20 +92,20 @@ int run_sequence(const SequenceOptions& o) {
     nlohmann::json per_scan = nlohmann::json::array();
     std::size_t total_points = 0, total_changed = 0;
     Stopwatch run_clock;
-    for (std::size_t i = 0; i < scans.size(); ++i) {
-        progress.stage("scan " + std::to_string(i + 1) + " of " + std::to_string(scans.size()));
-        const PointCloud scan = load_cloud(scans[i]);
-        PointCloud aligned = transform_to_origin(scan, (*poses)[i].pose, reference.origin);
+    for (std::size_t i = 0; i < count; ++i) {
+        progress.stage("scan " + std::to_string(i + 1) + " of " + std::to_string(count));
+        const PointCloud scan = in.load(i);
+        PointCloud aligned = transform_to_origin(scan, in.poses[i], reference.origin);
         // A scan without a sensor pose was taken at its frame's origin (methods casting rays).
-        if (!scan.sensor_pose) aligned.sensor_pose = (*poses)[i].pose;
+        if (!scan.sensor_pose) aligned.sensor_pose = in.poses[i];
         auto result = online.detect(aligned, ctx);
-        if (!result) throw Failure(scans[i].string() + ": " + result.error().message);
+        if (!result) throw Failure(in.labels[i] + ": " + result.error().message);
         if (std::string p = check_result(*result, reference.size(), scan.size()); !p.empty())
             throw Failure(o.method + " broke its contract: " + p);
-        if (!map.voting()) map.add_points(aligned, *result, static_cast<std::uint32_t>(i));
-        const std::string name = "scans/" + scan_name(i, scans[i]);
+        map.add(aligned, *result, static_cast<std::uint32_t>(i));
+        const std::string name = "scans/" + scan_name(i, in.extensions[i]);
         save_cloud(staging.path() / name, annotate_scan(scan, *result));
-        per_scan.push_back(scan_json(scans[i], name, scan, *result));
+        per_scan.push_back(scan_json(in.labels[i], in.stamps[i], name, scan, *result));
         total_points += scan.size();
         total_changed += result->scan_changed_count();
     }
@@ -231,7 +119,8 @@ int run_sequence(const SequenceOptions& o) {
         {"parameters", parameters_json((*detector)->parameters())},
         {"reference_file", o.reference},
         {"reference_points", reference.size()},
-        {"poses_file", o.poses},
+        {"scans_source", in.scans_source},
+        {"poses_file", in.poses_source},
         {"scans", per_scan},
         {"change_map",
          {{"file", "change_map.ply"},
@@ -239,14 +128,14 @@ int run_sequence(const SequenceOptions& o) {
           {"entries_are", map.voting() ? "voxel centres (votes)" : "changed scan points"},
           {"changed", map_changed}}},
         {"totals",
-         {{"scans", scans.size()},
+         {{"scans", count},
           {"points", total_points},
           {"changed", total_changed},
           {"timings_ms", {{"build", build_ms}, {"scans", run_clock.ms()}}}}}};
     save_text(staging.path() / "summary.json", summary.dump(2) + "\n");
     staging.publish();
     std::fprintf(stderr, "%s: %zu scans, %zu of %zu points new; change map %zu of %zu %s\n",
-                 o.method.c_str(), scans.size(), total_changed, total_points, map_changed,
+                 o.method.c_str(), count, total_changed, total_points, map_changed,
                  change_map.size(), map.voting() ? "voxels changed" : "points");
     return 0;
 }
@@ -259,12 +148,28 @@ std::function<int()> add_sequence(CLI::App& app) {
         "sequence", "detect changes over a posed scan sequence and accumulate a change map");
     cmd->add_option("--method", o->method, "method name (see `mapdiff methods`)")->required();
     cmd->add_option("--reference", o->reference, "reference cloud (world frame)")->required();
-    cmd->add_option("--scans", o->scans,
-                    "folder of scans (sorted by name) or a text file listing one path per line")
-        ->required();
-    cmd->add_option("--poses", o->poses,
-                    "one scan -> world pose per scan: TUM (t x y z qx qy qz qw) or KITTI (3x4)")
-        ->required();
+    auto* scans = cmd->add_option(
+        "--scans", o->scans,
+        "folder of scans (sorted by name) or a text file listing one path per line");
+    auto* bag = cmd->add_option("--bag", o->bag.bag,
+                                "ROS 1 bag: scans from --topic (sensor_msgs/PointCloud2)");
+    scans->excludes(bag);
+    auto* topic = cmd->add_option("--topic", o->bag.topic, "the bag's PointCloud2 topic");
+    topic->needs(bag);
+    auto* poses = cmd->add_option(
+        "--poses", o->poses,
+        "scan -> world poses: TUM (t x y z qx qy qz qw) or KITTI (3x4); one per scan, or with "
+        "--bag matched to the scans by stamp (TUM)");
+    auto* pose_topic = cmd->add_option(
+        "--pose-topic", o->bag.pose_topic,
+        "the bag's pose topic: geometry_msgs/PoseStamped, PoseWithCovarianceStamped, "
+        "TransformStamped or nav_msgs/Odometry, matched to the scans by stamp");
+    pose_topic->needs(bag)->excludes(poses);
+    cmd->add_option("--pose-tolerance", o->bag.pose_tolerance_s,
+                    "with --bag: seconds between a scan's stamp and the poses used for it "
+                    "(interpolated between the poses around it, else the nearest)")
+        ->capture_default_str()
+        ->needs(bag);
     cmd->add_option("--output", o->output,
                     "folder: scans/NNNNNN.<ext>, change_map.ply, summary.json")
         ->required();
@@ -272,7 +177,17 @@ std::function<int()> add_sequence(CLI::App& app) {
     cmd->add_option("--config", o->config, "JSON file of method parameters");
     cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
         ->check(CLI::Range(0, 1024));
-    return [o] { return run_sequence(*o); };
+    return [o] {
+        if (o->bag.bag.empty() && (o->scans.empty() || o->poses.empty()))
+            throw Failure("sequence: give --scans and --poses, or --bag with --topic");
+        if (!o->bag.bag.empty()) require_bag_support(o->bag.bag);
+        if (!o->bag.bag.empty() && o->bag.topic.empty())
+            throw Failure("--bag " + o->bag.bag + ": give the PointCloud2 topic with --topic");
+        if (!o->bag.bag.empty() && o->bag.pose_topic.empty() && o->poses.empty())
+            throw Failure("--bag " + o->bag.bag + ": give --pose-topic or --poses");
+        o->bag.poses_file = o->poses;
+        return run_sequence(*o);
+    };
 }
 
 }  // namespace mapdiff::cli

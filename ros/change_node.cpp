@@ -1,0 +1,91 @@
+#include "change_node.hpp"
+
+#include "mapdiff/core/transform.hpp"
+#include "mapdiff/io/cloud_io.hpp"
+#include "mapdiff/io/octomap_io.hpp"
+#include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/registry.hpp"
+
+namespace mapdiff::ros1 {
+
+namespace {
+
+// As the CLI's load_reference: an OctoMap comes with its free leaves for methods that use them.
+Expected<PointCloud> read_reference(const std::string& path, const std::string& method) {
+    const MethodEntry* entry = find_method(method);
+    if (entry && entry->reads_free_space && io::is_octomap_path(path))
+        return io::read_octomap(path, true);
+    return io::read_cloud(path);
+}
+
+// The entries of `annotated` whose change field is 1.
+PointCloud changed_only(const PointCloud& annotated) {
+    const Field* change = annotated.field("change");
+    if (!change) return {};
+    std::vector<std::size_t> keep;
+    const auto flags = change->as<std::uint8_t>();
+    for (std::size_t i = 0; i < flags.size(); ++i)
+        if (flags[i]) keep.push_back(i);
+    return select(annotated, keep);
+}
+
+}  // namespace
+
+Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& config,
+                                                         const RunContext& ctx) {
+    std::unique_ptr<ChangeNode> node(new ChangeNode());
+    node->ctx_ = ctx;
+    node->ctx_.threads = config.threads;
+    auto detector = make_detector(config.method, config.settings);
+    if (!detector) return detector.error();
+    node->detector_ = std::move(detector).value();
+    node->online_ = std::make_unique<OnlineDetector>(*node->detector_);
+    if (config.reference_path.empty() == config.model_path.empty())
+        return make_error("give one of reference (a cloud file) or model (a saved model)");
+    if (!config.model_path.empty()) {
+        auto model = node->detector_->load_model(config.model_path);
+        if (!model) return model.error();
+        node->origin_ = (*model)->origin;
+        if (auto used = node->online_->use(*model); !used)
+            return make_error(config.model_path + ": " + used.error().message);
+    } else {
+        auto reference = read_reference(config.reference_path, config.method);
+        if (!reference) return reference.error();
+        if (std::string p = check_input(*reference); !p.empty())
+            return make_error(config.reference_path + ": " + p);
+        node->origin_ = reference->origin;
+        node->reference_size_ = reference->size();
+        if (auto built = node->online_->build(*reference, node->ctx_); !built)
+            return make_error(config.reference_path + ": " + built.error().message);
+        node->reference_ = std::move(reference).value();
+    }
+    node->map_ = std::make_unique<SequenceChangeMap>(*node->online_, node->origin_);
+    return node;
+}
+
+Expected<NodeOutput> ChangeNode::process(const PointCloud& scan, const Eigen::Isometry3d& pose) {
+    if (std::string p = check_input(scan); !p.empty()) return make_error("scan: " + p);
+    PointCloud aligned = transform_to_origin(scan, pose, origin_);
+    // A scan without a sensor pose was taken at its frame's origin (methods casting rays).
+    if (!scan.sensor_pose) aligned.sensor_pose = pose;
+    auto result = online_->detect(aligned, ctx_);
+    if (!result) return result.error();
+    if (std::string p = check_result(*result, reference_size_, scan.size()); !p.empty())
+        return make_error(std::string(detector_->name()).append(" broke its contract: ").append(p));
+    map_->add(aligned, *result, scans_++);
+    NodeOutput out;
+    out.appeared = annotate_scan(aligned, *result);
+    out.changed = result->scan_changed_count();
+    out.gone = result->reference_changed_count();
+    if (reference_ || !result->reference_points.empty()) {
+        PointCloud where;
+        where.origin = origin_;
+        out.disappeared =
+            changed_only(annotate_reference(reference_ ? *reference_ : where, *result));
+    }
+    out.change_map = map_->cloud();
+    out.clusters = result->clusters;
+    return out;
+}
+
+}  // namespace mapdiff::ros1

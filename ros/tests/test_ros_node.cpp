@@ -1,0 +1,196 @@
+// mapdiff_node's work per cloud (ChangeNode, ROS-free) against the library's one-shot
+// detect_change on the same reference and scan, the change map it accumulates, and its errors;
+// then the node itself: a roscore on a private port, mapdiff_node started on it, one cloud
+// published and the appeared points received (skipped when roscore is not installed).
+
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <optional>
+#include <thread>
+
+#include "change_node.hpp"
+#include "cli_test_util.hpp"
+#include "cloud_msg.hpp"
+#include "mapdiff/io/cloud_io.hpp"
+#include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/registry.hpp"
+
+namespace fs = std::filesystem;
+using namespace mapdiff;
+using mapdiff::ros1::ChangeNode;
+using mapdiff::ros1::NodeConfig;
+
+namespace {
+
+// A 3 m x 3 m floor every 2 cm with an optional 0.4 m box top at (x0, 1.3).
+PointCloud floor_with(bool box, float x0 = 1.3f) {
+    PointCloud c;
+    for (int i = 0; i < 150; ++i)
+        for (int j = 0; j < 150; ++j) c.points.emplace_back(0.02f * i, 0.02f * j, 0.0f);
+    if (box)
+        for (int i = 0; i < 20; ++i)
+            for (int j = 0; j < 20; ++j)
+                c.points.emplace_back(x0 + 0.02f * i, 1.3f + 0.02f * j, 0.4f);
+    c.width = static_cast<std::uint32_t>(c.points.size());
+    return c;
+}
+
+std::size_t count_flags(const PointCloud& c) {
+    const Field* f = c.field("change");
+    if (!f) return 0;
+    std::size_t n = 0;
+    for (std::uint8_t v : f->as<std::uint8_t>()) n += v;
+    return n;
+}
+
+class NodeLogic : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        dir_ = test::fresh_test_dir("mapdiff_ros_node_");
+        // The reference has a box at x = 0.3 that the scans lack; the scans have one at 1.3.
+        ASSERT_TRUE(io::write_cloud(dir_ / "ref.ply", floor_with(true, 0.3f)).ok());
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+    fs::path dir_;
+};
+
+}  // namespace
+
+TEST_F(NodeLogic, EachCloudMatchesOneShotDetectionAndTheMapAccumulates) {
+    NodeConfig config;
+    config.method = "c2c";
+    config.settings = {{"threshold_m", "0.1"}};
+    config.reference_path = (dir_ / "ref.ply").string();
+    auto node = ChangeNode::create(config, {});
+    ASSERT_TRUE(node.ok()) << node.error().message;
+
+    auto detector = make_detector("c2c", config.settings);
+    ASSERT_TRUE(detector.ok());
+    const PointCloud reference = floor_with(true, 0.3f);
+    // Scan k is stored 1 m * k along x from the reference frame; its pose adds that back.
+    std::size_t total = 0;
+    for (int k = 0; k < 2; ++k) {
+        PointCloud scan = floor_with(true);
+        for (auto& p : scan.points) p.x() -= 1.0f * k;
+        const Eigen::Isometry3d pose(Eigen::Translation3d(1.0 * k, 0, 0));
+        auto out = (*node)->process(scan, pose);
+        ASSERT_TRUE(out.ok()) << out.error().message;
+        auto oracle = detect_change(**detector, reference, scan, pose, {});
+        ASSERT_TRUE(oracle.ok()) << oracle.error().message;
+        ASSERT_EQ(out->appeared.size(), scan.size());
+        EXPECT_EQ(out->appeared.field("change")->as<std::uint8_t>().size(), scan.size());
+        const auto flags = out->appeared.field("change")->as<std::uint8_t>();
+        EXPECT_TRUE(std::equal(flags.begin(), flags.end(), oracle->scan_change.begin()));
+        EXPECT_EQ(out->changed, oracle->scan_changed_count());
+        EXPECT_EQ(out->changed, 400u);  // the box top, in the reference frame
+        // Appeared points come back in the reference frame.
+        EXPECT_NEAR(out->appeared.points.back().x(), 1.3f + 0.38f, 1e-5);
+        const PointCloud gone = annotate_reference(reference, *oracle);
+        EXPECT_EQ(out->disappeared.size(), count_flags(gone));
+        EXPECT_EQ(out->disappeared.size(), 400u);  // the reference's box top
+        total += out->changed;
+        EXPECT_EQ(out->change_map.size(), total);  // c2c's map: the union of changed points
+    }
+    EXPECT_EQ((*node)->scans(), 2u);
+}
+
+TEST_F(NodeLogic, BadConfigurationAndScansAreErrors) {
+    NodeConfig config;
+    config.reference_path = (dir_ / "missing.ply").string();
+    auto missing = ChangeNode::create(config, {});
+    ASSERT_FALSE(missing.ok());
+    EXPECT_NE(missing.error().message.find("missing.ply"), std::string::npos);
+    config.reference_path.clear();
+    EXPECT_FALSE(ChangeNode::create(config, {}).ok());  // neither reference nor model
+    config.reference_path = (dir_ / "ref.ply").string();
+    config.method = "nope";
+    EXPECT_FALSE(ChangeNode::create(config, {}).ok());
+    config.method = "c2c";
+    auto node = ChangeNode::create(config, {});
+    ASSERT_TRUE(node.ok());
+    EXPECT_FALSE((*node)->process(PointCloud{}, Eigen::Isometry3d::Identity()).ok());
+}
+
+namespace {
+
+// A process group started with setsid, ended with SIGINT to the group, then SIGKILL.
+struct Background {
+    pid_t group = -1;
+    ~Background() {
+        if (group <= 0) return;
+        ::kill(-group, SIGINT);
+        for (int i = 0; i < 50 && ::kill(-group, 0) == 0; ++i)
+            std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        ::kill(-group, SIGKILL);
+    }
+};
+
+pid_t start(const std::string& command, const fs::path& pid_file) {
+    const std::string line = "setsid sh -c 'echo $$ > " + pid_file.string() + "; exec " + command +
+                             "' >/dev/null 2>&1 &";
+    if (std::system(line.c_str()) != 0) return -1;
+    for (int i = 0; i < 50; ++i) {
+        std::ifstream in(pid_file);
+        pid_t pid = -1;
+        if (in >> pid && pid > 0) return pid;
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    return -1;
+}
+
+}  // namespace
+
+TEST_F(NodeLogic, LiveNodePublishesTheAppearedPoints) {
+    if (!fs::exists("/usr/bin/roscore")) GTEST_SKIP() << "roscore is not installed";
+    const int port = 20000 + static_cast<int>(::getpid() % 20000);
+    const std::string master = "http://localhost:" + std::to_string(port);
+    ::setenv("ROS_MASTER_URI", master.c_str(), 1);
+    ::setenv("ROS_HOSTNAME", "localhost", 1);
+    ::setenv("ROS_HOME", dir_.c_str(), 1);
+    ::setenv("ROS_LOG_DIR", (dir_ / "log").c_str(), 1);
+    Background core, node;
+    core.group = start("/usr/bin/roscore -p " + std::to_string(port), dir_ / "core.pid");
+    ASSERT_GT(core.group, 0);
+    int argc = 0;
+    ros::init(argc, nullptr, "mapdiff_node_test",
+              ros::init_options::AnonymousName | ros::init_options::NoSigintHandler);
+    bool up = false;
+    for (int i = 0; i < 300 && !up; ++i) {
+        up = ros::master::check();
+        if (!up) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    ASSERT_TRUE(up) << "roscore did not come up on " << master;
+    node.group =
+        start(std::string(MAPDIFF_NODE) + " _method:=c2c _set:=threshold_m=0.1 _reference:=" +
+                  (dir_ / "ref.ply").string() + " points:=/cloud",
+              dir_ / "node.pid");
+    ASSERT_GT(node.group, 0);
+
+    ros::NodeHandle nh;
+    std::optional<PointCloud> received;
+    auto sub = nh.subscribe<mapdiff::ros1::PointCloud2>(
+        "/mapdiff_node/appeared", 1, [&](const mapdiff::ros1::PointCloud2::ConstPtr& m) {
+            auto c = mapdiff::ros1::from_msg(*m, "appeared");
+            if (c) received = std::move(c).value();
+        });
+    auto pub = nh.advertise<mapdiff::ros1::PointCloud2>("/cloud", 1, true);
+    auto msg = mapdiff::ros1::to_msg(floor_with(true));
+    ASSERT_TRUE(msg.ok());
+    msg->header.frame_id = "map";
+    msg->header.stamp = ros::Time::now();
+    pub.publish(*msg);
+    for (int i = 0; i < 600 && !received; ++i) {  // the node needs its reference built first
+        ros::spinOnce();
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    ASSERT_TRUE(received) << "no message on /mapdiff_node/appeared within 60 s";
+    EXPECT_EQ(received->size(), msg->width);
+    EXPECT_EQ(count_flags(*received), 400u);
+    ros::shutdown();
+}
