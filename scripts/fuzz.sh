@@ -26,7 +26,8 @@ if [[ ${#targets[@]} -eq 0 ]]; then
 fi
 
 CC=clang CXX=clang++ cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DMAPDIFF_BUILD_FUZZ=ON -DMAPDIFF_BUILD_TESTS=OFF -DMAPDIFF_BUILD_BENCH=OFF >/dev/null ||
+    -DMAPDIFF_BUILD_FUZZ=ON -DMAPDIFF_BUILD_TESTS=OFF -DMAPDIFF_BUILD_BENCH=OFF \
+    -DMAPDIFF_BUILD_ROS=OFF >/dev/null ||
     { echo "fuzz.sh: cmake configure failed" >&2; exit 1; }
 
 status=0

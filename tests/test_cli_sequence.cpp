@@ -190,14 +190,13 @@ TEST_F(Sequence, DetectWithSavedModelMatchesReference) {
 // --bag in any build: a build without ROS says so; one with ROS names the missing bag. Neither
 // --scans nor --bag is an error too. One line, exit 1, no output.
 TEST_F(Sequence, BagInputSaysWhatIsMissing) {
-    const std::string base =
-        "sequence --method c2c --reference " + (dir_ / "ref.ply").string() + " --output " +
-        (dir_ / "out").string();
+    const std::string base = "sequence --method c2c --reference " + (dir_ / "ref.ply").string() +
+                             " --output " + (dir_ / "out").string();
     std::string err;
-    EXPECT_EQ(run(base + " --bag " + (dir_ / "x.bag").string() +
-                      " --topic /points --pose-topic /pose",
-                  &err),
-              1);
+    EXPECT_EQ(
+        run(base + " --bag " + (dir_ / "x.bag").string() + " --topic /points --pose-topic /pose",
+            &err),
+        1);
 #if MAPDIFF_WITH_ROS
     EXPECT_NE(err.find("x.bag: no such file"), std::string::npos) << err;
 #else

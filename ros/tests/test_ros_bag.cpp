@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <rosbag/bag.h>
 #include <std_msgs/String.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstring>
@@ -115,7 +116,11 @@ constexpr double kT0 = 100.0;  // bag time must be positive; TUM stamps of simul
 
 class BagSequence : public ::testing::Test {
   protected:
-    static fs::path dir() { return fs::temp_directory_path() / "mapdiff_ros_bag"; }
+    // One folder per process: CTest runs each test in its own process, several at once.
+    static fs::path dir() {
+        return fs::temp_directory_path() /
+               std::string("mapdiff_ros_bag_").append(std::to_string(::getpid()));
+    }
     static fs::path sim() { return dir() / "sim"; }
     static fs::path bag() { return dir() / "sortie.bag"; }
 
@@ -196,7 +201,7 @@ class BagSequence : public ::testing::Test {
                " --topic /points " + poses + " --output " + out.string();
     }
 
-    // The same points, change and score in every scan and in the change map.
+    // The same points and fields (change, score, ...) in every scan and in the change map.
     void expect_same_results(const fs::path& a, const fs::path& b) {
         std::size_t checked = 0;
         for (const auto& e : fs::directory_iterator(a / "scans")) {
@@ -215,6 +220,7 @@ class BagSequence : public ::testing::Test {
         expect_same_cloud(*ma, *mb, "change_map.ply");
         std::ifstream sa(a / "summary.json"), sb(b / "summary.json");
         const auto ja = nlohmann::json::parse(sa), jb = nlohmann::json::parse(sb);
+        EXPECT_GT(ja["totals"]["changed"].get<std::size_t>(), 0u);  // the test can fail
         EXPECT_EQ(ja["totals"]["changed"], jb["totals"]["changed"]);
         EXPECT_EQ(ja["change_map"]["changed"], jb["change_map"]["changed"]);
     }
@@ -223,10 +229,13 @@ class BagSequence : public ::testing::Test {
                                   const std::string& what) {
         ASSERT_EQ(a.size(), b.size()) << what;
         EXPECT_EQ(a.points, b.points) << what;
-        for (const char* name : {"change", "score"}) {
-            ASSERT_NE(a.field(name), nullptr) << what << " " << name;
-            ASSERT_NE(b.field(name), nullptr) << what << " " << name;
-            EXPECT_EQ(a.field(name)->bytes, b.field(name)->bytes) << what << " " << name;
+        ASSERT_NE(a.field("change"), nullptr) << what;
+        ASSERT_EQ(a.fields.size(), b.fields.size()) << what;
+        for (const Field& f : a.fields) {  // change, score, the method's and the scan's own
+            const Field* g = b.field(f.name);
+            ASSERT_NE(g, nullptr) << what << " " << f.name;
+            EXPECT_EQ(f.type, g->type) << what << " " << f.name;
+            EXPECT_EQ(f.bytes, g->bytes) << what << " " << f.name;
         }
     }
     void expect_error(const std::string& args, const std::vector<std::string>& words) {

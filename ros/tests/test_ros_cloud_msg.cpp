@@ -106,7 +106,7 @@ TEST(CloudMsg, ReadsADriverLayout) {
 TEST(CloudMsg, ReadsWhatRosPythonWrites) {
     const fs::path dir = test::fresh_test_dir("mapdiff_ros_pc2_");
     const fs::path bag = dir / "python.bag";
-    ASSERT_EQ(std::system(python_tool("write " + bag.string()).c_str()), 0);
+    ASSERT_EQ(std::system(python_tool(std::string("write ").append(bag.string())).c_str()), 0);
     auto clouds = ros1::BagClouds::open(bag, "/points");
     ASSERT_TRUE(clouds.ok()) << clouds.error().message;
     ASSERT_EQ(clouds->size(), 1u);
@@ -135,10 +135,10 @@ TEST(CloudMsg, RosPythonReadsWhatWeWrite) {
         rosbag::Bag b(bag.string(), rosbag::bagmode::Write);
         b.write("/appeared", ros::Time(5), *msg);
     }
-    ASSERT_EQ(std::system((python_tool("read " + bag.string() + " /appeared") + " > " +
-                           (dir / "read.json").string())
-                              .c_str()),
-              0);
+    const std::string read = python_tool(std::string("read ").append(bag.string()))
+                                 .append(" /appeared > ")
+                                 .append((dir / "read.json").string());
+    ASSERT_EQ(std::system(read.c_str()), 0);
     const auto j = nlohmann::json::parse(test::slurp(dir / "read.json"));
     EXPECT_EQ(j["fields"], (nlohmann::json{"x", "y", "z", "change", "score", "ring"}));
     EXPECT_EQ(j["types"], (nlohmann::json{7, 7, 7, 2, 7, 3}));
@@ -178,7 +178,9 @@ TEST(CloudMsg, EveryScalarTypeRoundTripsAndOrganizedShapeStays) {
     EXPECT_EQ(back->width, 3u);
     EXPECT_EQ(back->height, 2u);
     for (std::size_t i = 0; i < 6; ++i)
-        if (i != 4) EXPECT_EQ(back->points[i], c.points[i]);
+        if (i != 4) {
+            EXPECT_EQ(back->points[i], c.points[i]);
+        }
     EXPECT_TRUE(std::isnan(back->points[4].z()));
     ASSERT_EQ(back->fields.size(), c.fields.size());
     for (std::size_t k = 0; k < c.fields.size(); ++k) {
@@ -269,7 +271,7 @@ TEST(CloudMsg, MalformedMessagesGiveOneLineNamingTheMessage) {
     short_data.data.resize(short_data.data.size() - 1);
     expect_error(short_data, "data holds");
     PointCloud2 no_z = velodyne_like();
-    no_z.fields[2].name = "w";
+    no_z.fields[2].name.assign(1, 'w');  // not "w": GCC 12 -Wrestrict false positive
     expect_error(no_z, "no 'z' field");
     PointCloud2 bad_type = velodyne_like();
     bad_type.fields[3].datatype = 42;

@@ -183,13 +183,22 @@ TEST_F(NodeLogic, LiveNodePublishesTheAppearedPoints) {
     auto msg = mapdiff::ros1::to_msg(floor_with(true));
     ASSERT_TRUE(msg.ok());
     msg->header.frame_id = "map";
-    msg->header.stamp = ros::Time::now();
-    pub.publish(*msg);
-    for (int i = 0; i < 600 && !received; ++i) {  // the node needs its reference built first
+    // ~appeared is not latched: publish only once both connections stand (the node needs its
+    // reference built first), and again every 5 s in case the first output went out before our
+    // subscriber was connected.
+    int last_sent = -1000;
+    for (int i = 0; i < 600 && !received; ++i) {
+        const bool connected = sub.getNumPublishers() > 0 && pub.getNumSubscribers() > 0;
+        if (connected && i - last_sent >= 50) {
+            msg->header.stamp = ros::Time::now();
+            pub.publish(*msg);
+            last_sent = i;
+        }
         ros::spinOnce();
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
-    ASSERT_TRUE(received) << "no message on /mapdiff_node/appeared within 60 s";
+    ASSERT_TRUE(received) << "no message on /mapdiff_node/appeared within 60 s; the node said:\n"
+                          << test::slurp(dir_ / "node.pid.log");
     EXPECT_EQ(received->size(), msg->width);
     EXPECT_EQ(count_flags(*received), 400u);
     ros::shutdown();
