@@ -70,7 +70,9 @@ Expected<NodeOutput> ChangeNode::process(const PointCloud& scan, const Eigen::Is
     if (!scan.sensor_pose) aligned.sensor_pose = pose;
     auto result = online_->detect(aligned, ctx_);
     if (!result) return result.error();
-    if (std::string p = check_result(*result, reference_size_, scan.size()); !p.empty())
+    // A model file does not know its reference's size: the result's own count stands in.
+    const std::size_t m = reference_size_ ? reference_size_ : result->reference_change.size();
+    if (std::string p = check_result(*result, m, scan.size()); !p.empty())
         return make_error(std::string(detector_->name()).append(" broke its contract: ").append(p));
     map_->add(aligned, *result, scans_++);
     NodeOutput out;

@@ -117,6 +117,32 @@ TEST_F(NodeLogic, BadConfigurationAndScansAreErrors) {
     EXPECT_FALSE((*node)->process(PointCloud{}, Eigen::Isometry3d::Identity()).ok());
 }
 
+// ~model: a model saved by `detect --save-model` serves like the reference it was built from.
+TEST_F(NodeLogic, ASavedModelGivesTheSameVerdicts) {
+    auto detector = make_detector("ndt-sdp", {});
+    ASSERT_TRUE(detector.ok());
+    auto model = (*detector)->build(floor_with(true, 0.3f), {});
+    ASSERT_TRUE(model.ok()) << model.error().message;
+    ASSERT_TRUE((*detector)->save_model(**model, dir_ / "m.ndt").ok());
+    NodeConfig by_reference, by_model;
+    by_reference.method = by_model.method = "ndt-sdp";
+    by_reference.reference_path = (dir_ / "ref.ply").string();
+    by_model.model_path = (dir_ / "m.ndt").string();
+    auto a = ChangeNode::create(by_reference, {});
+    auto b = ChangeNode::create(by_model, {});
+    ASSERT_TRUE(a.ok()) << a.error().message;
+    ASSERT_TRUE(b.ok()) << b.error().message;
+    const PointCloud scan = floor_with(true);
+    auto ra = (*a)->process(scan, Eigen::Isometry3d::Identity());
+    auto rb = (*b)->process(scan, Eigen::Isometry3d::Identity());
+    ASSERT_TRUE(ra.ok()) << ra.error().message;
+    ASSERT_TRUE(rb.ok()) << rb.error().message;
+    EXPECT_GT(ra->changed, 0u);
+    EXPECT_EQ(ra->changed, rb->changed);
+    EXPECT_EQ(ra->appeared.field("change")->bytes, rb->appeared.field("change")->bytes);
+    EXPECT_EQ(ra->appeared.field("score")->bytes, rb->appeared.field("score")->bytes);
+}
+
 namespace {
 
 // A process group started with setsid, ended with SIGINT to the group, then SIGKILL.
