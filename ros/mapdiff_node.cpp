@@ -6,8 +6,9 @@
 //             ~disappeared  PointCloud2: reference points (or voxel centres) gone, with score
 //             ~change_map   PointCloud2 (latched): the change map accumulated over the sortie
 //             ~clusters     visualization_msgs/MarkerArray: this scan's cluster boxes
-// Parameters  ~method (c2c), ~reference or ~model (file), ~set (list of "key=value"),
-//             ~parameters (dict key: value), ~threads (0 = all), ~map_frame (map),
+// Parameters  ~method (c2c), ~reference or ~model (file), the method's parameters by name
+//             (~threshold_m), ~parameters (dict key: value), ~set (list of "key=value"),
+//             ~threads (0 = all), ~map_frame (map),
 //             ~pose_topic ("": clouds already in the reference frame), ~pose_type (pose |
 //             odometry), ~pose_tolerance (0.05 s).
 // The work per cloud is ChangeNode::process (change_node.hpp), shared with the tests; the
@@ -23,6 +24,7 @@
 #include "cloud_msg.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/io/trajectory_lookup.hpp"
+#include "mapdiff/methods/registry.hpp"
 #include "ros_msgs.hpp"
 
 namespace {
@@ -55,8 +57,17 @@ std::string xmlrpc_text(XmlRpc::XmlRpcValue& v) {
     }
 }
 
-// ~set: a list of "key=value" (or one string of them separated by spaces); ~parameters: a dict.
-bool read_settings(ros::NodeHandle& pnh, mapdiff::Settings& out) {
+// The method's own parameter names as private params (~threshold_m), then ~parameters (a dict),
+// then ~set (a list of "key=value", or one string of them separated by spaces): later wins.
+bool read_settings(ros::NodeHandle& pnh, const std::string& method, mapdiff::Settings& out) {
+    if (const mapdiff::MethodEntry* entry = mapdiff::find_method(method))
+        for (const mapdiff::ParamInfo& p : entry->defaults) {
+            XmlRpc::XmlRpcValue v;
+            if (pnh.getParam(p.key, v)) out.emplace_back(p.key, xmlrpc_text(v));
+        }
+    XmlRpc::XmlRpcValue params;
+    if (pnh.getParam("parameters", params) && params.getType() == XmlRpc::XmlRpcValue::TypeStruct)
+        for (auto& [key, value] : params) out.emplace_back(key, xmlrpc_text(value));
     XmlRpc::XmlRpcValue set;
     if (pnh.getParam("set", set)) {
         std::vector<std::string> items;
@@ -75,9 +86,6 @@ bool read_settings(ros::NodeHandle& pnh, mapdiff::Settings& out) {
             out.emplace_back(s.substr(0, eq), s.substr(eq + 1));
         }
     }
-    XmlRpc::XmlRpcValue params;
-    if (pnh.getParam("parameters", params) && params.getType() == XmlRpc::XmlRpcValue::TypeStruct)
-        for (auto& [key, value] : params) out.emplace_back(key, xmlrpc_text(value));
     return true;
 }
 
@@ -215,7 +223,7 @@ int main(int argc, char** argv) {
     pnh.param<std::string>("reference", config.reference_path, "");
     pnh.param<std::string>("model", config.model_path, "");
     pnh.param<int>("threads", config.threads, 0);
-    if (!read_settings(pnh, config.settings)) return 1;
+    if (!read_settings(pnh, config.method, config.settings)) return 1;
     mapdiff::RunContext ctx;
     ctx.log = [](std::string_view line) {
         ROS_INFO("%.*s", static_cast<int>(line.size()), line.data());

@@ -192,10 +192,10 @@ TEST_F(NodeLogic, LiveNodePublishesTheAppearedPoints) {
         if (!up) std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
     ASSERT_TRUE(up) << "roscore did not come up on " << master;
-    node.group =
-        start(std::string(MAPDIFF_NODE) + " _method:=c2c _set:=threshold_m=0.1 _reference:=" +
-                  (dir_ / "ref.ply").string() + " points:=/cloud",
-              dir_ / "node.pid");
+    node.group = start(std::string(MAPDIFF_NODE) +
+                           " _method:=c2c _threshold_m:=0.5 _set:=threshold_m=0.1 _reference:=" +
+                           (dir_ / "ref.ply").string() + " points:=/cloud",
+                       dir_ / "node.pid");
     ASSERT_GT(node.group, 0);
 
     ros::NodeHandle nh;
@@ -226,6 +226,7 @@ TEST_F(NodeLogic, LiveNodePublishesTheAppearedPoints) {
     ASSERT_TRUE(received) << "no message on /mapdiff_node/appeared within 60 s; the node said:\n"
                           << test::slurp(dir_ / "node.pid.log");
     EXPECT_EQ(received->size(), msg->width);
+    // ~set comes after the parameter by name: at 0.5 m the box top, 0.4 m up, would not count.
     EXPECT_EQ(count_flags(*received), 400u);
     ros::shutdown();
 }
