@@ -1,7 +1,8 @@
 // mapdiff_node's work per cloud (ChangeNode, ROS-free) against the library's one-shot
 // detect_change on the same reference and scan, the change map it accumulates, and its errors;
-// then the node itself: a roscore on a private port, mapdiff_node started on it, one cloud
-// published and the appeared points received (skipped when roscore is not installed).
+// then the node itself: a roscore on a private port, mapdiff_node started on it, a pose and one
+// cloud in the sensor frame published, the appeared points received in the map frame (skipped
+// when roscore is not installed).
 
 #include <gtest/gtest.h>
 #include <ros/ros.h>
@@ -157,9 +158,15 @@ struct Background {
     }
 };
 
+// The command's output goes to pid_file with ".log" appended.
 pid_t start(const std::string& command, const fs::path& pid_file) {
-    const std::string line = "setsid sh -c 'echo $$ > " + pid_file.string() + "; exec " + command +
-                             "' >/dev/null 2>&1 &";
+    std::string line("setsid sh -c 'echo $$ > ");
+    line.append(pid_file.string())
+        .append("; exec ")
+        .append(command)
+        .append("' >")
+        .append(pid_file.string())
+        .append(".log 2>&1 &");
     if (std::system(line.c_str()) != 0) return -1;
     for (int i = 0; i < 50; ++i) {
         std::ifstream in(pid_file);
@@ -192,31 +199,46 @@ TEST_F(NodeLogic, LiveNodePublishesTheAppearedPoints) {
         if (!up) std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
     ASSERT_TRUE(up) << "roscore did not come up on " << master;
-    node.group = start(std::string(MAPDIFF_NODE) +
-                           " _method:=c2c _threshold_m:=0.5 _set:=threshold_m=0.1 _reference:=" +
-                           (dir_ / "ref.ply").string() + " points:=/cloud",
-                       dir_ / "node.pid");
+    node.group =
+        start(std::string(MAPDIFF_NODE) +
+                  " _method:=c2c _threshold_m:=0.5 _set:=threshold_m=0.1 _pose_topic:=/pose"
+                  " _reference:=" +
+                  (dir_ / "ref.ply").string() + " points:=/cloud",
+              dir_ / "node.pid");
     ASSERT_GT(node.group, 0);
 
     ros::NodeHandle nh;
     std::optional<PointCloud> received;
+    std::string received_frame;
     auto sub = nh.subscribe<mapdiff::ros1::PointCloud2>(
         "/mapdiff_node/appeared", 1, [&](const mapdiff::ros1::PointCloud2::ConstPtr& m) {
             auto c = mapdiff::ros1::from_msg(*m, "appeared");
+            received_frame = mapdiff::ros1::to_std(m->header.frame_id);
             if (c) received = std::move(c).value();
         });
     auto pub = nh.advertise<mapdiff::ros1::PointCloud2>("/cloud", 1, true);
-    auto msg = mapdiff::ros1::to_msg(floor_with(true));
+    auto pose_pub = nh.advertise<mapdiff::ros1::PoseStamped>("/pose", 10, true);
+    // The cloud is stored in a sensor frame 1 m along x from the map; the pose adds that back.
+    PointCloud in_sensor = floor_with(true);
+    for (auto& p : in_sensor.points) p.x() -= 1.0f;
+    auto msg = mapdiff::ros1::to_msg(in_sensor);
     ASSERT_TRUE(msg.ok());
-    msg->header.frame_id = "map";
-    // ~appeared is not latched: publish only once both connections stand (the node needs its
+    msg->header.frame_id = "velodyne";
+    mapdiff::ros1::PoseStamped pose;
+    pose.header.frame_id = "map";
+    pose.pose.position.x = 1.0;
+    pose.pose.orientation.w = 1.0;
+    // ~appeared is not latched: publish only once every connection stands (the node needs its
     // reference built first), and again every 5 s in case the first output went out before our
     // subscriber was connected.
     int last_sent = -1000;
     for (int i = 0; i < 600 && !received; ++i) {
-        const bool connected = sub.getNumPublishers() > 0 && pub.getNumSubscribers() > 0;
+        const bool connected = sub.getNumPublishers() > 0 && pub.getNumSubscribers() > 0 &&
+                               pose_pub.getNumSubscribers() > 0;
         if (connected && i - last_sent >= 50) {
-            msg->header.stamp = ros::Time::now();
+            pose.header.stamp = msg->header.stamp = ros::Time::now();
+            pose_pub.publish(pose);
+            std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the pose first
             pub.publish(*msg);
             last_sent = i;
         }
@@ -226,6 +248,8 @@ TEST_F(NodeLogic, LiveNodePublishesTheAppearedPoints) {
     ASSERT_TRUE(received) << "no message on /mapdiff_node/appeared within 60 s; the node said:\n"
                           << test::slurp(dir_ / "node.pid.log");
     EXPECT_EQ(received->size(), msg->width);
+    EXPECT_EQ(received_frame, "map");
+    EXPECT_NEAR(received->points.back().x(), 1.68f, 1e-5);  // the box top, in the map frame
     // ~set comes after the parameter by name: at 0.5 m the box top, 0.4 m up, would not count.
     EXPECT_EQ(count_flags(*received), 400u);
     ros::shutdown();
