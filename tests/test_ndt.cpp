@@ -179,7 +179,8 @@ TEST(NdtClass, ClassifiesSyntheticShapes) {
 
 TEST(NdtClass, SheetNormalsMatchWithinSixtyDegrees) {
     using S = ndt_class::Shape;
-    const ndt_class::Config cfg;  // Nt = 0.5: |cos| >= 0.5 matches
+    ndt_class::Config cfg;      // Nt = 0.5: |cos| >= 0.5 matches
+    cfg.sheet_thickness_m = 0;  // the paper's test (the thickness rule is tested below)
     const auto cell_of = [](const Eigen::Vector3f& n) {
         const auto pts = shape_points(S::Sheet, n, 5);
         return ndt::voxelise(cloud_of(pts), 0.4, 6, 0.01).cells.cells()[0];
@@ -223,7 +224,8 @@ TEST(NdtClass, PartialViewOfASheetMatchesIt) {
 TEST(NdtClass, ThickSheetOnAThinMapSheetIsAChange) {
     // Floors with Gaussian noise along their normal z: the scan's 2.5 cm floor (still a sheet:
     // l1 / l2 = 0.025^2 / (0.3^2 / 12) = 0.083) holds something the map's 2 mm floor does not.
-    // A thin sheet tilted within Nt still matches: thickness, not orientation, is compared.
+    // A thin sheet tilted by 50 degrees passes Nt but spreads 0.087 sin 50 = 6.6 cm along the
+    // map's normal: changed. Tilted by 5 degrees (0.8 cm): matches.
     using S = ndt_class::Shape;
     const auto floor_cell = [](float sigma, std::uint32_t seed) {
         std::mt19937 rng(seed);
@@ -239,7 +241,14 @@ TEST(NdtClass, ThickSheetOnAThinMapSheetIsAChange) {
     ASSERT_EQ(ndt_class::classify(thick, 6, cfg), S::Sheet);
     EXPECT_EQ(ndt_class::dissimilarity(thick, S::Sheet, thin, S::Sheet, cfg), 1.0f);
     EXPECT_EQ(ndt_class::dissimilarity(thin, S::Sheet, thin, S::Sheet, cfg), 0.0f);
-    EXPECT_EQ(ndt_class::dissimilarity(thin, S::Sheet, floor_cell(0.002f, 4), S::Sheet, cfg), 0.0f);
+    const auto tilted = [&](float deg) {
+        const float r = deg * static_cast<float>(M_PI / 180);
+        return ndt::voxelise(cloud_of(shape_points(S::Sheet, {std::sin(r), 0, std::cos(r)}, 9)),
+                             0.4, 6, 0.01)
+            .cells.cells()[0];
+    };
+    EXPECT_EQ(ndt_class::dissimilarity(tilted(50), S::Sheet, thin, S::Sheet, cfg), 1.0f);
+    EXPECT_EQ(ndt_class::dissimilarity(tilted(5), S::Sheet, thin, S::Sheet, cfg), 0.0f);
     // Relative to the map's own thickness: a noisy map matches an equally noisy scan.
     EXPECT_EQ(ndt_class::dissimilarity(thick, S::Sheet, thick_map, S::Sheet, cfg), 0.0f);
     cfg.sheet_thickness_m = 0;  // the paper's test: the normals agree, so they match

@@ -86,7 +86,7 @@ float dissimilarity(const NdtCell& a, Shape sa, const NdtCell& b, Shape sb, cons
         return 0.0f;
     if (sa != sb) return 1.0f;
     if (sa == Shape::Sheet && c.sheet_thickness_m > 0 &&
-        thickness(a) > thickness(b) + c.sheet_thickness_m)
+        spread_along(a, b.eigenvectors.col(0)) > thickness(b) + c.sheet_thickness_m)
         return 1.0f;
     if (sa == Shape::Sheet || sa == Shape::Line) {
         const int col = sa == Shape::Sheet ? 0 : 2;  // normal (l1) or direction (l3), eqs. 4-5

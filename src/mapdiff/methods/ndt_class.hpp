@@ -25,11 +25,15 @@
 //    orientation and thickness, not position, so a pose error along the normal does not count.
 //    Thick sheets (our addition, sheet_thickness_m; 0 gives the paper's test): a small object
 //    on a floor (a 10 cm cube in a 0.4 m voxel) leaves the voxel a sheet with the floor's normal,
-//    which the paper's test matches. A scan sheet thicker, sqrt(l1_scan), than the map's sheet,
-//    sqrt(l1_map), by more than sheet_thickness_m is changed. Thickness only: orientation stays
-//    Nt's test. Relative to the map's thickness, so that a noisy map (a Kinect reference) is not
-//    outvoted by its own noise: on the real Kinect pair a fixed 0.02 m bound flagged 8.2 %,
-//    the relative one 0.9 % (as without the rule).
+//    which the paper's test matches. A scan sheet whose spread along the map sheet's normal
+//    exceeds the map sheet's own thickness, sqrt(l1_map), by more than sheet_thickness_m is
+//    changed. The spread is the partial-view rule's measure; it also grows with tilt (sigma
+//    sin(theta) for a sheet of in-plane sigma tilted by theta: 2 cm at 15 degrees for a full
+//    0.4 m voxel), so for large sheets this is a tighter test than Nt's 60 degrees. Relative to
+//    the map's thickness, so that a noisy map (a Kinect reference) is not outvoted by its own
+//    noise: on the real Kinect pair a fixed 0.02 m bound flagged 8.2 %, the relative one 0.9 %
+//    (as without the rule). On the simulated hall comparing the scan's own thickness
+//    sqrt(l1_scan) instead found 15 of 20 10 cm cubes, the spread 18 (docs/reproduction.md).
 // 2. Overlapping (IV-B). The map is built on eight grids offset by half a voxel (ndt_map.hpp); a
 //    scan voxel is unchanged when any of the up to 27 map voxels whose centres lie within half a
 //    voxel of its centre matches it. Off: only the map voxel on the same grid position.
