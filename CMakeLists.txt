@@ -68,6 +68,11 @@ find_package(embree 3 REQUIRED)
 mapdiff_layer(sim DEPS mapdiff::core)
 target_link_libraries(mapdiff_sim PRIVATE embree)
 
+# Pictures and the report's display sampling; PNG through libpng (Debian libpng-dev).
+find_package(PNG REQUIRED)
+mapdiff_layer(view DEPS mapdiff::core)
+target_link_libraries(mapdiff_view PRIVATE PNG::PNG)
+
 add_executable(mapdiff apps/mapdiff.cpp)
 file(GLOB app_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/cli/*.cpp)
 target_sources(mapdiff PRIVATE ${app_sources})
@@ -76,7 +81,9 @@ target_compile_options(mapdiff PRIVATE ${MAPDIFF_WARNINGS})
 target_compile_definitions(mapdiff PRIVATE
                            MAPDIFF_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/scripts/plot_curves.py")
 target_link_libraries(mapdiff PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
-                                      mapdiff::align CLI11::CLI11 nlohmann_json::nlohmann_json)
+                                      mapdiff::align mapdiff::view CLI11::CLI11
+                                      nlohmann_json::nlohmann_json)
+include(cmake/report_assets.cmake)
 
 if(MAPDIFF_BUILD_TESTS)
   enable_testing()

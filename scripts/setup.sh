@@ -10,7 +10,11 @@ packages=(
   libeigen3-dev libtbb-dev libnanoflann-dev libcli11-dev nlohmann-json3-dev
   libtsl-hopscotch-map-dev liblzf-dev libembree-dev liboctomap-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libpng-dev libstb-dev chromium
 )
+# node and npm for the report viewer (web/): Debian's unless some node is there already (a
+# NodeSource build ships its own npm, which Debian's npm package would conflict with).
+command -v npm >/dev/null || packages+=(nodejs npm)
 if [[ "${1:-}" == "--peers" ]]; then
   packages+=(cloudcompare python3-open3d python3-numpy python3-matplotlib libpcl-dev hyperfine)
 fi
@@ -25,4 +29,17 @@ if ((${#missing[@]})); then
   echo "setup: installing ${missing[*]}" >&2
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# The report viewer's npm packages (three, bundled into mapdiff report pages; esbuild, which bundles
+# it; playwright-core, which drives chromium in tests/report/), exactly as web/package-lock.json
+# pins them. Needs the npm registry once; later runs reuse web/node_modules.
+web="$(dirname "$0")/../web"
+if command -v npm >/dev/null; then
+  if [[ ! -d "$web/node_modules" || "$web/package-lock.json" -nt "$web/node_modules" ]]; then
+    echo "setup: npm ci in web/" >&2
+    (cd "$web" && npm ci --no-audit --no-fund --loglevel=error)
+  fi
+else
+  echo "setup: npm not found: mapdiff report will be built without its viewer" >&2
 fi

@@ -92,6 +92,26 @@ std::shared_ptr<const Model> make_model(const Detector& detector,
     return *built;
 }
 
+// Where every file of this run is, as absolute paths, so that `mapdiff report` and `mapdiff render`
+// find them from the report alone, whatever folder they run in.
+nlohmann::json files_json(const DetectOptions& o) {
+    auto absolute = [](const std::string& p) { return std::filesystem::absolute(p).string(); };
+    nlohmann::json files{{"scan", absolute(o.scan)}, {"output", absolute(o.output)}};
+    nlohmann::json references = nlohmann::json::array();
+    for (const auto& r : o.references) references.push_back(absolute(r));
+    if (!o.references.empty()) files["references"] = references;
+    if (!o.removed.empty()) files["removed"] = absolute(o.removed);
+    if (!o.model.empty()) files["model"] = absolute(o.model);
+    return files;
+}
+
+// The scan -> reference pose used (after --align), as 4 rows of 4.
+nlohmann::json pose_json(const Eigen::Isometry3d& pose) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (int r = 0; r < 4; ++r) rows.push_back({pose(r, 0), pose(r, 1), pose(r, 2), pose(r, 3)});
+    return rows;
+}
+
 int run_detect(const DetectOptions& o) {
     Progress progress;
     check_model_options(o);
@@ -176,6 +196,8 @@ int run_detect(const DetectOptions& o) {
     if (!o.save_model.empty()) report["saved_model_file"] = o.save_model;
     report["scan_file"] = o.scan;
     if (alignment) report["alignment"] = *alignment;
+    report["scan_pose"] = pose_json(pose);
+    report["files"] = files_json(o);
     if (!o.report.empty()) save_text(o.report, report.dump(2) + "\n");
     print_summary(stderr, report);
     return 0;
