@@ -205,7 +205,9 @@ TEST_F(ReportPage, KeepsEveryChangedPointAndThinsTheRest) {
     const Eigen::Vector3d origin(res["origin"][0], res["origin"][1], res["origin"][2]);
     for (std::size_t k = 0; k < idx.size(); ++k) {
         ASSERT_EQ(out_change[idx[k]], 1u);
-        if (k) ASSERT_LT(idx[k - 1], idx[k]);
+        if (k) {
+            ASSERT_LT(idx[k - 1], idx[k]);
+        }
         EXPECT_FLOAT_EQ(score[k], static_cast<float>(out.field("score")->get(idx[k])));
         const Eigen::Vector3d world =
             origin + Eigen::Vector3d(xyz[3 * k], xyz[3 * k + 1], xyz[3 * k + 2]);
@@ -258,7 +260,7 @@ TEST_F(ReportPage, FewerSlotsThanChangedPointsShowOnlyChangedOnes) {
 TEST_F(ReportCli, BadResultGivesOneLineAndNoFile) {
     std::ofstream(dir_ / "bad.json") << "{\"method\": \"c2c\"}";
     std::ofstream(dir_ / "notjson.json") << "PLY?";
-    for (const std::string& input : {"bad.json", "notjson.json", "missing.json"}) {
+    for (const std::string input : {"bad.json", "notjson.json", "missing.json"}) {
         for (const std::string cmd : {"report", "render"}) {
             const fs::path out = dir_ / (cmd + "_" + input + ".out");
             const auto r =

@@ -49,7 +49,9 @@ TEST(DisplayQuota, SumsToTheBudgetAndNeverExceedsALayer) {
         const auto q = display_quota(layers, budget);
         EXPECT_EQ(sum(q), std::min<std::size_t>(budget, 1020)) << budget;
         for (std::size_t i = 0; i < q.size(); ++i) EXPECT_LE(q[i], layers[i].total);
-        if (budget >= 18) EXPECT_EQ(q[0] + q[1], 18u);
+        if (budget >= 18) {
+            EXPECT_EQ(q[0] + q[1], 18u);
+        }
     }
 }
 

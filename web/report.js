@@ -320,5 +320,16 @@ function screenOf(key, i) {
   const r = renderer.domElement.getBoundingClientRect();
   return { x: r.left + (v.x + 1) / 2 * r.width, y: r.top + (1 - v.y) / 2 * r.height };
 }
-window.mapdiffReport = { screenOf, setVisible };
+// timeFrames: milliseconds per frame over n frames orbiting the view, each waited for (finish).
+function timeFrames(n) {
+  const gl = renderer.getContext();
+  const t0 = performance.now();
+  for (let k = 0; k < n; ++k) {
+    camera.position.sub(controls.target).applyAxisAngle(camera.up, 0.02).add(controls.target);
+    controls.update();  // renders through the change event
+    gl.finish();
+  }
+  return (performance.now() - t0) / n;
+}
+window.mapdiffReport = { screenOf, setVisible, timeFrames };
 document.body.dataset.ready = '1';

@@ -56,11 +56,12 @@ std::vector<Eigen::Vector3f> pick(const ResultSide& side, bool changed) {
 int run_render(const ReportOptions& o) {
     const LoadedResult r = load(o.results.front(), TruthOptions{false, "", ""});
     // The reference is the grey context (the output's unchanged points when there is none, as
-    // with --model); changed points are drawn bigger and win depth ties.
+    // with --model). Changed points are drawn bigger and over the context, whatever is in front
+    // (a ceiling in a top-down view of a room), keeping their own depth order (bias 10 km).
     std::vector<Eigen::Vector3f> context = pick(r.reference, false);
     if (context.empty()) context = pick(r.output, false);
     const std::vector<Eigen::Vector3f> gone = pick(r.reference, true), added = pick(r.output, true);
-    const view::SplatStyle grey{1, 0.0f}, changed{2, 0.3f};
+    const view::SplatStyle grey{1, 0.0f}, changed{2, 1e4f};
     const view::OverviewLayer layers[] = {{context, {200, 200, 200}, true, grey},
                                           {gone, {224, 65, 58}, false, changed},
                                           {added, {57, 196, 90}, false, changed}};
