@@ -11,8 +11,9 @@ const pickEl = document.getElementById('pick');
 
 // ---- data ----------------------------------------------------------------------------------
 
+// null: no such array (e.g. no scores); "" is an empty layer.
 function decode(b64, Type) {
-  if (!b64) return null;
+  if (b64 === null || b64 === undefined) return null;
   const bin = atob(b64);
   const bytes = new Uint8Array(bin.length);
   for (let i = 0; i < bin.length; ++i) bytes[i] = bin.charCodeAt(i);
@@ -320,14 +321,16 @@ function screenOf(key, i) {
   const r = renderer.domElement.getBoundingClientRect();
   return { x: r.left + (v.x + 1) / 2 * r.width, y: r.top + (1 - v.y) / 2 * r.height };
 }
-// timeFrames: milliseconds per frame over n frames orbiting the view, each waited for (finish).
+// timeFrames: milliseconds per frame over n frames orbiting the view, each waited for (reading a
+// pixel back blocks until the frame is drawn; finish() alone need not).
 function timeFrames(n) {
   const gl = renderer.getContext();
+  const pixel = new Uint8Array(4);
   const t0 = performance.now();
   for (let k = 0; k < n; ++k) {
     camera.position.sub(controls.target).applyAxisAngle(camera.up, 0.02).add(controls.target);
     controls.update();  // renders through the change event
-    gl.finish();
+    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, pixel);
   }
   return (performance.now() - t0) / n;
 }

@@ -16,6 +16,7 @@ const browser = await chromium.launch({
   args: ['--headless', '--no-sandbox', '--disable-gpu', '--enable-unsafe-swiftshader'],
 });
 const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
+page.on('pageerror', (e) => console.error(`page error: ${e}`));
 const t0 = Date.now();
 await page.goto(pathToFileURL(page_file).href);
 await page.waitForFunction(() => document.body.dataset.ready === '1', null, { timeout: 600000 });

@@ -1,11 +1,12 @@
 // The report page in headless Chromium, driven by playwright-core (web/package.json):
 //   node tests/report/report_test.mjs --mapdiff build/bin/mapdiff --work DIR
 //        [--chromium /usr/bin/chromium] [--screenshot docs/img/report.png]
-// Simulates an office, detects with c2c, writes the page, loads it and checks: no console
-// errors, the canvas shows grey, green and red pixels (read back from a screenshot), hiding the
-// appeared layer removes the green and hiding the disappeared layer the red, and a click on a
-// point shows its score. Prints "SKIPPED: ..." (CTest skips) when chromium or the npm packages
-// are missing; exits 1 on a failed check.
+// Simulates an office, detects with c2c (with and without the reference side), writes one page
+// for both results, loads it and checks: no console errors, the canvas shows grey, green and red
+// pixels (read back from a screenshot), hiding the appeared layer removes the green and hiding
+// the disappeared layer the red, a click on a point shows its score, and the result picker
+// switches to the second result (no red). Prints "SKIPPED: ..." (CTest skips) when chromium or
+// the npm packages are missing; exits 1 on a failed check.
 import { execFileSync } from 'node:child_process';
 import { createRequire } from 'node:module';
 import fs from 'node:fs';
@@ -50,8 +51,12 @@ run('detect', '--method', 'c2c', '--reference', path.join(sim, 'reference.ply'),
     '--scan', path.join(sim, 'scans', '000000.ply'), '--scan-pose', pose,
     '--output', path.join(work, 'out.ply'), '--removed', path.join(work, 'removed.ply'),
     '--report', path.join(work, 'result.json'));
+// A second result with no reference side (an empty disappeared layer), for the result picker.
+run('detect', '--method', 'c2c', '--set', 'removed=false', '--reference', path.join(sim, 'reference.ply'),
+    '--scan', path.join(sim, 'scans', '000000.ply'), '--scan-pose', pose,
+    '--output', path.join(work, 'out_scan_only.ply'), '--report', path.join(work, 'scan_only.json'));
 const html = path.join(work, 'report.html');
-run('report', path.join(work, 'result.json'), '-o', html);
+run('report', path.join(work, 'result.json'), path.join(work, 'scan_only.json'), '-o', html);
 
 // ---- the browser ----
 const browser = await playwright.chromium.launch({
@@ -124,6 +129,13 @@ try {
   check(curves >= 2, `PR / ROC curves drawn (${curves} lines)`);
   const sampling = await page.locator('#sampling').textContent();
   check(/Showing/.test(sampling), `sampling note: ${sampling}`);
+
+  // The second result: no disappeared points, so no red; then back to the first.
+  await page.selectOption('#result', '1');
+  const second = await counts();
+  check(second.red === 0 && second.green > 100 && second.grey > 2000,
+        `second result (no reference side): red ${second.red}, green ${second.green}`);
+  await page.selectOption('#result', '0');
 
   if (args.screenshot) {
     await page.mouse.click(5, 5);  // clear the pick
