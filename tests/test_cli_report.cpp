@@ -257,6 +257,30 @@ TEST_F(ReportPage, FewerSlotsThanChangedPointsShowOnlyChangedOnes) {
     EXPECT_NE(text.find("WebGLRenderer"), std::string::npos);
 }
 
+TEST_F(ReportPage, CarriesTheResultsClusterBoxes) {
+    auto report = nlohmann::json::parse(slurp(dir_ / "result.json"));
+    report["clusters"] = nlohmann::json::array({{{"id", 4},
+                                                 {"appeared", false},
+                                                 {"points", 12},
+                                                 {"score", 0.5},
+                                                 {"box_min", {1.0, 2.0, 0.0}},
+                                                 {"box_max", {1.5, 2.25, 0.75}}}});
+    std::ofstream(dir_ / "clusters.json") << report.dump();
+    const fs::path html = dir_ / "clusters.html";
+    const auto r = run_cli(
+        "report " + (dir_ / "clusters.json").string() + " -o " + html.string() + " --no-truth",
+        dir_);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto res = page_data(html)["results"][0];
+    ASSERT_EQ(res["clusters"].size(), 1u);
+    const auto& c = res["clusters"][0];
+    EXPECT_EQ(c["id"], 4);
+    EXPECT_EQ(c["appeared"], false);
+    // The display origin is the reference's, in which the boxes are given.
+    EXPECT_EQ(c["box_min"], nlohmann::json({1.0, 2.0, 0.0}));
+    EXPECT_EQ(c["box_max"], nlohmann::json({1.5, 2.25, 0.75}));
+}
+
 TEST_F(ReportCli, BadResultGivesOneLineAndNoFile) {
     std::ofstream(dir_ / "bad.json") << "{\"method\": \"c2c\"}";
     std::ofstream(dir_ / "notjson.json") << "PLY?";

@@ -133,8 +133,15 @@ std::string fill_template(std::string_view text,
 // Text inside <script> ends at the first "</script": escape it where JSON or JS could hold it
 // (in strings only, where "<\/" and "\u003c" mean the same).
 std::string script_safe_json(const nlohmann::json& j) {
+    const std::string text = j.dump();
     std::string out;
-    for (char ch : j.dump()) out.append(ch == '<' ? "\\u003c" : std::string(1, ch));
+    out.reserve(text.size());
+    for (char ch : text) {
+        if (ch == '<')
+            out.append("\\u003c");
+        else
+            out.push_back(ch);
+    }
     return out;
 }
 std::string script_safe_js(std::string_view js) {
