@@ -28,15 +28,17 @@ foreach(src ${test_sources})
 endforeach()
 
 # The report page in headless Chromium (tests/report/report_test.mjs, playwright-core from
-# web/node_modules): skipped with a message when node, the npm packages or chromium are missing.
+# web/node_modules): skipped with a message when node, the npm packages (so the viewer) or
+# chromium are missing.
 find_program(MAPDIFF_NODE node)
 set(MAPDIFF_CHROMIUM /usr/bin/chromium CACHE FILEPATH "Chromium for the report page test")
-if(MAPDIFF_NODE)
+if(MAPDIFF_NODE AND MAPDIFF_HAVE_VIEWER)
   add_test(NAME report_browser
            COMMAND ${MAPDIFF_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/report/report_test.mjs
                    --mapdiff $<TARGET_FILE:mapdiff> --chromium ${MAPDIFF_CHROMIUM}
                    --work ${CMAKE_CURRENT_BINARY_DIR}/report_browser)
 else()
-  add_test(NAME report_browser COMMAND ${CMAKE_COMMAND} -E echo "SKIPPED: node not found")
+  add_test(NAME report_browser COMMAND ${CMAKE_COMMAND} -E echo
+           "SKIPPED: mapdiff was built without the report viewer (node, npm ci in web/)")
 endif()
 set_tests_properties(report_browser PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:" TIMEOUT 300)
