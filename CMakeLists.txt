@@ -16,6 +16,15 @@ option(MAPDIFF_BUILD_TESTS "Build the unit tests" ON)
 option(MAPDIFF_BUILD_BENCH "Build the Google Benchmark cases" ON)
 option(MAPDIFF_BUILD_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(MAPDIFF_WERROR "Treat warnings as errors" OFF)
+# ROS 1 (Debian's ros-desktop-dev, librosbag-dev): `mapdiff sequence --bag` and mapdiff_node.
+# On by default when rosbag's headers are there; ros/CMakeLists.txt finds the rest.
+find_path(MAPDIFF_ROSBAG_HEADER rosbag/bag.h)
+if(MAPDIFF_ROSBAG_HEADER)
+  set(ros_default ON)
+else()
+  set(ros_default OFF)
+endif()
+option(MAPDIFF_BUILD_ROS "Build ROS 1 bag input and mapdiff_node" ${ros_default})
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
@@ -62,7 +71,8 @@ target_include_directories(mapdiff_io SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 target_link_libraries(mapdiff_io PRIVATE ${OCTOMAP_LIBRARIES})
 mapdiff_layer(eval DEPS mapdiff::core)
 mapdiff_layer(methods DEPS mapdiff::core)
-mapdiff_layer(align DEPS mapdiff::core)
+# align reads its settings through the methods layer's parameter tables (align/params.hpp).
+mapdiff_layer(align DEPS mapdiff::core mapdiff::methods)
 # The simulator ray-casts with Embree 3 (Debian libembree-dev); only mapdiff_sim sees it.
 find_package(embree 3 REQUIRED)
 mapdiff_layer(sim DEPS mapdiff::core)
@@ -72,6 +82,10 @@ target_link_libraries(mapdiff_sim PRIVATE embree)
 find_package(PNG REQUIRED)
 mapdiff_layer(view DEPS mapdiff::core)
 target_link_libraries(mapdiff_view PRIVATE PNG::PNG)
+
+if(MAPDIFF_BUILD_ROS)
+  add_subdirectory(ros)
+endif()
 
 add_executable(mapdiff apps/mapdiff.cpp)
 file(GLOB app_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/cli/*.cpp)
@@ -84,10 +98,39 @@ target_link_libraries(mapdiff PRIVATE mapdiff::io mapdiff::eval mapdiff::methods
                                       mapdiff::align mapdiff::view CLI11::CLI11
                                       nlohmann_json::nlohmann_json)
 include(cmake/report_assets.cmake)
+if(MAPDIFF_BUILD_ROS)
+  target_compile_definitions(mapdiff PRIVATE MAPDIFF_WITH_ROS=1)
+  target_link_libraries(mapdiff PRIVATE mapdiff::ros)
+else()
+  target_compile_definitions(mapdiff PRIVATE MAPDIFF_WITH_ROS=0)
+endif()
+
+# The Python module (python/): pybind11 against Debian's /usr/bin/python3, where python3-numpy
+# and python3-pytest are, unless -DPython3_EXECUTABLE names another: CMake would otherwise take
+# the first python3 on PATH (here a pyenv build that cannot see Debian's modules).
+if(NOT Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python for the bindings and their tests")
+endif()
+find_package(Python3 3.8 COMPONENTS Interpreter Development.Module QUIET)
+if(Python3_FOUND)
+  find_package(pybind11 2.6 CONFIG QUIET)
+endif()
+set(python_default OFF)
+if(Python3_FOUND AND pybind11_FOUND AND NOT MAPDIFF_BUILD_FUZZ)
+  set(python_default ON)
+endif()
+option(MAPDIFF_BUILD_PYTHON "Build the Python module (ON when pybind11 is found)" ${python_default})
+if(MAPDIFF_BUILD_PYTHON AND NOT (Python3_FOUND AND pybind11_FOUND))
+  message(FATAL_ERROR "MAPDIFF_BUILD_PYTHON needs Python 3 with its headers and pybind11 "
+                      "(Debian: python3-dev pybind11-dev)")
+endif()
 
 if(MAPDIFF_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(MAPDIFF_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 if(MAPDIFF_BUILD_BENCH)
   add_subdirectory(bench)
