@@ -78,6 +78,11 @@ find_package(embree 3 REQUIRED)
 mapdiff_layer(sim DEPS mapdiff::core)
 target_link_libraries(mapdiff_sim PRIVATE embree)
 
+# Pictures and the report's display sampling; PNG through libpng (Debian libpng-dev).
+find_package(PNG REQUIRED)
+mapdiff_layer(view DEPS mapdiff::core)
+target_link_libraries(mapdiff_view PRIVATE PNG::PNG)
+
 if(MAPDIFF_BUILD_ROS)
   add_subdirectory(ros)
 endif()
@@ -90,7 +95,9 @@ target_compile_options(mapdiff PRIVATE ${MAPDIFF_WARNINGS})
 target_compile_definitions(mapdiff PRIVATE
                            MAPDIFF_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/scripts/plot_curves.py")
 target_link_libraries(mapdiff PRIVATE mapdiff::io mapdiff::eval mapdiff::methods mapdiff::sim
-                                      mapdiff::align CLI11::CLI11 nlohmann_json::nlohmann_json)
+                                      mapdiff::align mapdiff::view CLI11::CLI11
+                                      nlohmann_json::nlohmann_json)
+include(cmake/report_assets.cmake)
 if(MAPDIFF_BUILD_ROS)
   target_compile_definitions(mapdiff PRIVATE MAPDIFF_WITH_ROS=1)
   target_link_libraries(mapdiff PRIVATE mapdiff::ros)

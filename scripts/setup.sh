@@ -19,7 +19,12 @@ packages=(
   librosbag-dev libroscpp-dev libsensor-msgs-dev libgeometry-msgs-dev libnav-msgs-dev
   libvisualization-msgs-dev libstd-msgs-dev python3-ament-package
   python3-rosbag python3-sensor-msgs python3-roslaunch
+  # mapdiff render's PNG, the PNG decoder of its test, the report page's browser test
+  libpng-dev libstb-dev chromium
 )
+# node and npm for the report viewer (web/): Debian's unless some node is there already (a
+# NodeSource build ships its own npm, which Debian's npm package would conflict with).
+command -v npm >/dev/null || packages+=(nodejs npm)
 if [[ "${1:-}" == "--peers" ]]; then
   packages+=(cloudcompare python3-open3d python3-matplotlib libpcl-dev hyperfine)
 fi
@@ -34,4 +39,17 @@ if ((${#missing[@]})); then
   echo "setup: installing ${missing[*]}" >&2
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# The report viewer's npm packages (three, bundled into mapdiff report pages; esbuild, which bundles
+# it; playwright-core, which drives chromium in tests/report/), exactly as web/package-lock.json
+# pins them. Needs the npm registry once; later runs reuse web/node_modules.
+web="$(dirname "$0")/../web"
+if command -v npm >/dev/null; then
+  if [[ ! -d "$web/node_modules" || "$web/package-lock.json" -nt "$web/node_modules" ]]; then
+    echo "setup: npm ci in web/" >&2
+    (cd "$web" && npm ci --no-audit --no-fund --loglevel=error)
+  fi
+else
+  echo "setup: npm not found: mapdiff report will be built without its viewer" >&2
 fi
