@@ -62,6 +62,15 @@ target_include_directories(mapdiff_io SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 target_link_libraries(mapdiff_io PRIVATE ${OCTOMAP_LIBRARIES})
 mapdiff_layer(eval DEPS mapdiff::core)
 mapdiff_layer(methods DEPS mapdiff::core)
+# XGBoost (Debian libxgboost-dev), through its C API, is occupancy's random-forest classifier.
+# Debian's CMake package config names a library file it does not ship, so find it directly.
+find_path(XGBOOST_INCLUDE_DIR xgboost/c_api.h REQUIRED)
+find_library(XGBOOST_LIBRARY xgboost REQUIRED)
+target_include_directories(mapdiff_methods SYSTEM PRIVATE ${XGBOOST_INCLUDE_DIR})
+target_link_libraries(mapdiff_methods PRIVATE ${XGBOOST_LIBRARY})
+# The forest model `classifier=forest` uses unless `forest_model` names another.
+target_compile_definitions(mapdiff_methods PRIVATE
+                           MAPDIFF_DEFAULT_FOREST_MODEL="${PROJECT_SOURCE_DIR}/models/occupancy_rf.json")
 mapdiff_layer(align DEPS mapdiff::core)
 # The simulator ray-casts with Embree 3 (Debian libembree-dev); only mapdiff_sim sees it.
 find_package(embree 3 REQUIRED)

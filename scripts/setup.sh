@@ -8,7 +8,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config clang
   libeigen3-dev libtbb-dev libnanoflann-dev libcli11-dev nlohmann-json3-dev
-  libtsl-hopscotch-map-dev liblzf-dev libembree-dev liboctomap-dev
+  libtsl-hopscotch-map-dev liblzf-dev libembree-dev liboctomap-dev libxgboost-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 if [[ "${1:-}" == "--peers" ]]; then

@@ -19,6 +19,7 @@
 #include "mapdiff/methods/ground.hpp"
 #include "mapdiff/methods/occupancy.hpp"
 #include "mapdiff/methods/occupancy_distance.hpp"
+#include "mapdiff/methods/occupancy_features.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
 #include "mapdiff/methods/registry.hpp"
@@ -466,6 +467,70 @@ TEST(OccupancyMethod, FindsAppearingAndDisappearingBoxes) {
     for (const auto& t : result->timings) stages.push_back(t.stage);
     for (const char* s : {"ground", "raycast", "appearing", "disappearing"})
         EXPECT_NE(std::find(stages.begin(), stages.end(), s), stages.end()) << s;
+}
+
+// Clusters (HDBSCAN over the candidates, T_med rule) on the same kind of scene: the dynamic
+// clusters are the changed boxes, one appearing and one disappearing, and nothing else; the
+// members of static clusters and HDBSCAN's noise are no longer changes.
+TEST(OccupancyMethod, DynamicClustersAreTheChangedBoxes) {
+    const Eigen::Vector3f lo(-4, -3, -0.5f), hi(5, 4, 2.5f);
+    const Eigen::Vector3f old_lo(1, 1, -0.5f), old_hi(1.6f, 1.8f, 0.7f);
+    const Eigen::Vector3f new_lo(2, -2, -0.5f), new_hi(2.5f, -1.4f, 0.5f);
+    const Eigen::Vector3f o(0.1f, 0.2f, 0.9f), o2(-0.5f, 0.4f, 0.8f);
+    PointCloud ref, scan;
+    ref.points = scan_room(o, lo, hi, old_lo, old_hi, 200000, 3);
+    ref.width = static_cast<std::uint32_t>(ref.size());
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    pose.translation() = o.cast<double>();
+    ref.sensor_pose = pose;
+    scan.points = scan_room(o2, lo, hi, new_lo, new_hi, 60000, 4);
+    scan.width = static_cast<std::uint32_t>(scan.size());
+    pose.translation() = o2.cast<double>();
+    scan.sensor_pose = pose;
+    auto detector = make_detector(
+        "occupancy",
+        {{"ground", "false"}, {"sigma_azimuth_deg", "0.5"}, {"sigma_elevation_deg", "0.5"}});
+    ASSERT_TRUE(detector.ok()) << detector.error().message;
+    auto result = detect_change(**detector, ref, scan, Eigen::Isometry3d::Identity(), {});
+    ASSERT_TRUE(result.ok()) << result.error().message;
+
+    auto within = [](const Cluster& c, const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
+        return (c.box_min.array() >= a.array() - 0.1f).all() &&
+               (c.box_max.array() <= b.array() + 0.1f).all();
+    };
+    std::size_t appearing = 0, disappearing = 0;
+    for (const Cluster& c : result->clusters) {
+        ASSERT_EQ(c.features.size(), kFeatureCount);
+        ASSERT_EQ(c.members.size(), c.num_points);
+        if (!c.dynamic) continue;
+        if (c.appeared) {
+            EXPECT_TRUE(within(c, new_lo, new_hi))
+                << c.box_min.transpose() << " .. " << c.box_max.transpose();
+            appearing += c.num_points;
+        } else {
+            EXPECT_TRUE(within(c, old_lo, old_hi))
+                << c.box_min.transpose() << " .. " << c.box_max.transpose();
+            disappearing += c.num_points;
+        }
+    }
+    EXPECT_GT(appearing, 100u);
+    EXPECT_GT(disappearing, 50u);
+    // Changes are exactly the members of dynamic clusters, on both sides.
+    std::vector<std::uint8_t> scan_expected(scan.size(), 0),
+        ref_expected(result->reference_change.size(), 0);
+    for (const Cluster& c : result->clusters)
+        for (std::uint32_t m : c.members)
+            (c.appeared ? scan_expected : ref_expected)[m] = c.dynamic;
+    EXPECT_EQ(result->scan_change, scan_expected);
+    EXPECT_EQ(result->reference_change, ref_expected);
+    const Field* label = nullptr;
+    for (const Field& f : result->scan_fields)
+        if (f.name == "cluster") label = &f;
+    ASSERT_NE(label, nullptr);
+    std::vector<std::string> stages;
+    for (const auto& t : result->timings) stages.push_back(t.stage);
+    for (const char* st : {"clustering", "classification"})
+        EXPECT_NE(std::find(stages.begin(), stages.end(), st), stages.end()) << st;
 }
 
 TEST(OccupancyMethod, ReferenceWithoutSensorPoseIsAnError) {

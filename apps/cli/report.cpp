@@ -45,7 +45,9 @@ nlohmann::json detection_report(const Detector& detector,
     nlohmann::json clusters = nlohmann::json::array();
     for (const Cluster& c : result.clusters)
         clusters.push_back({{"id", c.id},
+                            {"direction", c.appeared ? "appearing" : "disappearing"},
                             {"appeared", c.appeared},
+                            {"dynamic", c.dynamic},
                             {"points", c.num_points},
                             {"score", c.score},
                             {"box_min", {c.box_min.x(), c.box_min.y(), c.box_min.z()}},

@@ -11,13 +11,19 @@
 
 namespace mapdiff {
 
+// A group of change candidates a method judged together (occupancy: an HDBSCAN cluster).
 struct Cluster {
     std::uint32_t id = 0;
     bool appeared = true;  // false: disappeared (points of the reference)
+    // Axis-aligned box of the members, in the frame and origin of the points they index.
     Eigen::Vector3f box_min = Eigen::Vector3f::Zero();
     Eigen::Vector3f box_max = Eigen::Vector3f::Zero();
     std::uint32_t num_points = 0;
-    float score = 0.0f;
+    float score = 0.0f;    // classification score in [0, 1], higher: more likely a real change
+    bool dynamic = false;  // the classifier's verdict; static clusters' members are not changes
+    // Indices of the members: into the scan points (appeared) or the reference entries.
+    std::vector<std::uint32_t> members;
+    std::vector<float> features;  // the classifier's inputs (occupancy_features.hpp); may be empty
 };
 
 struct StageTime {

@@ -7,7 +7,9 @@
 #include <sstream>
 
 #include "mapdiff/methods/ground.hpp"
+#include "mapdiff/methods/occupancy_clusters.hpp"
 #include "mapdiff/methods/occupancy_distance.hpp"
+#include "mapdiff/methods/occupancy_features.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
 
 namespace mapdiff::occupancy {
@@ -70,6 +72,19 @@ const std::vector<Param<Config>>& params() {
         {"ground_sensor_height_m", &Config::ground_sensor_height_m, "m",
          "sensor height above the ground (0: estimated from the scan)"},
         {"removed", &Config::removed, "", "also report occupied map voxels that disappeared"},
+        {"clusters", &Config::clusters, "",
+         "cluster the candidates (HDBSCAN) and keep only those of dynamic clusters"},
+        {"min_cluster_size", &Config::min_cluster_size, "points",
+         "HDBSCAN minimum cluster size; smaller groups of candidates are noise"},
+        {"min_samples", &Config::min_samples, "points",
+         "HDBSCAN density neighbourhood, counting the point (0: min_cluster_size)"},
+        {"classifier", &Config::classifier, "",
+         "cluster classifier: median, min, max (threshold rules T_med, T_min, T_max), forest "
+         "(random forest) or none (every cluster dynamic)"},
+        {"classify_threshold", &Config::classify_threshold, "",
+         "threshold rules: a cluster is dynamic when its statistic of D^2 exceeds this"},
+        {"forest_model", &Config::forest_model, "",
+         "classifier=forest: XGBoost model file from `mapdiff train` (empty: the shipped one)"},
     };
     return table;
 }
@@ -87,7 +102,16 @@ std::string validate(const Config& c) {
         return "ground_max_slope, ground_max_distance_m and ground_sensor_height_m must be >= 0";
     if (!c.reference_origin.empty() && !parse_origin(c.reference_origin))
         return "reference_origin must be three numbers 'x y z'";
+    if (c.min_cluster_size < 2) return "min_cluster_size must be >= 2";
+    if (c.min_samples < 0) return "min_samples must be >= 0";
+    if (auto rule = parse_rule(c.classifier); !rule) return rule.error().message;
+    if (!(c.classify_threshold >= 0)) return "classify_threshold must be >= 0";
     return {};
+}
+
+std::filesystem::path forest_model_path(const Config& c) {
+    if (!c.forest_model.empty()) return c.forest_model;
+    return MAPDIFF_DEFAULT_FOREST_MODEL;
 }
 
 Eigen::Vector3f sensor_position(const PointCloud& cloud) {
@@ -98,10 +122,20 @@ Eigen::Vector3f sensor_position(const PointCloud& cloud) {
 }
 
 namespace {
-// The last step of every build: number the occupied voxels; a map with none is an error.
-Expected<Model> indexed(Model m) {
+// The last step of every build: number the occupied voxels (a map with none is an error) and
+// load the forest the classifier needs.
+Expected<Model> indexed(Model m, const Config& c) {
     index_occupied(m);
     if (m.centres.empty()) return make_error("the reference map has no occupied voxels");
+    if (c.clusters && c.classifier == "forest") {
+        auto forest = Forest::load(forest_model_path(c));
+        if (!forest) return forest.error();
+        if (forest->columns() != kFeatureCount)
+            return make_error("forest model " + forest_model_path(c).string() + ": it takes " +
+                              std::to_string(forest->columns()) + " features, this build " +
+                              std::to_string(kFeatureCount));
+        m.forest = std::make_shared<const Forest>(std::move(forest).value());
+    }
     return m;
 }
 }  // namespace
@@ -126,7 +160,7 @@ Expected<Model> build(const PointCloud& reference, const Config& c, const RunCon
         m.map = OccupancyMap(c.resolution_m);
         m.map.insert_scan(reference.points, sensor, c.max_range_m, ctx.threads);
     }
-    return indexed(std::move(m));
+    return indexed(std::move(m), c);
 }
 
 Expected<Model> build_scans(std::span<const PointCloud> scans,
@@ -144,8 +178,66 @@ Expected<Model> build_scans(std::span<const PointCloud> scans,
         m.map.insert_scan(scans[k].points, sensor_position(scans[k]), c.max_range_m, ctx.threads);
         ctx.report("occupancy: reference scans", double(k + 1) / double(scans.size()));
     }
-    return indexed(std::move(m));
+    return indexed(std::move(m), c);
 }
+
+namespace {
+
+// Sections III-D and III-E: candidates of each direction clustered and classified; only members
+// of dynamic clusters stay changes. Scan-side clusters first, then the reference side; ids in
+// that order.
+Expected<ChangeResult> finish(const Model& model,
+                              std::span<const Eigen::Vector3f> points,
+                              const Eigen::Vector3f& sensor,
+                              const Config& c,
+                              const RunContext& ctx,
+                              ChangeResult result) {
+    if (!c.clusters) return result;
+    Stopwatch cluster_clock;
+    hdbscan::Config h;
+    h.min_cluster_size = c.min_cluster_size;
+    h.min_samples = c.min_samples;
+    h.threads = ctx.threads;
+    // A scan whose only candidates are one object must still give that object a cluster.
+    h.allow_single_cluster = true;
+    auto appeared =
+        cluster_candidates(points, result.scan_score, result.scan_change, sensor, true, h);
+    if (!appeared) return appeared.error();
+    std::vector<Cluster> clusters = std::move(appeared).value();
+    if (!result.reference_change.empty()) {
+        auto gone = cluster_candidates(model.centres, result.reference_score,
+                                       result.reference_change, sensor, false, h);
+        if (!gone) return gone.error();
+        clusters.insert(clusters.end(), std::make_move_iterator(gone->begin()),
+                        std::make_move_iterator(gone->end()));
+    }
+    result.timings.push_back({"clustering", cluster_clock.ms()});
+
+    Stopwatch classify_clock;
+    const Rule rule = parse_rule(c.classifier).value();
+    if (auto ok = classify(clusters, rule, c.classify_threshold, model.forest.get()); !ok)
+        return ok.error();
+    std::fill(result.scan_change.begin(), result.scan_change.end(), 0);
+    std::fill(result.reference_change.begin(), result.reference_change.end(), 0);
+    Field label("cluster", ScalarType::Int32, points.size());
+    auto labels = label.as<std::int32_t>();
+    std::fill(labels.begin(), labels.end(), -1);
+    for (std::size_t k = 0; k < clusters.size(); ++k) {
+        Cluster& cl = clusters[k];
+        cl.id = static_cast<std::uint32_t>(k);
+        auto& change = cl.appeared ? result.scan_change : result.reference_change;
+        for (std::uint32_t i : cl.members) {
+            if (cl.dynamic) change[i] = 1;
+            if (cl.appeared) labels[i] = static_cast<std::int32_t>(k);
+        }
+    }
+    result.scan_fields.push_back(std::move(label));
+    result.clusters = std::move(clusters);
+    result.timings.push_back({"classification", classify_clock.ms()});
+    return result;
+}
+
+}  // namespace
 
 Expected<ChangeResult> detect(const Model& model,
                               const PointCloud& scan,
@@ -196,7 +288,7 @@ Expected<ChangeResult> detect(const Model& model,
     result.scan_fields.push_back(byte_field("observed", vis.point_observed));
     if (c.ground) result.scan_fields.push_back(byte_field("ground", ground));
     result.timings.push_back({"appearing", appear_clock.ms()});
-    if (!c.removed) return result;
+    if (!c.removed) return finish(model, scan.points, sensor, c, ctx, std::move(result));
 
     // Disappearing: crossed occupied voxels against every scan point.
     Stopwatch gone_clock;
@@ -219,7 +311,7 @@ Expected<ChangeResult> detect(const Model& model,
         result.reference_change[crossed_index[j]] = gone[j] > threshold;
     }
     result.timings.push_back({"disappearing", gone_clock.ms()});
-    return result;
+    return finish(model, scan.points, sensor, c, ctx, std::move(result));
 }
 
 }  // namespace mapdiff::occupancy

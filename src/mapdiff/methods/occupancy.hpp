@@ -1,9 +1,8 @@
 #pragma once
 // occupancy: change detection against an occupancy map with ray-cast visibility, the pipeline of
 // "Reliable Real-time Change Detection and Mapping for 3D LiDARs" (TRADR project, ETH Zurich),
-// up to and including the distance threshold (Section III-A to III-D's threshold). Clustering
-// (HDBSCAN), the random-forest cluster classification and change mapping over a sortie are not
-// part of this file.
+// per scan: Sections III-A to III-E (change mapping over a sortie is change_map.hpp, run by
+// `mapdiff sequence`).
 //
 // Stages, each in its own file and timed on its own:
 //   reference map   occupancy_map.hpp: an OctoMap file's leaves (io/octomap_io.hpp), or built
@@ -15,8 +14,14 @@
 //   appearing       occupancy_distance.hpp: D^2 (equation 1, Algorithm 2) from each observed,
 //                   non-ground scan point to the nearest occupied map voxel centres.
 //   disappearing    D^2 from each crossed occupied voxel centre to the nearest scan points.
-// A scan point is new, and a crossed voxel gone, when D^2 > threshold. Unobserved space means no
-// change (Algorithm 1): such points and voxels score 0.
+//   clustering      occupancy_clusters.hpp: the candidates (D^2 > threshold) of each direction
+//                   grouped by HDBSCAN, with per-cluster features (occupancy_features.hpp).
+//   classification  each cluster static or dynamic: the threshold rules T_min / T_max / T_med
+//                   (default T_med) or the random forest (occupancy_forest.hpp).
+// A scan point is new, and a crossed voxel gone, when D^2 > threshold and (with `clusters` on)
+// it belongs to a dynamic cluster. Unobserved space means no change (Algorithm 1): such points
+// and voxels score 0. The score stays D^2 either way. Clusters, static ones included, are in
+// ChangeResult::clusters; the scan side gets a `cluster` field (the cluster's index, -1 none).
 //
 // Where the scan was taken from: its sensor pose (set by `detect --scan-pose` for a scan in its
 // sensor frame: see detect_with_model), else the origin of the frame it is given in.
@@ -27,6 +32,8 @@
 // grazes look gone.
 
 #include <cstdint>
+#include <filesystem>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -35,6 +42,7 @@
 #include "mapdiff/core/context.hpp"
 #include "mapdiff/core/point_cloud.hpp"
 #include "mapdiff/core/voxel.hpp"
+#include "mapdiff/methods/occupancy_forest.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
 #include "mapdiff/methods/params.hpp"
 
@@ -58,6 +66,13 @@ struct Config {
     double ground_max_distance_m = 0.1;
     double ground_sensor_height_m = 0.0;  // 0: estimated from the scan
     bool removed = true;
+    // Sections III-D and III-E (occupancy_clusters.hpp).
+    bool clusters = true;
+    int min_cluster_size = 5;           // HDBSCAN m_clSize: smaller groups of candidates are noise
+    int min_samples = 0;                // HDBSCAN m_pts (0: min_cluster_size)
+    std::string classifier = "median";  // none, min, max, median, forest
+    double classify_threshold = 64.0;   // D^2_classify of the threshold rules
+    std::string forest_model;           // XGBoost model file ("": the model shipped in models/)
 };
 
 struct Model {
@@ -65,7 +80,11 @@ struct Model {
     VoxelMap<std::uint8_t> occupied{0.075};  // numbering of the occupied voxels
     std::vector<Eigen::Vector3f> centres;    // their centres, in that order
     bool from_octomap = false;
+    std::shared_ptr<const Forest> forest;  // loaded when classifier = forest
 };
+
+// The forest model file a config names: forest_model, else the shipped default.
+std::filesystem::path forest_model_path(const Config& config);
 
 const std::vector<Param<Config>>& params();
 std::string validate(const Config& config);
