@@ -12,10 +12,10 @@ int main(int argc, char** argv) {
     app.require_subcommand(1);
     app.set_version_flag("--version", "mapdiff 0.1.0");
     std::vector<std::pair<CLI::App*, std::function<int()>>> commands;
-    for (auto add :
-         {mapdiff::cli::add_detect, mapdiff::cli::add_eval, mapdiff::cli::add_info,
-          mapdiff::cli::add_methods, mapdiff::cli::add_demo, mapdiff::cli::add_simulate,
-          mapdiff::cli::add_align, mapdiff::cli::add_sequence, mapdiff::cli::add_bench}) {
+    for (auto add : {mapdiff::cli::add_detect, mapdiff::cli::add_eval, mapdiff::cli::add_info,
+                     mapdiff::cli::add_methods, mapdiff::cli::add_demo, mapdiff::cli::add_simulate,
+                     mapdiff::cli::add_align, mapdiff::cli::add_sequence, mapdiff::cli::add_bench,
+                     mapdiff::cli::add_train}) {
         auto run = add(app);
         commands.emplace_back(app.get_subcommands({}).back(), std::move(run));
     }

@@ -15,5 +15,6 @@ std::function<int()> add_align(CLI::App& app);
 std::function<int()> add_simulate(CLI::App& app);
 std::function<int()> add_sequence(CLI::App& app);
 std::function<int()> add_bench(CLI::App& app);
+std::function<int()> add_train(CLI::App& app);
 
 }  // namespace mapdiff::cli
