@@ -311,3 +311,51 @@ TEST(ChangeMap, OnlineMatchesTheRulesAppliedOffline) {
     EXPECT_GT(fringes, 0u);
     EXPECT_GT(candidates, 0u);
 }
+
+// The detector's clusters as the change map takes them: only dynamic ones, boxes moved to the
+// world by the origin; a hand-made sortie of one object seen in three scans and a false alarm
+// seen once is confirmed exactly at the third scan with n_overlap 2.
+TEST(ChangeMapClusters, DynamicClustersOfASortieAreConfirmedWhenSeenOftenEnough) {
+    auto cluster = [](float x, bool dynamic, bool appeared = true) {
+        mapdiff::Cluster c;
+        c.box_min = Eigen::Vector3f(x, 0, 0);
+        c.box_max = Eigen::Vector3f(x + 1, 1, 1);
+        c.dynamic = dynamic;
+        c.appeared = appeared;
+        c.score = 0.8f;
+        c.num_points = 50;
+        return c;
+    };
+    const Eigen::Vector3d origin(100, 0, 0);
+    std::vector<std::size_t> taken;
+    const std::vector<mapdiff::Cluster> first{cluster(0, true), cluster(0, false, false),
+                                              cluster(7, true)};
+    const auto obs = observations_from_clusters(first, origin, &taken);
+    ASSERT_EQ(obs.size(), 2u);
+    EXPECT_EQ(taken, (std::vector<std::size_t>{0, 2}));
+    EXPECT_DOUBLE_EQ(obs[0].box.min.x(), 100.0);
+    EXPECT_DOUBLE_EQ(obs[0].score, 0.8f);
+
+    ChangeMap map;
+    const Config cfg = exact(2);
+    EXPECT_TRUE(update(map, obs, cfg).empty());
+    EXPECT_TRUE(
+        update(map, observations_from_clusters(std::vector{cluster(0.1f, true)}, origin), cfg)
+            .empty());
+    // A static cluster on the object does not count.
+    EXPECT_TRUE(update(map, observations_from_clusters(std::vector{cluster(0, false)}, origin), cfg)
+                    .empty());
+    const auto third =
+        update(map, observations_from_clusters(std::vector{cluster(-0.1f, true)}, origin), cfg);
+    // All three observations of the object are confirmed now (each has two supports); the false
+    // alarm at x 7 never is.
+    std::vector<std::size_t> got;
+    for (const auto& c : third) got.push_back(c.scan);
+    std::sort(got.begin(), got.end());
+    EXPECT_EQ(got, (std::vector<std::size_t>{0, 1, 3}));
+    for (const auto& c : map.clusters) {
+        if (c.observation.box.min.x() > 105) {
+            EXPECT_EQ(c.status, Status::Candidate);
+        }
+    }
+}

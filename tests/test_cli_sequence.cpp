@@ -133,6 +133,46 @@ TEST_F(Sequence, NdtClassVotesAcrossScans) {
     EXPECT_GT(s["scans"][2]["changed"].get<std::size_t>(), 0u);
 }
 
+// occupancy maps its clusters over the sortie: the cube, seen by all three scans, is confirmed
+// with n_overlap 2 when the third scan supports it (printed then, not before), and never with
+// n_overlap 3; the change map holds the confirmed clusters' points, all on the cube; the stage
+// table is printed at the end.
+TEST_F(Sequence, OccupancyConfirmsTheCubeWhenSeenOftenEnough) {
+    const std::string occ = args("occupancy") +
+                            " --set reference_origin='1.5 1.5 1' --set ground=false"
+                            " --set sigma_azimuth_deg=0.25 --set sigma_elevation_deg=0.25";
+    const test::CliRun r = test::run_cli(occ + " --n-overlap 2", dir_);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_EQ(r.out.find("scan 0:"), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find("scan 1:"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("scan 2: appearing change confirmed (support"), std::string::npos)
+        << r.out;
+    EXPECT_NE(r.out.find("clustering"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("raycast"), std::string::npos) << r.out;
+    const nlohmann::json s = summary();
+    ASSERT_GE(s["changes"]["confirmed"].size(), 1u);
+    for (const auto& c : s["changes"]["confirmed"]) {
+        EXPECT_EQ(c["direction"], "appearing");
+        EXPECT_NEAR(c["box_min"][0].get<double>(), 1.3, 0.1);
+        EXPECT_NEAR(c["box_max"][1].get<double>(), 1.7, 0.1);
+    }
+    EXPECT_EQ(s["change_map"]["entries_are"], "members of confirmed change clusters");
+    auto map = io::read_cloud(dir_ / "out" / "change_map.ply");
+    ASSERT_TRUE(map.ok()) << map.error().message;
+    ASSERT_GT(map->size(), 100u);
+    for (const auto& p : map->points) {
+        EXPECT_NEAR(p.x(), 1.5, 0.25);
+        EXPECT_NEAR(p.y(), 1.5, 0.25);
+    }
+    EXPECT_NE(test::slurp(dir_ / "out" / "changes.log").find("confirmed"), std::string::npos);
+
+    fs::remove_all(dir_ / "out");
+    const test::CliRun three = test::run_cli(occ + " --n-overlap 3", dir_);
+    ASSERT_EQ(three.exit_code, 0) << three.err;
+    EXPECT_EQ(three.out.find("confirmed"), std::string::npos) << three.out;
+    EXPECT_EQ(summary()["changes"]["confirmed"].size(), 0u);
+}
+
 TEST_F(Sequence, PoseCountMismatchWritesNothing) {
     std::ofstream(dir_ / "poses.txt") << "0 0 0 0 0 0 0 1\n";
     std::string err;

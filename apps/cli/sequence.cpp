@@ -1,12 +1,17 @@
 // mapdiff sequence: one reference, many posed scans; per-scan results plus the accumulated
-// change map (DESIGN.md "Contracts"). ndt-class votes over the sequence (its online mode); other
-// methods' change map is the union of each scan's changed points in the reference frame.
+// change map (DESIGN.md "Contracts"). ndt-class votes over the sequence (its online mode); a
+// method that reports clusters (occupancy) maps them over the sortie (change_tracker.hpp): its
+// change map is the confirmed clusters, each printed as it is confirmed; other methods' change
+// map is the union of each scan's changed points in the reference frame. The per-stage timing
+// table (median and mean ms per scan) is printed at the end.
 
 #include <algorithm>
 #include <cstdio>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "change_tracker.hpp"
 #include "commands.hpp"
 #include "common.hpp"
 #include "mapdiff/core/transform.hpp"
@@ -26,8 +31,10 @@ namespace {
 
 struct SequenceOptions {
     std::string method, reference, scans, poses, output, config;
+    std::string reference_scans, reference_poses;  // optional: the scans the reference was made of
     std::vector<std::string> sets;
     int threads = 0;
+    int n_overlap = 2;
 };
 
 // A folder: its files with a point-cloud extension, sorted by name. Otherwise a text file with
@@ -173,6 +180,28 @@ nlohmann::json scan_json(const fs::path& file,
     return j;
 }
 
+double median_of(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    return n == 0 ? 0.0 : n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// The paper's Table II: each stage's time per scan, in the order the stages first ran.
+void print_stage_table(const std::vector<std::string>& order,
+                       const std::map<std::string, std::vector<double>>& ms) {
+    std::printf("%-18s %10s %10s\n", "stage", "median ms", "mean ms");
+    double total = 0;
+    for (const std::string& stage : order) {
+        const std::vector<double>& v = ms.at(stage);
+        double mean = 0;
+        for (double x : v) mean += x;
+        mean /= double(v.size());
+        total += mean;
+        std::printf("%-18s %10.1f %10.1f\n", stage.c_str(), median_of(v), mean);
+    }
+    std::printf("%-18s %10s %10.1f\n", "total", "", total);
+}
+
 int run_sequence(const SequenceOptions& o) {
     Progress progress;
     auto detector = make_detector(o.method, collect_settings(o.sets, o.config));
@@ -188,11 +217,33 @@ int run_sequence(const SequenceOptions& o) {
                       std::to_string(scans.size()) + " scans in " + o.scans);
     validate_scans(scans, progress);
 
+    // Methods that ray cast the reference (occupancy) build from each reference scan's sensor.
+    std::vector<PointCloud> reference_scans;
+    if (!o.reference_scans.empty()) {
+        if (o.reference_poses.empty())
+            throw Failure("--reference-scans needs --reference-poses (one pose per scan)");
+        const std::vector<fs::path> files = list_scans(o.reference_scans);
+        auto ref_poses = io::read_trajectory(o.reference_poses);
+        if (!ref_poses) throw Failure(ref_poses.error().message);
+        if (ref_poses->size() != files.size())
+            throw Failure(o.reference_poses + ": " + std::to_string(ref_poses->size()) +
+                          " poses for " + std::to_string(files.size()) + " reference scans");
+        for (std::size_t k = 0; k < files.size(); ++k) {
+            progress.stage("reading " + files[k].string());
+            const PointCloud c = load_cloud(files[k]);
+            if (std::string p = check_input(c); !p.empty())
+                throw Failure(files[k].string() + ": " + p);
+            PointCloud moved = transform_to_origin(c, (*ref_poses)[k].pose, reference.origin);
+            moved.sensor_pose = (*ref_poses)[k].pose;
+            reference_scans.push_back(std::move(moved));
+        }
+    }
+
     RunContext ctx = progress.context(o.threads);
     progress.stage("building the " + o.method + " model");
     Stopwatch build_clock;
     OnlineDetector online(**detector);
-    if (auto built = online.build(reference, ctx); !built)
+    if (auto built = online.build(reference, reference_scans, ctx); !built)
         throw Failure(o.reference + ": " + built.error().message);
     ChangeMap map(online, reference);
     const double build_ms = build_clock.ms();
@@ -203,6 +254,15 @@ int run_sequence(const SequenceOptions& o) {
     if (ec) throw Failure(o.output + ": cannot create files there: " + ec.message());
     nlohmann::json per_scan = nlohmann::json::array();
     std::size_t total_points = 0, total_changed = 0;
+    change_map::Config tracking;
+    tracking.n_overlap = o.n_overlap;
+    ChangeTracker tracker(tracking, reference.origin);
+    bool tracks = false;  // some scan reported clusters
+    // Confirmations are appended here as they happen (and printed on stdout).
+    std::FILE* log = std::fopen((staging.path() / "changes.log").c_str(), "w");
+    if (!log) throw Failure(o.output + ": cannot create files there");
+    std::vector<std::string> stage_order;
+    std::map<std::string, std::vector<double>> stage_ms;
     Stopwatch run_clock;
     for (std::size_t i = 0; i < scans.size(); ++i) {
         progress.stage("scan " + std::to_string(i + 1) + " of " + std::to_string(scans.size()));
@@ -215,39 +275,61 @@ int run_sequence(const SequenceOptions& o) {
         if (std::string p = check_result(*result, reference.size(), scan.size()); !p.empty())
             throw Failure(o.method + " broke its contract: " + p);
         if (!map.voting()) map.add_points(aligned, *result, static_cast<std::uint32_t>(i));
+        for (const StageTime& t : result->timings) {
+            if (!stage_ms.count(t.stage)) stage_order.push_back(t.stage);
+            stage_ms[t.stage].push_back(t.ms);
+        }
+        tracks = tracks || !result->clusters.empty();
+        for (const auto& c : tracker.add(*result, aligned)) {
+            const std::string line = tracker.describe(c, i);
+            std::printf("%s\n", line.c_str());
+            std::fflush(stdout);
+            std::fprintf(log, "%s\n", line.c_str());
+            std::fflush(log);
+        }
         const std::string name = "scans/" + scan_name(i, scans[i]);
         save_cloud(staging.path() / name, annotate_scan(scan, *result));
         per_scan.push_back(scan_json(scans[i], name, scan, *result));
         total_points += scan.size();
         total_changed += result->scan_changed_count();
     }
-    const PointCloud change_map = map.cloud();
+    std::fclose(log);
+    const PointCloud change_map = tracks ? tracker.cloud() : map.cloud();
     save_cloud(staging.path() / "change_map.ply", change_map);
     std::size_t map_changed = 0;
     for (std::uint8_t c : change_map.field("change")->as<std::uint8_t>()) map_changed += c;
 
-    nlohmann::json summary{
-        {"method", o.method},
-        {"parameters", parameters_json((*detector)->parameters())},
-        {"reference_file", o.reference},
-        {"reference_points", reference.size()},
-        {"poses_file", o.poses},
-        {"scans", per_scan},
-        {"change_map",
-         {{"file", "change_map.ply"},
-          {"entries", change_map.size()},
-          {"entries_are", map.voting() ? "voxel centres (votes)" : "changed scan points"},
-          {"changed", map_changed}}},
-        {"totals",
-         {{"scans", scans.size()},
-          {"points", total_points},
-          {"changed", total_changed},
-          {"timings_ms", {{"build", build_ms}, {"scans", run_clock.ms()}}}}}};
+    nlohmann::json summary{{"method", o.method},
+                           {"parameters", parameters_json((*detector)->parameters())},
+                           {"reference_file", o.reference},
+                           {"reference_points", reference.size()},
+                           {"poses_file", o.poses},
+                           {"scans", per_scan},
+                           {"change_map",
+                            {{"file", "change_map.ply"},
+                             {"entries", change_map.size()},
+                             {"entries_are", tracks         ? "members of confirmed change clusters"
+                                             : map.voting() ? "voxel centres (votes)"
+                                                            : "changed scan points"},
+                             {"changed", map_changed}}},
+                           {"totals",
+                            {{"scans", scans.size()},
+                             {"points", total_points},
+                             {"changed", total_changed},
+                             {"timings_ms", {{"build", build_ms}, {"scans", run_clock.ms()}}}}}};
+    if (tracks) {
+        summary["changes"] = {{"n_overlap", o.n_overlap}, {"confirmed", tracker.json()}};
+        summary["change_map"]["confirmed_clusters"] = tracker.confirmed();
+    }
     save_text(staging.path() / "summary.json", summary.dump(2) + "\n");
     staging.publish();
     std::fprintf(stderr, "%s: %zu scans, %zu of %zu points new; change map %zu of %zu %s\n",
                  o.method.c_str(), scans.size(), total_changed, total_points, map_changed,
                  change_map.size(), map.voting() ? "voxels changed" : "points");
+    if (tracks)
+        std::fprintf(stderr, "%s: %zu change clusters confirmed (n_overlap %d)\n", o.method.c_str(),
+                     tracker.confirmed(), o.n_overlap);
+    if (!stage_order.empty()) print_stage_table(stage_order, stage_ms);
     return 0;
 }
 
@@ -268,10 +350,18 @@ std::function<int()> add_sequence(CLI::App& app) {
     cmd->add_option("--output", o->output,
                     "folder: scans/NNNNNN.<ext>, change_map.ply, summary.json")
         ->required();
+    cmd->add_option("--reference-scans", o->reference_scans,
+                    "the scans the reference was merged from (folder or list), for methods that "
+                    "ray cast each from its sensor (occupancy)");
+    cmd->add_option("--reference-poses", o->reference_poses,
+                    "one pose per reference scan (TUM or KITTI), with --reference-scans");
     cmd->add_option("--set", o->sets, "method parameter key=value (repeatable)");
     cmd->add_option("--config", o->config, "JSON file of method parameters");
     cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
         ->check(CLI::Range(0, 1024));
+    cmd->add_option("--n-overlap", o->n_overlap,
+                    "methods with clusters (occupancy): scans that must support a cluster")
+        ->check(CLI::Range(1, 1000));
     return [o] { return run_sequence(*o); };
 }
 

@@ -73,6 +73,25 @@ std::vector<Observation> observations_from_labels(std::span<const Eigen::Vector3
     return out;
 }
 
+std::vector<Observation> observations_from_clusters(std::span<const mapdiff::Cluster> clusters,
+                                                    const Eigen::Vector3d& origin,
+                                                    std::vector<std::size_t>* taken) {
+    std::vector<Observation> out;
+    if (taken) taken->clear();
+    for (std::size_t k = 0; k < clusters.size(); ++k) {
+        const mapdiff::Cluster& c = clusters[k];
+        if (!c.dynamic) continue;
+        Observation o;
+        o.box = {origin + c.box_min.cast<double>(), origin + c.box_max.cast<double>()};
+        o.kind = c.appeared ? Kind::Appearing : Kind::Disappearing;
+        o.score = c.score;
+        o.point_count = c.num_points;
+        out.push_back(o);
+        if (taken) taken->push_back(k);
+    }
+    return out;
+}
+
 std::vector<Confirmation> update(ChangeMap& map,
                                  std::span<const Observation> observations,
                                  const Config& config) {

@@ -28,6 +28,8 @@
 #include <string>
 #include <vector>
 
+#include "mapdiff/core/change_result.hpp"
+
 namespace mapdiff::change_map {
 
 enum class Kind : std::uint8_t { Appearing, Disappearing };
@@ -98,6 +100,12 @@ std::vector<Observation> observations_from_labels(std::span<const Eigen::Vector3
                                                   std::int32_t cluster_count,
                                                   const Eigen::Vector3d& origin,
                                                   Kind kind);
+
+// A detector's dynamic clusters (ChangeResult::clusters with dynamic set) as observations, their
+// boxes moved to the world frame (origin + box); `taken` gets the index in `clusters` of each.
+std::vector<Observation> observations_from_clusters(std::span<const mapdiff::Cluster> clusters,
+                                                    const Eigen::Vector3d& origin,
+                                                    std::vector<std::size_t>* taken = nullptr);
 
 // Adds one scan's clusters (observations with a score below min_score, a non-finite or inverted
 // box are skipped but keep their index) and returns the clusters confirmed now, in cluster order.

@@ -1,0 +1,113 @@
+#include "change_tracker.hpp"
+
+#include <cstdio>
+
+namespace mapdiff::cli {
+
+namespace {
+
+const char* status_name(change_map::Status s) {
+    switch (s) {
+        case change_map::Status::Support:
+            return "support";
+        case change_map::Status::Fringe:
+            return "fringe";
+        default:
+            return "candidate";
+    }
+}
+
+bool is_confirmed(const change_map::Cluster& c) {
+    return c.status != change_map::Status::Candidate;
+}
+
+}  // namespace
+
+std::vector<change_map::Confirmation> ChangeTracker::add(const ChangeResult& result,
+                                                         const PointCloud& aligned) {
+    std::vector<std::size_t> taken;
+    const std::vector<change_map::Observation> obs =
+        change_map::observations_from_clusters(result.clusters, origin_, &taken);
+    const std::size_t before = map_.clusters.size();
+    auto confirmations = change_map::update(map_, obs, config_);
+    for (std::size_t j = before; j < map_.clusters.size(); ++j) {
+        const Cluster& c = result.clusters[taken[map_.clusters[j].index_in_scan]];
+        std::vector<Eigen::Vector3f> pts;
+        pts.reserve(c.members.size());
+        for (std::uint32_t m : c.members)
+            pts.push_back(c.appeared ? aligned.points[m] : result.reference_points[m]);
+        members_.push_back(std::move(pts));
+    }
+    return confirmations;
+}
+
+std::string ChangeTracker::describe(const change_map::Confirmation& c, std::size_t now) const {
+    const change_map::Cluster& k = map_.clusters[c.cluster];
+    const change_map::Box& b = k.observation.box;
+    char line[320];
+    std::snprintf(line, sizeof line,
+                  "scan %zu: %s change confirmed (%s, cluster %zu of scan %zu): box [%.2f %.2f "
+                  "%.2f]..[%.2f %.2f %.2f] m, %u points, score %.3f",
+                  now,
+                  k.observation.kind == change_map::Kind::Appearing ? "appearing" : "disappearing",
+                  status_name(c.status), c.cluster, c.scan, b.min.x(), b.min.y(), b.min.z(),
+                  b.max.x(), b.max.y(), b.max.z(), k.observation.point_count, k.observation.score);
+    return line;
+}
+
+std::size_t ChangeTracker::confirmed() const {
+    std::size_t n = 0;
+    for (const auto& c : map_.clusters) n += is_confirmed(c);
+    return n;
+}
+
+PointCloud ChangeTracker::cloud() const {
+    PointCloud out;
+    out.origin = origin_;
+    std::vector<std::uint8_t> gone;
+    std::vector<std::uint32_t> scan, cluster;
+    for (std::size_t i = 0; i < map_.clusters.size(); ++i) {
+        const change_map::Cluster& c = map_.clusters[i];
+        if (!is_confirmed(c)) continue;
+        for (const Eigen::Vector3f& p : members_[i]) {
+            out.points.push_back(p);
+            gone.push_back(c.observation.kind == change_map::Kind::Disappearing);
+            scan.push_back(static_cast<std::uint32_t>(c.scan));
+            cluster.push_back(static_cast<std::uint32_t>(i));
+        }
+    }
+    out.width = static_cast<std::uint32_t>(out.points.size());
+    auto put = [&](const std::string& name, const auto& values) {
+        using T = typename std::decay_t<decltype(values)>::value_type;
+        auto dst = out.add_field(name, scalar_type_of<T>()).template as<T>();
+        std::copy(values.begin(), values.end(), dst.begin());
+    };
+    put("change", std::vector<std::uint8_t>(out.points.size(), 1));
+    put("gone", gone);
+    put("scan", scan);
+    put("cluster", cluster);
+    return out;
+}
+
+nlohmann::json ChangeTracker::json() const {
+    nlohmann::json out = nlohmann::json::array();
+    for (std::size_t i = 0; i < map_.clusters.size(); ++i) {
+        const change_map::Cluster& c = map_.clusters[i];
+        if (!is_confirmed(c)) continue;
+        const change_map::Box& b = c.observation.box;
+        out.push_back(
+            {{"id", i},
+             {"scan", c.scan},
+             {"direction",
+              c.observation.kind == change_map::Kind::Appearing ? "appearing" : "disappearing"},
+             {"status", status_name(c.status)},
+             {"supporting_scans", c.supporting_scans},
+             {"score", c.observation.score},
+             {"points", c.observation.point_count},
+             {"box_min", {b.min.x(), b.min.y(), b.min.z()}},
+             {"box_max", {b.max.x(), b.max.y(), b.max.z()}}});
+    }
+    return out;
+}
+
+}  // namespace mapdiff::cli

@@ -1,0 +1,43 @@
+#pragma once
+// Change mapping over a sortie for `mapdiff sequence` (change_map.hpp, the paper's Section III-F):
+// each scan's dynamic clusters are added to the change map, and the clusters it confirms (old or
+// new) are reported at once, one line each, while the sequence runs. The members of every mapped
+// cluster are kept (world-frame points: scan points for appearing clusters, map voxel centres
+// for disappearing ones) so the confirmed changes can be written as a cloud at the end.
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "mapdiff/core/change_result.hpp"
+#include "mapdiff/core/point_cloud.hpp"
+#include "mapdiff/methods/change_map.hpp"
+
+namespace mapdiff::cli {
+
+class ChangeTracker {
+  public:
+    ChangeTracker(const change_map::Config& config, const Eigen::Vector3d& origin)
+        : config_(config), origin_(origin) {}
+
+    // One scan's result (`aligned`: the scan in the reference frame and origin, as detected).
+    std::vector<change_map::Confirmation> add(const ChangeResult& result,
+                                              const PointCloud& aligned);
+    // "scan 12: appearing change confirmed (support): box [x y z]..[x y z] m, 140 points, score
+    // 0.91"
+    std::string describe(const change_map::Confirmation& c, std::size_t now) const;
+    std::size_t confirmed() const;
+    // The members of every confirmed cluster: fields change (1), gone (1 disappearing), scan,
+    // cluster (its index in the change map).
+    PointCloud cloud() const;
+    nlohmann::json json() const;  // the confirmed clusters: id, scan, direction, status, box
+
+  private:
+    change_map::Config config_;
+    Eigen::Vector3d origin_;
+    change_map::ChangeMap map_;
+    std::vector<std::vector<Eigen::Vector3f>> members_;  // per map cluster, relative to origin
+};
+
+}  // namespace mapdiff::cli
