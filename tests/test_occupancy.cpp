@@ -428,10 +428,12 @@ TEST(OccupancyMethod, FindsAppearingAndDisappearingBoxes) {
     pose.translation() = o2.cast<double>();
     scan.sensor_pose = pose;
 
-    // No pose error here: the beams' own spread (0.5 deg) is the noise.
-    auto detector = make_detector(
-        "occupancy",
-        {{"ground", "false"}, {"sigma_azimuth_deg", "0.5"}, {"sigma_elevation_deg", "0.5"}});
+    // No pose error here: the beams' own spread (0.5 deg) is the noise. The distance stage per
+    // point, before clustering (DynamicClustersAreTheChangedBoxes tests that).
+    auto detector = make_detector("occupancy", {{"ground", "false"},
+                                                {"sigma_azimuth_deg", "0.5"},
+                                                {"sigma_elevation_deg", "0.5"},
+                                                {"clusters", "false"}});
     ASSERT_TRUE(detector.ok()) << detector.error().message;
     auto result = detect_change(**detector, ref, scan, Eigen::Isometry3d::Identity(), {});
     ASSERT_TRUE(result.ok()) << result.error().message;
@@ -647,8 +649,9 @@ TEST(OccupancyMethod, SimulatedOffice) {
     const double recall = static_cast<double>(tp) / (tp + fn);
     std::printf("office, new scan points: precision %.3f recall %.3f (tp %zu fp %zu fn %zu)\n",
                 precision, recall, tp, fp, fn);
-    // Measured with the defaults: precision 0.948, recall 0.642 (per point, before any
-    // clustering; the misses are mostly object parts in space the reference never observed).
+    // Measured with the defaults: precision 0.977, recall 0.625 (per point, members of dynamic
+    // clusters; before clustering 0.948 and 0.642; the misses are mostly object parts in space
+    // the reference never observed).
     EXPECT_GE(precision, 0.9);
     EXPECT_GE(recall, 0.6);
 }
