@@ -17,6 +17,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <tuple>
 
 #include "commands.hpp"
 #include "common.hpp"
@@ -230,10 +231,14 @@ Curve roc(const std::string& name, const std::vector<float>& scores, const std::
     return c;
 }
 
+// At most about 1000 points, evenly by index, always the first and the last.
 void write_curve(const fs::path& file, const Curve& c) {
     std::string text = "threshold,precision,recall,fpr,tpr\n";
     char line[160];
-    for (const CurvePoint& p : c.points) {
+    const std::size_t n = c.points.size(), step = std::max<std::size_t>(1, n / 1000);
+    for (std::size_t i = 0; i < n; ++i) {
+        if (i % step != 0 && i + 1 != n) continue;
+        const CurvePoint& p = c.points[i];
         std::snprintf(line, sizeof line, "%.6g,%.6g,%.6g,%.6g,%.6g\n", double(p.threshold),
                       p.precision, p.recall, p.fpr, p.tpr);
         text += line;
@@ -388,8 +393,20 @@ int run_train(const TrainOptions& o) {
     std::printf("%-16s %3s %6s %7s %9s %7s %10s %10s %9s %12s\n", "classifier", "n", "mapped",
                 "correct", "precision", "recall", "appear", "gone", "observed", "obs. recall");
     nlohmann::json mapping = nlohmann::json::array();
-    for (const auto& [label, rule] : {std::pair{std::string("T_med"), occupancy::Rule::Median},
-                                      std::pair{std::string("forest"), occupancy::Rule::Forest}}) {
+    // The forest at its Youden point and at stricter operating points: with few dynamic clusters
+    // among many, the Youden point lets many false ones into the map.
+    const double youden = forest->threshold;
+    std::vector<std::tuple<std::string, occupancy::Rule, double>> variants{
+        {"T_med", occupancy::Rule::Median, 0.0},
+        {"forest@youden", occupancy::Rule::Forest, youden}};
+    for (double t : {0.3, 0.5, 0.7})
+        if (t > youden) {
+            char name[32];
+            std::snprintf(name, sizeof name, "forest@%.1f", t);
+            variants.emplace_back(name, occupancy::Rule::Forest, t);
+        }
+    for (const auto& [label, rule, operating] : variants) {
+        forest->threshold = operating;
         for (int n : overlaps) {
             eval::ObjectScore all, observed;
             for (const Sortie& r : test) {
@@ -419,6 +436,7 @@ int run_train(const TrainOptions& o) {
                                {"observed_found", observed.truth_found}});
         }
     }
+    forest->threshold = youden;
     print_timings(test);
 
     if (!o.curves.empty()) {
