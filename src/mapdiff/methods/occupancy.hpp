@@ -66,7 +66,11 @@ struct Config {
     double ground_max_distance_m = 0.1;
     double ground_sensor_height_m = 0.0;  // 0: estimated from the scan
     bool removed = true;
-    // Sections III-D and III-E (occupancy_clusters.hpp).
+    // Sections III-D and III-E (occupancy_clusters.hpp). min_cluster_size 5: a 20 cm object at
+    // 10 m gives a UTM-30LX a few dozen points, its face a handful of 7.5 cm voxels. The rules'
+    // threshold is not tuned: on plant no threshold of T_min/T_max/T_med separates the clusters
+    // (ROC AUC < 0.5, docs/reproduction.md); the forest does (AUC 0.98), but the shipped model
+    // was trained with plant's 0.25 deg angular noise, so it is not the default.
     bool clusters = true;
     int min_cluster_size = 5;           // HDBSCAN m_clSize: smaller groups of candidates are noise
     int min_samples = 0;                // HDBSCAN m_pts (0: min_cluster_size)
