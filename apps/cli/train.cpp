@@ -27,9 +27,9 @@
 #include "mapdiff/methods/change_map.hpp"
 #include "mapdiff/methods/occupancy_clusters.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
+#include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
 #include "mapdiff/sim/scenario.hpp"
-#include "online.hpp"
 
 namespace mapdiff::cli {
 
