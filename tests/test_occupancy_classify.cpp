@@ -16,6 +16,7 @@
 #include "mapdiff/methods/occupancy_clusters.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
 #include "mapdiff/methods/occupancy_forest.hpp"
+#include "mapdiff/methods/registry.hpp"
 
 using namespace mapdiff;
 using namespace mapdiff::occupancy;
@@ -205,6 +206,29 @@ TEST(OccupancyForest, MissingOrCorruptModelFilesAreClearErrors) {
     ASSERT_FALSE(c.ok());
     EXPECT_NE(c.error().message.find("empty"), std::string::npos) << c.error().message;
     fs::remove(corrupt);
+}
+
+// classifier=forest loads the shipped model when the detector's model is built; a missing
+// forest_model fails the build with its name.
+TEST(OccupancyForest, DetectorLoadsTheShippedModelAndNamesAMissingOne) {
+    PointCloud floor;
+    for (int i = 0; i < 40; ++i)
+        for (int j = 0; j < 40; ++j) floor.points.emplace_back(0.05f * i, 0.05f * j, 0.0f);
+    floor.width = static_cast<std::uint32_t>(floor.size());
+    auto shipped =
+        make_detector("occupancy", {{"classifier", "forest"}, {"reference_origin", "1 1 1"}});
+    ASSERT_TRUE(shipped.ok()) << shipped.error().message;
+    auto model = (*shipped)->build(floor, {});
+    ASSERT_TRUE(model.ok()) << model.error().message;
+    const fs::path missing = temp("missing_forest.json");
+    auto other = make_detector("occupancy", {{"classifier", "forest"},
+                                             {"reference_origin", "1 1 1"},
+                                             {"forest_model", missing.string()}});
+    ASSERT_TRUE(other.ok());
+    auto failed = (*other)->build(floor, {});
+    ASSERT_FALSE(failed.ok());
+    EXPECT_NE(failed.error().message.find(missing.string()), std::string::npos)
+        << failed.error().message;
 }
 
 TEST(ObjectMatch, MergesTouchingClustersAndCountsBothDirections) {
