@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
     for (auto add : {mapdiff::cli::add_detect, mapdiff::cli::add_eval, mapdiff::cli::add_info,
                      mapdiff::cli::add_methods, mapdiff::cli::add_demo, mapdiff::cli::add_simulate,
                      mapdiff::cli::add_align, mapdiff::cli::add_sequence, mapdiff::cli::add_bench,
-                     mapdiff::cli::add_report, mapdiff::cli::add_render}) {
+                     mapdiff::cli::add_report, mapdiff::cli::add_render, mapdiff::cli::add_train}) {
         auto run = add(app);
         commands.emplace_back(app.get_subcommands({}).back(), std::move(run));
     }

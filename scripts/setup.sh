@@ -10,7 +10,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config clang
   libeigen3-dev libtbb-dev libnanoflann-dev libcli11-dev nlohmann-json3-dev
-  libtsl-hopscotch-map-dev liblzf-dev libembree-dev liboctomap-dev
+  libtsl-hopscotch-map-dev liblzf-dev libembree-dev liboctomap-dev libxgboost-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   pybind11-dev python3-dev python3-numpy python3-pytest
   # ROS 1 (ros/): rosbag and roscpp, the message headers ros/ uses, ament_package for the

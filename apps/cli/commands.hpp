@@ -17,5 +17,6 @@ std::function<int()> add_sequence(CLI::App& app);
 std::function<int()> add_bench(CLI::App& app);
 std::function<int()> add_report(CLI::App& app);
 std::function<int()> add_render(CLI::App& app);
+std::function<int()> add_train(CLI::App& app);
 
 }  // namespace mapdiff::cli
