@@ -16,7 +16,7 @@ struct AlignOptions {
     std::string reference, scan, initial, method = "icp", output_pose, config;
     std::vector<std::string> sets;
     int threads = 0;
-    bool json = false, allow_unconverged = false;
+    bool json = false, allow_unconverged = false, allow_degenerate = false;
 };
 
 std::string matrix_text(const Eigen::Isometry3d& pose) {
@@ -59,10 +59,17 @@ int run_align(const AlignOptions& o) {
         std::printf("fitness %.4f rmse_m %.4f converged %s iterations %d time_ms %.1f\n",
                     result->fitness, result->rmse_m, result->converged ? "true" : "false",
                     result->iterations, result->time_ms);
+        const align::Constraint& c = result->constraint;
+        std::printf("information %.4f %.4f %.4f %.4f %.4f %.4f condition %.1f degenerate %s%s%s\n",
+                    c.information(0), c.information(1), c.information(2), c.information(3),
+                    c.information(4), c.information(5), c.condition,
+                    result->degenerate ? "true" : "false",
+                    c.weak.empty() ? "" : " weak: ", c.weak.c_str());
     }
-    if (!result->converged && !o.allow_unconverged)
-        throw Failure("align: did not converge: " + result->message +
-                      " (--allow-unconverged to use the pose anyway)");
+    if (std::string refusal = alignment_refusal(*result, o.allow_unconverged, o.allow_degenerate,
+                                                "use the pose anyway");
+        !refusal.empty())
+        throw Failure("align: " + refusal);
     if (!o.output_pose.empty()) save_text(o.output_pose, matrix_text(result->pose));
     return 0;
 }
@@ -86,6 +93,9 @@ std::function<int()> add_align(CLI::App& app) {
     cmd->add_flag("--json", o->json, "print the result as JSON");
     cmd->add_flag("--allow-unconverged", o->allow_unconverged,
                   "exit 0 and write the pose even when alignment did not converge");
+    cmd->add_flag("--allow-degenerate", o->allow_degenerate,
+                  "accept a degenerate pose (aligned in the directions the scan determines, the "
+                  "others from --initial)");
     return [o] { return run_align(*o); };
 }
 

@@ -1,5 +1,7 @@
 #include "align_options.hpp"
 
+#include <cmath>
+
 #include "common.hpp"
 
 namespace mapdiff::cli {
@@ -29,6 +31,10 @@ const std::vector<Param<align::AlignConfig>>& align_params() {
         {"pf_scan_points", &C::pf_scan_points, "", "scan points scored per particle"},
         {"seed", &C::seed, "", "random seed of the particle filter"},
         {"pf_refine", &C::pf_refine, "", "ndt or icp after the particle filter"},
+        {"degenerate_min_information", &C::degenerate_min_information, "",
+         "a pose direction with less normalised information is degenerate"},
+        {"remap_degenerate", &C::remap_degenerate, "",
+         "when degenerate, refine the determined directions only"},
     };
     return table;
 }
@@ -49,8 +55,20 @@ nlohmann::json alignment_json(const align::AlignResult& r, align::Method method)
         for (int j = 0; j < 4; ++j) row.push_back(r.pose.matrix()(i, j));
         matrix.push_back(row);
     }
+    const align::Constraint& c = r.constraint;
+    nlohmann::json information = nlohmann::json::array();
+    for (int i = 0; i < 6; ++i) information.push_back(c.information(i));
+    const nlohmann::json constraint = {
+        {"information", information},
+        {"condition", std::isfinite(c.condition) ? nlohmann::json(c.condition) : nlohmann::json()},
+        {"weak_directions", c.weak_directions},
+        {"weak", c.weak},
+        {"inliers", c.inliers}};
     return {{"method", std::string(align::method_name(method))},
             {"converged", r.converged},
+            {"degenerate", r.degenerate},
+            {"remapped", r.remapped},
+            {"constraint", constraint},
             {"message", r.message},
             {"fitness", r.fitness},
             {"rmse_m", r.rmse_m},
@@ -59,6 +77,22 @@ nlohmann::json alignment_json(const align::AlignResult& r, align::Method method)
             {"time_ms", r.time_ms},
             {"pose_xyz_quat", {t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w()}},
             {"matrix", matrix}};
+}
+
+std::string alignment_refusal(const align::AlignResult& r,
+                              bool allow_unconverged,
+                              bool allow_degenerate,
+                              const std::string& what) {
+    if (r.converged || allow_unconverged) return {};
+    // A degenerate result whose only fault is the degeneracy: its message names the weak
+    // directions, and --allow-degenerate takes it.
+    const bool only_degenerate = r.degenerate && r.message.starts_with("degenerate");
+    if (only_degenerate && allow_degenerate) return {};
+    std::string out = only_degenerate ? "the pose is not determined: " : "did not converge: ";
+    out.append(r.message).append(" (");
+    if (only_degenerate) out.append("--allow-degenerate or ");
+    out.append("--allow-unconverged to ").append(what).append(")");
+    return out;
 }
 
 }  // namespace mapdiff::cli

@@ -14,5 +14,12 @@ const std::vector<Param<align::AlignConfig>>& align_params();
 // Settings applied over the defaults; an unknown key or bad value throws Failure.
 align::AlignConfig align_config(const Settings& settings);
 nlohmann::json alignment_json(const align::AlignResult& r, align::Method method);
+// Empty when the pose may be used: converged, or degenerate (but otherwise converged) with
+// allow_degenerate, or anything with allow_unconverged. Otherwise the one-line reason, ending in
+// which flag would `what` (e.g. "detect anyway").
+std::string alignment_refusal(const align::AlignResult& r,
+                              bool allow_unconverged,
+                              bool allow_degenerate,
+                              const std::string& what);
 
 }  // namespace mapdiff::cli

@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "align_options.hpp"
 #include "commands.hpp"
 #include "common.hpp"
 #include "mapdiff/core/transform.hpp"
@@ -48,6 +49,8 @@ struct BenchOptions {
     double object_margin_m = 0.05;
     std::size_t curve_points = 1000;
     bool plots = true;
+    std::string align = "none";  // icp, ndt: align every scan from its estimated pose first
+    std::vector<std::string> align_sets;
 };
 
 // One column of the tables: a registry method with its settings. `label` is the spec as given
@@ -582,6 +585,64 @@ void plot(const fs::path& staged) {
     }
 }
 
+// What --align did to one sequence's poses.
+struct AlignmentTally {
+    int converged = 0, degenerate = 0, failed = 0;
+    std::vector<double> error_before_m, error_after_m;
+    nlohmann::json json() const {
+        const auto median = [](std::vector<double> v) {
+            if (v.empty()) return 0.0;
+            std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2),
+                             v.end());
+            return v[v.size() / 2];
+        };
+        return {{"converged", converged},
+                {"degenerate_remapped", degenerate},
+                {"not_converged_kept_estimate", failed},
+                {"median_error_before_m", median(error_before_m)},
+                {"median_error_after_m", median(error_after_m)}};
+    }
+};
+
+// The pose each scan is detected with: its estimated pose, or with --align that pose refined
+// against the reference. A converged alignment is used; a degenerate one (remapped: the
+// determined directions aligned, the rest from the estimate) too, as `detect --align
+// --allow-degenerate` would; anything else keeps the estimate.
+std::vector<Eigen::Isometry3d> detection_poses(const sim::Simulation& s,
+                                               const BenchOptions& o,
+                                               const align::AlignConfig& cfg,
+                                               const RunContext& ctx,
+                                               Progress& progress,
+                                               const std::string& where,
+                                               AlignmentTally& tally) {
+    std::vector<Eigen::Isometry3d> poses;
+    for (const auto& scan : s.scans) poses.push_back(scan.estimated_pose);
+    if (o.align == "none") return poses;
+    const auto method = align::parse_method(o.align);
+    if (!method) throw Failure("--align: " + method.error().message);
+    for (std::size_t i = 0; i < s.scans.size(); ++i) {
+        const sim::SimulatedScan& scan = s.scans[i];
+        if (!check_input(scan.cloud).empty()) continue;
+        if (i % 10 == 0)
+            progress.stage(where + ": aligning scan " + std::to_string(i + 1) + " of " +
+                           std::to_string(s.scans.size()));
+        auto r = align::align(s.reference, scan.cloud, scan.estimated_pose, *method, cfg, ctx);
+        if (!r)
+            throw Failure(where + ": --align scan " + std::to_string(i) + ": " + r.error().message);
+        const bool usable = r->converged || (r->degenerate && r->remapped &&
+                                             alignment_refusal(*r, false, true, "").empty());
+        tally.converged += r->converged;
+        tally.degenerate += !r->converged && usable;
+        tally.failed += !usable;
+        if (usable) poses[i] = r->pose;
+        tally.error_before_m.push_back(
+            (scan.true_pose.translation() - scan.estimated_pose.translation()).norm());
+        tally.error_after_m.push_back(
+            (scan.true_pose.translation() - poses[i].translation()).norm());
+    }
+    return poses;
+}
+
 int run_bench(const BenchOptions& o) {
     if (o.output.empty()) throw Failure("bench: --output is required");
     if (!(o.voxel_size_m > 0.0)) throw Failure("bench: --voxel-size must be positive");
@@ -589,6 +650,7 @@ int run_bench(const BenchOptions& o) {
     if (o.seeds.empty()) throw Failure("bench: --seeds names no seed");
     std::vector<MethodRun> methods = parse_methods(o);
     const std::vector<ScenarioRun> scenarios = parse_scenarios(o);
+    const align::AlignConfig align_cfg = align_config(collect_settings(o.align_sets, ""));
 
     Progress progress;
     const RunContext ctx = progress.context(o.threads);
@@ -601,6 +663,7 @@ int run_bench(const BenchOptions& o) {
     std::map<std::pair<std::string, std::string>, std::string> curves;  // file -> CSV text
     std::vector<Row> rows;
     nlohmann::json scenario_json = nlohmann::json::array();
+    nlohmann::json alignments = nlohmann::json::array();
     for (const ScenarioRun& sc : scenarios) {
         for (const MethodRun& m : methods) {
             auto cell = std::make_unique<Cell>();
@@ -621,6 +684,19 @@ int run_bench(const BenchOptions& o) {
                 throw Failure(where + ": reference: " + p);
             const std::vector<std::uint8_t> reference_truth = sim::change_labels(s.reference);
             const std::vector<BenchObject> objects = bench_objects(s);
+            AlignmentTally tally;
+            const std::vector<Eigen::Isometry3d> poses =
+                detection_poses(s, o, align_cfg, ctx, progress, where, tally);
+            if (o.align != "none") {
+                const nlohmann::json t = tally.json();
+                std::fprintf(stderr,
+                             "mapdiff: %s: --align %s: %d converged, %d degenerate (remapped), %d "
+                             "kept the estimate; median position error %.3f m -> %.3f m\n",
+                             where.c_str(), o.align.c_str(), tally.converged, tally.degenerate,
+                             tally.failed, t["median_error_before_m"].get<double>(),
+                             t["median_error_after_m"].get<double>());
+                alignments.push_back({{"scenario", sc.name}, {"seed", seed}, {"tally", t}});
+            }
             for (const MethodRun& m : methods) {
                 Cell& cell = *cells[{sc.name, m.label}];
                 cell.seeds.push_back(seed);
@@ -647,7 +723,7 @@ int run_bench(const BenchOptions& o) {
                         progress.stage(where + ": " + m.label + " scan " + std::to_string(i + 1) +
                                        " of " + std::to_string(s.scans.size()));
                     const PointCloud aligned =
-                        transform_to_origin(scan.cloud, scan.estimated_pose, s.reference.origin);
+                        transform_to_origin(scan.cloud, poses[i], s.reference.origin);
                     Stopwatch clock;
                     auto result = online.detect(aligned, ctx);
                     const double ms = clock.ms();
@@ -657,8 +733,7 @@ int run_bench(const BenchOptions& o) {
                     if (std::string p = check_result(*result, s.reference.size(), aligned.size());
                         !p.empty())
                         throw Failure(m.label + " broke its contract: " + p);
-                    const Eigen::Isometry3d correction =
-                        scan.true_pose * scan.estimated_pose.inverse();
+                    const Eigen::Isometry3d correction = scan.true_pose * poses[i].inverse();
                     if (auto added = cell.score.add_scan(aligned, sim::change_labels(scan.cloud),
                                                          correction, *result, ms);
                         !added)
@@ -688,6 +763,7 @@ int run_bench(const BenchOptions& o) {
                            {"threads", o.threads},
                            {"curve_points", o.curve_points}};
     results["scenarios"] = scenario_json;
+    if (o.align != "none") results["alignment"] = {{"method", o.align}, {"sequences", alignments}};
     results["results"] = nlohmann::json::array();
     for (const Row& r : rows) results["results"].push_back(row_json(r));
     const std::string md = markdown(rows, o);
@@ -741,6 +817,12 @@ std::function<int()> add_bench(CLI::App& app) {
     cmd->add_option("--curve-points", o->curve_points,
                     "most points per curve CSV (0: all; AP and AUC always use all)")
         ->capture_default_str();
+    cmd->add_option("--align", o->align,
+                    "align every scan from its estimated pose first: icp, ndt, none (a "
+                    "degenerate alignment is used remapped, a failed one keeps the estimate)")
+        ->check(CLI::IsMember({"icp", "ndt", "none"}))
+        ->capture_default_str();
+    cmd->add_option("--align-set", o->align_sets, "alignment parameter key=value (repeatable)");
     cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
         ->check(CLI::Range(0, 1024));
     cmd->add_flag(

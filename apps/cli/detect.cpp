@@ -27,6 +27,7 @@ struct DetectOptions {
     std::string align = "none";  // icp, ndt, pf: refine scan_pose against the reference first
     std::vector<std::string> align_sets;
     bool allow_unconverged = false;
+    bool allow_degenerate = false;
     std::string cores;
     std::vector<std::string> sets;
     std::string config;
@@ -131,9 +132,10 @@ int run_detect(const DetectOptions& o) {
         auto aligned = align::align(reference, scan, pose, *method,
                                     align_config(collect_settings(o.align_sets, "")), ctx);
         if (!aligned) throw Failure(aligned.error().message);
-        if (!aligned->converged && !o.allow_unconverged)
-            throw Failure("--align " + o.align + ": did not converge: " + aligned->message +
-                          " (--allow-unconverged to detect anyway)");
+        if (std::string refusal = alignment_refusal(*aligned, o.allow_unconverged,
+                                                    o.allow_degenerate, "detect anyway");
+            !refusal.empty())
+            throw Failure("--align " + o.align + ": " + refusal);
         pose = aligned->pose;
         alignment = alignment_json(*aligned, *method);
     }
@@ -211,6 +213,9 @@ std::function<int()> add_detect(CLI::App& app) {
     cmd->add_option("--align-set", o->align_sets, "alignment parameter key=value (repeatable)");
     cmd->add_flag("--allow-unconverged", o->allow_unconverged,
                   "detect even when --align did not converge");
+    cmd->add_flag("--allow-degenerate", o->allow_degenerate,
+                  "detect with a degenerate --align pose (aligned in the directions the scan "
+                  "determines, the others from --scan-pose)");
     cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
         ->check(CLI::Range(0, 1024));
     return [o] { return run_detect(*o); };

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <random>
 
+#include "mapdiff/align/degeneracy.hpp"
 #include "mapdiff/align/icp.hpp"
 #include "mapdiff/align/ndt_registration.hpp"
 #include "mapdiff/align/particle_filter.hpp"
@@ -44,6 +45,8 @@ std::string validate(const AlignConfig& c) {
     if (c.pf_particles < 2 || c.pf_iterations < 1 || c.pf_scan_points < 1)
         return "pf_particles >= 2, pf_iterations >= 1 and pf_scan_points >= 1";
     if (c.pf_refine != "ndt" && c.pf_refine != "icp") return "pf_refine must be ndt or icp";
+    if (!(c.degenerate_min_information >= 0 && c.degenerate_min_information < 1))
+        return "degenerate_min_information must be in [0, 1)";
     if (!(c.min_inlier_ratio >= 0 && c.min_inlier_ratio <= 1))
         return "min_inlier_ratio must be in [0, 1]";
     return {};
@@ -134,7 +137,7 @@ Expected<AlignResult> align(const PointCloud& reference,
     const IcpTarget target = make_icp_target(voxel_downsample(ref_local, cfg.voxel_size_m).points,
                                              cfg.normal_neighbours, threads);
     auto levels = scan_levels(scan, cfg.voxel_size_m, cfg.levels);
-    if (method == Method::Icp || cfg.pf_refine == "icp")
+    if (method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp"))
         for (auto& l : levels) add_covariances(l, cfg.normal_neighbours, threads);
     const auto ndt_scan = [&] {
         std::vector<ScanLevel> out;
@@ -146,34 +149,51 @@ Expected<AlignResult> align(const PointCloud& reference,
         return out;
     };
 
+    const auto ndt =
+        method == Method::Icp ? std::vector<NdtLevel>{} : ndt_levels(ref_local, cfg, threads);
+    const auto ndt_pts = method == Method::Icp ? std::vector<ScanLevel>{} : ndt_scan();
+    const bool by_icp =
+        method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp");
+    const auto refine = [&](const Eigen::Isometry3d& from, const Constraint* remap) {
+        return by_icp ? icp_refine(target, levels, from, cfg, threads, remap)
+                      : ndt_refine(ndt, ndt_pts, from, cfg, threads, remap);
+    };
+
     AlignResult result;
-    Estimate est;
-    if (method == Method::Icp) {
-        ctx.report("align: ICP", 0.2);
-        est = icp_refine(target, levels, pose, cfg, threads);
-    } else {
-        const auto ndt = ndt_levels(ref_local, cfg, threads);
-        const auto ndt_pts = ndt_scan();
-        int pf_iterations = 0;
-        if (method == Method::ParticleFilter) {
-            ctx.report("align: particle filter", 0.2);
-            const auto sample = subsample(ndt_pts.front().points,
-                                          static_cast<std::size_t>(cfg.pf_scan_points), cfg.seed);
-            const PfOutcome pf = particle_filter(ndt.front(), sample, pose, cfg, threads);
-            pose = pf.pose;
-            pf_iterations = pf.iterations;
-        }
-        ctx.report("align: NDT", 0.6);
-        if (method == Method::ParticleFilter && cfg.pf_refine == "icp")
-            est = icp_refine(target, levels, pose, cfg, threads);
-        else
-            est = ndt_refine(ndt, ndt_pts, pose, cfg, threads);
-        est.iterations += pf_iterations;
+    int pf_iterations = 0;
+    if (method == Method::ParticleFilter) {
+        ctx.report("align: particle filter", 0.2);
+        const auto sample = subsample(ndt_pts.front().points,
+                                      static_cast<std::size_t>(cfg.pf_scan_points), cfg.seed);
+        const PfOutcome pf = particle_filter(ndt.front(), sample, pose, cfg, threads);
+        pose = pf.pose;
+        pf_iterations = pf.iterations;
     }
+    ctx.report(by_icp ? "align: ICP" : "align: NDT", 0.6);
+    Estimate est = refine(pose, nullptr);
+    const double gate = cfg.inlier_distance_m > 0 ? cfg.inlier_distance_m : 3.0 * cfg.voxel_size_m;
+    const auto constraint_at = [&](const Eigen::Isometry3d& p) {
+        Constraint c =
+            analyse_constraint(target, transform_points(levels.back().points, p, threads), gate,
+                               cfg.degenerate_min_information, threads);
+        c.centre_in_scan = p.inverse() * c.centre;  // follows the scan while remapping
+        return c;
+    };
+    result.constraint = constraint_at(est.pose);
+    result.degenerate = result.constraint.weak_directions > 0;
+    // Remapping keeps the weak directions at the initial pose: meaningful from a local initial
+    // guess, not from the particle filter's arbitrary pick along a degenerate direction.
+    if (result.degenerate && cfg.remap_degenerate && method != Method::ParticleFilter) {
+        ctx.report("align: remapped refinement", 0.8);
+        const int first = est.iterations;
+        est = refine(pose, &result.constraint);
+        est.iterations += first;
+        result.remapped = true;
+    }
+    est.iterations += pf_iterations;
     result.iterations = est.iterations;
     result.converged = est.converged;
     result.message = est.message;
-    const double gate = cfg.inlier_distance_m > 0 ? cfg.inlier_distance_m : 3.0 * cfg.voxel_size_m;
     measure_fit(target, levels.back().points, est.pose, gate, threads, result);
     if (result.converged && result.inlier_ratio < cfg.min_inlier_ratio) {
         result.converged = false;
@@ -181,6 +201,17 @@ Expected<AlignResult> align(const PointCloud& reference,
                          " % of the scan lies within " + std::to_string(gate) +
                          " m of the reference (min_inlier_ratio " +
                          std::to_string(cfg.min_inlier_ratio) + ")";
+    }
+    if (result.converged && result.degenerate) {
+        result.converged = false;
+        result.message = "degenerate: the scan does not determine " +
+                         std::to_string(result.constraint.weak_directions) +
+                         " of the 6 pose directions (information below " +
+                         std::to_string(cfg.degenerate_min_information) +
+                         "): " + result.constraint.weak +
+                         (result.remapped ? "; refined in the other directions only, the weak ones "
+                                            "keep the initial pose"
+                                          : "");
     }
     if (result.converged) result.message = "converged";
     result.pose = translation(reference.origin) * est.pose * translation(-scan.origin);

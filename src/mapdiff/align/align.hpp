@@ -4,6 +4,7 @@
 // NDT or ICP. Every method reports a fitness and whether it converged; a pose that did not
 // converge is flagged with the reason, never returned as if it were right.
 
+#include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <string>
 #include <string_view>
@@ -29,6 +30,13 @@ struct AlignConfig {
     double inlier_distance_m = 0.0;  // fitness gate; 0: 3 * voxel_size_m
     double tolerance_m = 1e-4;       // convergence: the last step moved less than this
     double tolerance_rad = 1e-4;     // ... and turned less than this
+    // Degeneracy (Zhang, Kaess & Singh 2016): a direction of the pose whose normalised
+    // point-to-plane information (mean squared share of the normals along it, see
+    // degeneracy.hpp) is below this is not determined by the scan: result degenerate.
+    double degenerate_min_information = 0.02;
+    // Solution remapping: when degenerate, refine again from the initial pose with every step
+    // projected onto the well-constrained directions, so the weak ones keep the initial guess.
+    bool remap_degenerate = true;
     // ICP (GICP plane-to-plane, Geman-McClure weights, adaptive correspondence distance)
     double max_correspondence_m = 1.5;  // at the coarsest level; halves at each finer one
     double min_correspondence_m = 0.0;  // the gate never shrinks below this; 0: 2 voxels
@@ -51,6 +59,21 @@ struct AlignConfig {
 
 std::string validate(const AlignConfig& cfg);  // empty when fine
 
+// Which pose directions the scan's geometry determines, at the final pose (degeneracy.hpp).
+// Directions are 6-vectors (rotation about the centroid in radians times scale_m, translation
+// of the centroid in metres), unit length.
+struct Constraint {
+    Eigen::Matrix<double, 6, 1> information = Eigen::Matrix<double, 6, 1>::Zero();     // ascending
+    Eigen::Matrix<double, 6, 6> directions = Eigen::Matrix<double, 6, 6>::Identity();  // columns
+    double condition = 0.0;   // largest / smallest information (infinity when smallest is 0)
+    int weak_directions = 0;  // information below degenerate_min_information
+    std::size_t inliers = 0;  // scan points that entered the analysis
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();          // centroid (reference-origin frame)
+    Eigen::Vector3d centre_in_scan = Eigen::Vector3d::Zero();  // the same in the scan's frame
+    double scale_m = 1.0;                                      // RMS distance of the points from it
+    std::string weak;  // human-readable weak directions, empty when none
+};
+
 struct AlignResult {
     Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  // scan -> reference (world)
     double fitness = 0.0;  // share of fine scan points within inlier_distance_m of the reference
@@ -58,6 +81,12 @@ struct AlignResult {
     double inlier_ratio = 0.0;  // the same share as fitness (Open3D's "fitness")
     int iterations = 0;         // all levels, all stages
     bool converged = false;
+    // The scan leaves at least one direction undetermined (then converged is false). With
+    // remap_degenerate the pose was refined in the determined directions only and keeps the
+    // initial pose in the others (usable with care: `--allow-degenerate`).
+    bool degenerate = false;
+    bool remapped = false;  // the pose is the remapped one
+    Constraint constraint;
     std::string message;  // why not converged, or a summary
     double time_ms = 0.0;
 };

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "mapdiff/align/degeneracy.hpp"
+
 namespace mapdiff::align {
 
 namespace {
@@ -109,10 +111,27 @@ std::vector<Eigen::Matrix3f> plane_covariances(const std::vector<Eigen::Vector3f
     return out;
 }
 
+std::vector<Eigen::Vector3f> plane_normals(const std::vector<Eigen::Matrix3f>& covariances,
+                                           int threads) {
+    std::vector<Eigen::Vector3f> out(covariances.size(), Eigen::Vector3f::Zero());
+    parallel_for_chunks(covariances.size(), threads, [&](std::size_t b, std::size_t e) {
+        for (std::size_t i = b; i < e; ++i) {
+            if (covariances[i].isZero()) continue;
+            // The regularised covariance keeps the neighbourhood's eigenvectors; its eps
+            // eigenvalue belongs to the normal.
+            Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> eig(covariances[i]);
+            out[i] = eig.eigenvectors().col(0);
+        }
+    });
+    return out;
+}
+
 IcpTarget make_icp_target(std::vector<Eigen::Vector3f> points, int neighbours, int threads) {
     KdTree tree(points, 16, threads);
     auto covariances = plane_covariances(points, tree, neighbours, threads);
-    return IcpTarget{std::move(points), std::move(covariances), std::move(tree)};
+    auto normals = plane_normals(covariances, threads);
+    return IcpTarget{std::move(points), std::move(covariances), std::move(normals),
+                     std::move(tree)};
 }
 
 void add_covariances(ScanLevel& level, int neighbours, int threads) {
@@ -124,7 +143,8 @@ Estimate icp_refine(const IcpTarget& target,
                     const std::vector<ScanLevel>& levels,
                     const Eigen::Isometry3d& initial,
                     const AlignConfig& cfg,
-                    int threads) {
+                    int threads,
+                    const Constraint* remap) {
     Estimate est;
     est.pose = initial;
     const int nlevels = static_cast<int>(levels.size());
@@ -145,7 +165,8 @@ Estimate icp_refine(const IcpTarget& target,
                               " correspondences within " + std::to_string(gate) + " m";
                 return est;
             }
-            const Vector6d delta = o.system.H.ldlt().solve(-o.system.g);
+            Vector6d delta = o.system.H.ldlt().solve(-o.system.g);
+            if (remap) delta = remap_step(delta, *remap, est.pose * remap->centre_in_scan);
             if (!delta.allFinite()) {
                 est.message = "ICP: degenerate geometry (singular normal equations)";
                 return est;

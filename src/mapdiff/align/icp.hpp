@@ -20,10 +20,16 @@ std::vector<Eigen::Matrix3f> plane_covariances(const std::vector<Eigen::Vector3f
                                                int neighbours,
                                                int threads);
 
-// The reference as ICP sees it: points, their covariances and a tree over the points.
+// The normal (smallest eigenvector of the k-neighbourhood's covariance) of each point; zero
+// where fewer than 3 neighbours.
+std::vector<Eigen::Vector3f> plane_normals(const std::vector<Eigen::Matrix3f>& covariances,
+                                           int threads);
+
+// The reference as ICP sees it: points, their covariances, normals and a tree over the points.
 struct IcpTarget {
     std::vector<Eigen::Vector3f> points;
     std::vector<Eigen::Matrix3f> covariances;
+    std::vector<Eigen::Vector3f> normals;
     KdTree tree;
 };
 
@@ -41,11 +47,13 @@ void add_covariances(ScanLevel& level, int neighbours, int threads);
 
 // Refines `initial` over the levels (coarsest first). The correspondence distance starts at
 // cfg.max_correspondence_m / 2^level and follows 3 robust sigmas of the point distances, never
-// below 2 voxels of the level; the kernel scale is a third of it.
+// below 2 voxels of the level; the kernel scale is a third of it. With `remap`, every step is
+// projected onto its well-constrained directions (solution remapping, degeneracy.hpp).
 Estimate icp_refine(const IcpTarget& target,
                     const std::vector<ScanLevel>& levels,
                     const Eigen::Isometry3d& initial,
                     const AlignConfig& cfg,
-                    int threads);
+                    int threads,
+                    const Constraint* remap = nullptr);
 
 }  // namespace mapdiff::align

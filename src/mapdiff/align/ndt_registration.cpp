@@ -4,6 +4,8 @@
 #include <array>
 #include <cmath>
 
+#include "mapdiff/align/degeneracy.hpp"
+
 namespace mapdiff::align {
 
 namespace {
@@ -104,7 +106,8 @@ Estimate ndt_refine(const std::vector<NdtLevel>& ndt,
                     const std::vector<ScanLevel>& levels,
                     const Eigen::Isometry3d& initial,
                     const AlignConfig& cfg,
-                    int threads) {
+                    int threads,
+                    const Constraint* remap) {
     Estimate est;
     est.pose = initial;
     for (std::size_t l = 0; l < levels.size(); ++l) {
@@ -121,6 +124,7 @@ Estimate ndt_refine(const std::vector<NdtLevel>& ndt,
                 return est;
             }
             Vector6d step = newton_step(sys, level.map.voxel_size_m());
+            if (remap) step = remap_step(step, *remap, est.pose * remap->centre_in_scan);
             // Backtracking: accept the first fraction of the step that raises the score.
             bool improved = false;
             for (int k = 0; k < 8; ++k, step *= 0.5) {

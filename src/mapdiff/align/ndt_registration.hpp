@@ -33,11 +33,13 @@ double ndt_score(const NdtLevel& level,
                  int threads,
                  LinearSystem* system = nullptr);
 
-// Newton refinement over the levels (coarsest first, level i scored in ndt[i]).
+// Newton refinement over the levels (coarsest first, level i scored in ndt[i]). With `remap`,
+// every step is projected onto its well-constrained directions (degeneracy.hpp).
 Estimate ndt_refine(const std::vector<NdtLevel>& ndt,
                     const std::vector<ScanLevel>& levels,
                     const Eigen::Isometry3d& initial,
                     const AlignConfig& cfg,
-                    int threads);
+                    int threads,
+                    const Constraint* remap = nullptr);
 
 }  // namespace mapdiff::align
