@@ -2,7 +2,7 @@
 // errors around each scan's true pose, and the share that converge close to it.
 //
 //   bench_align_convergence [--scenario office] [--seed 1] [--trials 100] [--methods icp,ndt,pf]
-//                           [--max-m 0.5] [--max-deg 10] [--set key=value ...]
+//                           [--max-m 0.5] [--max-deg 10] [--scan-step 1] [--set key=value ...]
 //                           [--align-set key=value ...] [--tsv FILE]
 //
 // icp and ndt: the initial pose is truth * d, d a rotation of uniform angle in [0, 10 deg] about
@@ -12,9 +12,9 @@
 // +-45 deg, z +-5 cm, roll and pitch +-1 deg, about the sensor's position. A trial succeeds when
 // align() reports converged and the pose is within 5 cm and 1 deg of the truth; a pose reported
 // as converged but farther is counted as "wrong, unflagged". The trials of each method use the
-// scans of the scenario in turn and draw from std::mt19937_64(seed + method index), so every run
-// with the same arguments draws the same initial poses. --set passes scenario settings,
-// --align-set alignment settings (AlignConfig's keys, as `mapdiff align --set`).
+// scans of the scenario in turn (every --scan-step-th) and draw from std::mt19937_64(seed + method
+// index), so every run with the same arguments draws the same initial poses. --set passes scenario
+// settings, --align-set alignment settings (AlignConfig's keys, as `mapdiff align --set`).
 // A result flagged degenerate is also checked in the directions it did determine: the remaining
 // correction to the truth, projected onto its well-constrained directions (as remapping does),
 // within 5 cm and 1 deg counts as "degenerate, determined part right".
@@ -43,6 +43,7 @@ struct Options {
     std::string scenario = "office";
     std::uint64_t seed = 1;
     int trials = 100;
+    int scan_step = 1;  // trial t uses scan (t * scan_step) mod the scan count
     std::vector<align::Method> methods{align::Method::Icp, align::Method::Ndt,
                                        align::Method::ParticleFilter};
     sim::ScenarioSettings settings;
@@ -79,6 +80,8 @@ bool parse(int argc, char** argv, Options& o) {
             o.seed = std::stoull(v);
         } else if (a == "--trials") {
             o.trials = std::stoi(v);
+        } else if (a == "--scan-step") {
+            o.scan_step = std::stoi(v);
         } else if (a == "--max-m") {
             o.max_m = std::stod(v);
         } else if (a == "--max-deg") {
@@ -107,7 +110,7 @@ bool parse(int argc, char** argv, Options& o) {
             return false;
         }
     }
-    return o.trials > 0;
+    return o.trials > 0 && o.scan_step > 0;
 }
 
 struct PoseError {
@@ -178,7 +181,8 @@ int main(int argc, char** argv) {
     if (!parse(argc, argv, o)) {
         std::fprintf(stderr,
                      "usage: %s [--scenario office] [--seed 1] [--trials 100] "
-                     "[--methods icp,ndt,pf] [--max-m 0.5] [--max-deg 10] [--set key=value ...] "
+                     "[--methods icp,ndt,pf] [--max-m 0.5] [--max-deg 10] [--scan-step 1] "
+                     "[--set key=value ...] "
                      "[--align-set key=value ...] [--tsv FILE]\n",
                      argv[0]);
         return 2;
@@ -224,7 +228,10 @@ int main(int argc, char** argv) {
         int success = 0, flagged = 0, wrong = 0, degenerate = 0, determined_right = 0;
         std::vector<double> times, err_m, err_deg;
         for (int t = 0; t < o.trials; ++t) {
-            const auto& scan = sim->scans[static_cast<std::size_t>(t) % sim->scans.size()];
+            const std::size_t scan_index = static_cast<std::size_t>(t) *
+                                           static_cast<std::size_t>(o.scan_step) %
+                                           sim->scans.size();
+            const auto& scan = sim->scans[scan_index];
             const Eigen::Isometry3d start =
                 pf ? global_start(rng, scan.true_pose)
                    : local_start(rng, scan.true_pose, o.max_m, o.max_deg);
@@ -249,10 +256,9 @@ int main(int argc, char** argv) {
                 err_deg.push_back(e.rotation_deg);
             }
             if (tsv)
-                tsv << align::method_name(m) << '\t' << t << '\t'
-                    << (static_cast<std::size_t>(t) % sim->scans.size()) << '\t' << s.translation_m
-                    << '\t' << s.rotation_deg << '\t' << e.translation_m << '\t' << e.rotation_deg
-                    << '\t' << r->converged << '\t' << r->degenerate << '\t'
+                tsv << align::method_name(m) << '\t' << t << '\t' << scan_index << '\t'
+                    << s.translation_m << '\t' << s.rotation_deg << '\t' << e.translation_m << '\t'
+                    << e.rotation_deg << '\t' << r->converged << '\t' << r->degenerate << '\t'
                     << r->constraint.weak_directions << '\t' << r->constraint.information(0) << '\t'
                     << de.translation_m << '\t' << de.rotation_deg << '\t' << r->time_ms
                     << std::endl;
