@@ -169,3 +169,31 @@ TEST(CliBench, PlotsOrASkipNotice) {
     EXPECT_TRUE(fs::exists(dir / "c" / "curves" / "office_pr.png"));
     EXPECT_TRUE(fs::exists(dir / "c" / "curves" / "office_roc.png"));
 }
+
+// --align: every scan aligned from its estimated pose first; the office's scans see a room, so
+// they converge, and the tally lands in results.json with the position error before and after.
+TEST(CliBench, AlignTalliesEveryScan) {
+    const fs::path dir = fresh_test_dir("mapdiff_bench_align_");
+    const fs::path out = dir / "out";
+    const auto r = run_cli(
+        "bench --methods c2c --scenarios office --seeds 1 --scenario-set frames=2 --align icp "
+        "--no-plots --output " +
+            out.string(),
+        dir);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto j = nlohmann::json::parse(slurp(out / "results.json"));
+    ASSERT_TRUE(j.contains("alignment"));
+    EXPECT_EQ(j["alignment"]["method"], "icp");
+    const auto& t = j["alignment"]["sequences"][0]["tally"];
+    EXPECT_EQ(t["converged"].get<int>(), j["results"][0]["scans"].get<int>()) << t.dump();
+    EXPECT_EQ(t["not_converged_kept_estimate"].get<int>(), 0);
+    // The scenario's localisation error (about 10 cm) is gone after alignment.
+    EXPECT_GT(t["median_error_before_m"].get<double>(), 0.02);
+    EXPECT_LT(t["median_error_after_m"].get<double>(), 0.02);
+    EXPECT_NE(run_cli("bench --methods c2c --scenarios office --align bogus --output " +
+                          (dir / "bad").string(),
+                      dir)
+                  .exit_code,
+              0);
+    EXPECT_FALSE(fs::exists(dir / "bad"));
+}
