@@ -118,7 +118,7 @@ TEST_F(Sequence, NdtClassVotesAcrossScans) {
     auto map = io::read_cloud(dir_ / "out" / "change_map.ply");
     ASSERT_TRUE(map.ok());
     ASSERT_NE(map->field("votes_new"), nullptr);
-    // Three sightings of the cube: its voxels pass vote_threshold 2, and only near the cube.
+    // Three sightings of the cube: its voxels pass vote_threshold 3, and only near the cube.
     std::size_t changed = 0;
     for (std::size_t i = 0; i < map->size(); ++i)
         if (map->field("change")->get(i) > 0) {
@@ -185,4 +185,26 @@ TEST_F(Sequence, DetectWithSavedModelMatchesReference) {
               "2",
           "method c2c has no model files");
     fails(base + " --model " + (dir_ / "absent.ndt").string(), "absent.ndt");
+}
+
+// --bag in any build: a build without ROS says so; one with ROS names the missing bag. Neither
+// --scans nor --bag is an error too. One line, exit 1, no output.
+TEST_F(Sequence, BagInputSaysWhatIsMissing) {
+    const std::string base = "sequence --method c2c --reference " + (dir_ / "ref.ply").string() +
+                             " --output " + (dir_ / "out").string();
+    std::string err;
+    EXPECT_EQ(
+        run(base + " --bag " + (dir_ / "x.bag").string() + " --topic /points --pose-topic /pose",
+            &err),
+        1);
+#if MAPDIFF_WITH_ROS
+    EXPECT_NE(err.find("x.bag: no such file"), std::string::npos) << err;
+#else
+    EXPECT_NE(err.find("built without ROS"), std::string::npos) << err;
+#endif
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+    EXPECT_FALSE(fs::exists(dir_ / "out"));
+    EXPECT_EQ(run(base, &err), 1);
+    EXPECT_NE(err.find("give --scans and --poses, or --bag"), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(dir_ / "out"));
 }
