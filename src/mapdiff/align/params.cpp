@@ -27,6 +27,10 @@ const std::vector<Param<AlignConfig>>& align_params() {
         {"pf_scan_points", &C::pf_scan_points, "", "scan points scored per particle"},
         {"seed", &C::seed, "", "random seed of the particle filter"},
         {"pf_refine", &C::pf_refine, "", "ndt or icp after the particle filter"},
+        {"degenerate_min_information", &C::degenerate_min_information, "",
+         "a pose direction with less normalised information is degenerate"},
+        {"remap_degenerate", &C::remap_degenerate, "",
+         "when degenerate, refine the determined directions only"},
     };
     return table;
 }
