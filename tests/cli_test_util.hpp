@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -25,10 +26,13 @@ inline std::string slurp(const std::filesystem::path& p) {
     return s.str();
 }
 
-// Runs `mapdiff ARGS` (a shell command line) with its output captured in files under `dir`.
+// Runs `mapdiff ARGS` (a shell command line) with its output captured in files under `dir`,
+// named by this process's id: CTest runs the cases of one binary side by side.
 inline CliRun run_cli(const std::string& args, const std::filesystem::path& dir) {
     std::filesystem::create_directories(dir);
-    const std::filesystem::path out = dir / "stdout.txt", err = dir / "stderr.txt";
+    const std::string pid = std::to_string(::getpid());
+    const std::filesystem::path out = dir / ("stdout_" + pid + ".txt"),
+                                err = dir / ("stderr_" + pid + ".txt");
     std::string cmd(MAPDIFF_CLI);
     cmd.append(" ")
         .append(args)

@@ -58,9 +58,9 @@ TEST(CliOccupancy, SeveralReferencesAreCastEachFromItsOwnSensor) {
     ASSERT_TRUE(io::write_cloud(dir / "scan.ply", frame.cloud).ok());
 
     const test::CliRun run = test::run_cli(
-        "detect --method occupancy" + references + " --scan " + (dir / "scan.ply").string() +
-            " --scan-pose " + pose_text(frame.estimated_pose) + " --output " +
-            (dir / "out.ply").string() + " --removed " + (dir / "gone.ply").string(),
+        "detect --method occupancy --set clusters=false" + references + " --scan " +
+            (dir / "scan.ply").string() + " --scan-pose " + pose_text(frame.estimated_pose) +
+            " --output " + (dir / "out.ply").string() + " --removed " + (dir / "gone.ply").string(),
         dir);
     ASSERT_EQ(run.exit_code, 0) << run.err;
 
@@ -73,7 +73,8 @@ TEST(CliOccupancy, SeveralReferencesAreCastEachFromItsOwnSensor) {
     }
     auto scan = io::read_cloud(dir / "scan.ply");
     ASSERT_TRUE(scan.ok());
-    auto detector = make_detector("occupancy", {});
+    // Per point, before clustering: the test is about the map, not the cluster classifier.
+    auto detector = make_detector("occupancy", {{"clusters", "false"}});
     ASSERT_TRUE(detector.ok());
     auto model = (*detector)->build_from_scans(read, {});
     ASSERT_TRUE(model.ok()) << model.error().message;

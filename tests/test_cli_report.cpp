@@ -9,6 +9,7 @@
 #define STB_IMAGE_IMPLEMENTATION
 #define STBI_ONLY_PNG
 #include <stb/stb_image.h>
+#include <unistd.h>
 
 #include <cstring>
 #include <filesystem>
@@ -33,7 +34,8 @@ using test::slurp;
 class ReportCli : public ::testing::Test {
   protected:
     static void SetUpTestSuite() {
-        dir_ = fs::temp_directory_path() / "mapdiff_report_cli";
+        // One folder per process: CTest runs this suite's cases side by side.
+        dir_ = fs::temp_directory_path() / ("mapdiff_report_cli_" + std::to_string(::getpid()));
         fs::remove_all(dir_);
         const auto sim = run_cli(
             "simulate --scenario office --seed 3 --output " + (dir_ / "sim").string(), dir_);
