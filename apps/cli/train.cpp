@@ -22,6 +22,7 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "mapdiff/core/transform.hpp"
+#include "mapdiff/eval/bench.hpp"
 #include "mapdiff/eval/curves.hpp"
 #include "mapdiff/eval/object_match.hpp"
 #include "mapdiff/methods/change_map.hpp"
@@ -282,12 +283,6 @@ void add(eval::ObjectScore& a, const eval::ObjectScore& b) {
     a.found_disappearing += b.found_disappearing;
 }
 
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    const std::size_t n = v.size();
-    return n == 0 ? 0.0 : n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 void print_timings(const std::vector<Sortie>& runs) {
     std::map<std::string, std::vector<double>> all;
     std::vector<double> total;
@@ -305,8 +300,9 @@ void print_timings(const std::vector<Sortie>& runs) {
         double mean = 0;
         for (double v : it->second) mean += v;
         mean /= double(it->second.size());
-        sum_median += median(it->second);
-        std::printf("%-16s %10.1f %10.1f\n", stage.c_str(), median(it->second), mean);
+        const double m = median(it->second);
+        sum_median += m;
+        std::printf("%-16s %10.1f %10.1f\n", stage.c_str(), m, mean);
     }
     std::printf("%-16s %10.1f\n", "sum of medians", sum_median);
 }
