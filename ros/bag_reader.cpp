@@ -8,6 +8,7 @@
 
 #include "cloud_msg.hpp"
 #include "mapdiff/core/transform.hpp"
+#include "mapdiff/io/pose_io.hpp"
 #include "ros_msgs.hpp"
 
 namespace mapdiff::ros1 {
@@ -71,12 +72,11 @@ double stamp_of(const ros::Time& header, const ros::Time& recorded) {
 
 template <class Quaternion>
 Expected<Eigen::Isometry3d> pose_of(double x, double y, double z, const Quaternion& q) {
-    // The same checks and construction as a TUM line (io/trajectory_io.cpp), so a pose topic
+    // The same check and construction as a TUM line (io/trajectory_io.cpp), so a pose topic
     // written from a TUM file gives the same poses bit for bit.
-    const double qn = std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w);
-    if (!std::isfinite(x + y + z + qn) || std::abs(qn - 1.0) > 1e-3)
-        return make_error("orientation is not a unit quaternion (norm " + std::to_string(qn) + ")");
-    return pose_from_xyz_quat(x, y, z, q.x, q.y, q.z, q.w);
+    if (!std::isfinite(x + y + z + q.x + q.y + q.z + q.w))
+        return make_error("pose holds a non-finite number");
+    return io::pose_from_unit_quaternion(x, y, z, q.x, q.y, q.z, q.w);
 }
 
 // One message of a supported pose type as (stamp, pose).

@@ -33,11 +33,9 @@ std::vector<double> numbers_in(const std::string& text, bool& all_numbers) {
 
 Expected<Eigen::Isometry3d> from_values(const std::vector<double>& v, const std::string& what) {
     if (v.size() == 7) {
-        const double qn = std::sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]);
-        if (std::abs(qn - 1.0) > 1e-3)
-            return make_error(what + ": quaternion is not unit length (norm " + std::to_string(qn) +
-                              ")");
-        return pose_from_xyz_quat(v[0], v[1], v[2], v[3], v[4], v[5], v[6]);
+        auto pose = pose_from_unit_quaternion(v[0], v[1], v[2], v[3], v[4], v[5], v[6]);
+        if (!pose) return make_error(what + ": " + pose.error().message);
+        return pose;
     }
     if (v.size() == 16 || v.size() == 12) {
         Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
@@ -57,6 +55,14 @@ Expected<Eigen::Isometry3d> from_values(const std::vector<double>& v, const std:
 }
 
 }  // namespace
+
+Expected<Eigen::Isometry3d> pose_from_unit_quaternion(
+    double x, double y, double z, double qx, double qy, double qz, double qw) {
+    const double qn = std::sqrt(qx * qx + qy * qy + qz * qz + qw * qw);
+    if (std::abs(qn - 1.0) > 1e-3)
+        return make_error("quaternion is not unit length (norm " + std::to_string(qn) + ")");
+    return pose_from_xyz_quat(x, y, z, qx, qy, qz, qw);
+}
 
 Expected<Eigen::Isometry3d> pose_from_values(std::span<const double> values,
                                              const std::string& what) {

@@ -16,5 +16,9 @@ Expected<Eigen::Isometry3d> parse_pose(const std::string& text_or_path);
 // 16 (4x4), row-major, checked as parse_pose checks them; errors start with `what`.
 Expected<Eigen::Isometry3d> pose_from_values(std::span<const double> values,
                                              const std::string& what);
+// x y z and a quaternion (TUM order) that must be unit length within 1e-3 (it is renormalised):
+// the one check every pose source with a quaternion makes (--scan-pose, TUM lines, ROS poses).
+Expected<Eigen::Isometry3d> pose_from_unit_quaternion(
+    double x, double y, double z, double qx, double qy, double qz, double qw);
 
 }  // namespace mapdiff::io

@@ -5,6 +5,7 @@
 
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/io/cloud_io.hpp"
+#include "mapdiff/io/pose_io.hpp"
 
 namespace mapdiff::io {
 
@@ -33,10 +34,7 @@ bool split_numbers(std::string_view line, std::vector<double>& out) {
 }
 
 Expected<Eigen::Isometry3d> tum_pose(const std::vector<double>& v) {
-    const double qn = std::sqrt(v[4] * v[4] + v[5] * v[5] + v[6] * v[6] + v[7] * v[7]);
-    if (std::abs(qn - 1.0) > 1e-3)
-        return make_error("quaternion is not unit length (norm " + std::to_string(qn) + ")");
-    return pose_from_xyz_quat(v[1], v[2], v[3], v[4], v[5], v[6], v[7]);
+    return pose_from_unit_quaternion(v[1], v[2], v[3], v[4], v[5], v[6], v[7]);
 }
 
 Expected<Eigen::Isometry3d> kitti_pose(const std::vector<double>& v) {
