@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <random>
 #include <string>
@@ -123,6 +124,73 @@ TEST(NdtCells, VoxeliseMatchesBruteForce) {
     for (std::size_t i = 0; i < pts.size(); ++i) {
         const VoxelKey k = cells.cells.keys()[cells.point_voxel[i]];
         EXPECT_TRUE(k == voxel_key(pts[i], static_cast<float>(1.0 / s)));
+    }
+}
+
+// ndt::voxelise against the definitions, on clouds that exercise what the grouping could get
+// wrong: negative coordinates (floor, not truncation), points exactly on voxel faces (the
+// float key decides; the brute force uses the same voxel_key), NaN points, voxels revisited
+// far apart in point order, and a far outlier that forces the hash instead of the dense box.
+// Brute force: group by key in a std::map, then mean and covariance in long double, two passes.
+TEST(NdtCells, VoxeliseMatchesLongDoubleBruteForce) {
+    for (std::uint32_t seed : {1u, 2u, 3u}) {
+        for (bool outlier : {false, true}) {
+            const double s = seed == 2 ? 0.25 : 0.4;
+            const float inv = static_cast<float>(1.0 / s);
+            std::mt19937 rng(seed);
+            // Drawn in double, then rounded: near zero a float keeps all its bits, as the points
+            // of a frame near the sensor do (a float draw would be a multiple of ulp(3)).
+            std::uniform_real_distribution<double> u(-3.0, 3.0);
+            std::uniform_int_distribution<int> face(-7, 7);
+            std::vector<Eigen::Vector3f> pts(20000);
+            for (std::size_t i = 0; i < pts.size(); ++i) {
+                pts[i] = Eigen::Vector3d(u(rng), u(rng), 0.5 * u(rng)).cast<float>();
+                if (i % 5 == 0)  // on a face along x (and every third also along y)
+                    pts[i].x() = static_cast<float>(face(rng) * s);
+                if (i % 15 == 0) pts[i].y() = static_cast<float>(face(rng) * s);
+            }
+            pts[17] = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
+            pts[18].y() = std::numeric_limits<float>::infinity();
+            if (outlier) pts[19] = {5000.0f, -4000.0f, 300.0f};
+            const ndt::ScanCells cells = ndt::voxelise(cloud_of(pts), s, 6, 0.01);
+
+            std::map<std::tuple<int, int, int>, std::vector<std::size_t>> groups;
+            std::vector<VoxelKey> first_order;
+            for (std::size_t i = 0; i < pts.size(); ++i) {
+                if (!pts[i].allFinite()) {
+                    EXPECT_EQ(cells.point_voxel[i], -1);
+                    continue;
+                }
+                const VoxelKey k = voxel_key(pts[i], inv);
+                auto& g = groups[{k.x, k.y, k.z}];
+                if (g.empty()) first_order.push_back(k);
+                g.push_back(i);
+                ASSERT_GE(cells.point_voxel[i], 0);
+                EXPECT_TRUE(cells.cells.keys()[cells.point_voxel[i]] == k) << i;
+            }
+            ASSERT_EQ(cells.cells.size(), groups.size());
+            for (std::size_t v = 0; v < first_order.size(); ++v) {
+                const VoxelKey& k = cells.cells.keys()[v];
+                ASSERT_TRUE(k == first_order[v]) << "voxels are numbered by first point";
+                const auto& g = groups.at({k.x, k.y, k.z});
+                const NdtCell& c = cells.cells.cells()[v];
+                ASSERT_EQ(c.count, g.size());
+                Eigen::Matrix<long double, 3, 1> m = Eigen::Matrix<long double, 3, 1>::Zero();
+                for (std::size_t i : g) m += pts[i].cast<long double>();
+                m /= static_cast<long double>(g.size());
+                const Eigen::Vector3d mean = m.cast<double>();
+                EXPECT_LE((c.mean - mean).norm(), 1e-9 * std::max(mean.norm(), s)) << v;
+                if (g.size() < 6) continue;
+                Eigen::Matrix<long double, 3, 3> cv = Eigen::Matrix<long double, 3, 3>::Zero();
+                for (std::size_t i : g) {
+                    const Eigen::Matrix<long double, 3, 1> d = pts[i].cast<long double>() - m;
+                    cv += d * d.transpose();
+                }
+                const Eigen::Matrix3d cov =
+                    (cv / static_cast<long double>(g.size() - 1)).cast<double>();
+                EXPECT_LE((c.covariance - cov).norm(), 1e-9 * cov.norm()) << v;
+            }
+        }
     }
 }
 
@@ -511,3 +579,74 @@ INSTANTIATE_TEST_SUITE_P(Methods,
                                  if (ch == '-') ch = '_';
                              return n;
                          });
+
+// The three methods' outputs on the demo room (points in random order, so nearly every point
+// starts a new voxel): per-point flags bit for bit (FNV-1a hashes of the new-side, gone-side and
+// observed flags) and the scores' sums, recorded with the hash-probe voxelisation of commit
+// 9da693a, before ndt::voxelise grouped points first. The grouping keeps each voxel's numbering
+// and point order, so the flags must not move; the moments now subtract the anchor in double
+// (exact) where the old code rounded the difference to float (up to 7e-8 relative in a
+// covariance), which moves scores in their last float bits only, hence the tolerance on sums.
+// Re-record only for an intended change of a method's output.
+namespace {
+
+std::uint64_t fnv1a(const void* data, std::size_t bytes, std::uint64_t h = 1469598103934665603ull) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < bytes; ++i) h = (h ^ p[i]) * 1099511628211ull;
+    return h;
+}
+
+struct OutputDigest {
+    std::size_t scan_changed = 0, reference_changed = 0;
+    std::uint64_t flags = 0;
+    double scan_score_sum = 0, reference_score_sum = 0;  // over finite scores
+};
+
+OutputDigest digest(const ChangeResult& r) {
+    OutputDigest d;
+    for (auto f : r.scan_change) d.scan_changed += f;
+    for (auto f : r.reference_change) d.reference_changed += f;
+    std::uint64_t h = fnv1a(r.scan_change.data(), r.scan_change.size());
+    h = fnv1a(r.reference_change.data(), r.reference_change.size(), h);
+    d.flags = fnv1a(r.reference_observed.data(), r.reference_observed.size(), h);
+    for (float v : r.scan_score) d.scan_score_sum += std::isfinite(v) ? v : 0.0;
+    for (float v : r.reference_score) d.reference_score_sum += std::isfinite(v) ? v : 0.0;
+    return d;
+}
+
+}  // namespace
+
+TEST(NdtCells, MethodOutputsUnchangedByTheVoxelisation) {
+    struct Expect {
+        const char* method;
+        std::uint32_t seed;
+        OutputDigest d;
+    };
+    const Expect expected[] = {
+        {"ndt-class", 1, {945, 1032, 0x29dedde56e3760a3ull, 945, 1032}},
+        {"ndt-class", 2, {813, 956, 0xb843e548b1a410c1ull, 813, 956}},
+        {"ndt-sdp", 1, {602, 675, 0x44a3b10076080f26ull, 38551.980736471713, 7837.2233472317457}},
+        {"ndt-sdp", 2, {599, 683, 0x988cfb9631212db2ull, 38791.904173344374, 7879.9512843824923}},
+        {"ndt-l2", 1, {1145, 1391, 0x893b416b4f7800f8ull, 4076.0760831760708, 4367.8755866936408}},
+        {"ndt-l2", 2, {1090, 1454, 0x82404c0a6a31f8faull, 3993.3139537987299, 4357.7577443104237}},
+    };
+    for (const Expect& e : expected) {
+        sim::DemoSceneConfig sc;
+        sc.seed = e.seed;
+        const sim::DemoScene scene = sim::make_demo_scene(sc);
+        auto detector = make_detector(e.method, {});
+        ASSERT_TRUE(detector.ok()) << detector.error().message;
+        const auto r = detect_change(**detector, scene.reference, scene.scan,
+                                     Eigen::Isometry3d::Identity(), {});
+        ASSERT_TRUE(r.ok()) << r.error().message;
+        const OutputDigest d = digest(*r);
+        const std::string what = std::string(e.method) + " seed " + std::to_string(e.seed);
+        EXPECT_EQ(d.scan_changed, e.d.scan_changed) << what;
+        EXPECT_EQ(d.reference_changed, e.d.reference_changed) << what;
+        EXPECT_EQ(d.flags, e.d.flags) << what;
+        EXPECT_NEAR(d.scan_score_sum, e.d.scan_score_sum, 1e-6 * (1 + e.d.scan_score_sum)) << what;
+        EXPECT_NEAR(d.reference_score_sum, e.d.reference_score_sum,
+                    1e-6 * (1 + e.d.reference_score_sum))
+            << what;
+    }
+}

@@ -52,60 +52,6 @@ NdtMap build_map(const PointCloud& reference,
     return map;
 }
 
-ScanCells voxelise(const PointCloud& scan,
-                   double voxel_size_m,
-                   int min_points,
-                   double min_eigen_ratio) {
-    struct Sums {
-        Eigen::Vector3f anchor;  // the voxel's first point: sums are relative to it
-        Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
-        Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
-        std::uint32_t n = 0;
-    };
-    ScanCells out;
-    out.cells = VoxelMap<NdtCell>(voxel_size_m);
-    out.point_voxel.resize(scan.size());
-    VoxelMap<std::uint32_t> index(voxel_size_m);  // key -> slot in sums
-    std::vector<Sums> sums;
-    const float inv = index.inv_voxel_size();
-    VoxelKey last{INT32_MIN, INT32_MIN, INT32_MIN};
-    std::uint32_t last_slot = 0;
-    for (std::size_t i = 0; i < scan.size(); ++i) {
-        const Eigen::Vector3f& p = scan.points[i];
-        if (!p.allFinite()) {
-            out.point_voxel[i] = -1;
-            continue;
-        }
-        const VoxelKey key = voxel_key(p, inv);
-        if (!(key == last)) {  // consecutive points of a frame mostly share a voxel
-            last = key;
-            last_slot = index.insert(key);
-            if (last_slot == sums.size())
-                sums.push_back(Sums{p, Eigen::Vector3d::Zero(), Eigen::Matrix3d::Zero(), 0});
-        }
-        Sums& s = sums[last_slot];
-        const Eigen::Vector3d d = (p - s.anchor).cast<double>();
-        s.s1 += d;
-        s.s2.noalias() += d * d.transpose();
-        ++s.n;
-        out.point_voxel[i] = static_cast<std::int32_t>(last_slot);
-    }
-    out.cells.reserve(sums.size());
-    for (std::size_t c = 0; c < sums.size(); ++c) {
-        const Sums& s = sums[c];
-        const Eigen::Vector3d m = s.s1 / s.n;
-        NdtCell& cell = out.cells[index.keys()[c]];  // same insertion order: index c
-        if (s.n < static_cast<std::uint32_t>(std::max(min_points, 2))) {
-            cell.count = s.n;
-            cell.mean = s.anchor.cast<double>() + m;
-            continue;
-        }
-        const Eigen::Matrix3d cov = (s.s2 - s.n * m * m.transpose()) / (s.n - 1.0);
-        cell = ndt_cell_from_moments(s.n, s.anchor.cast<double>() + m, cov, min_eigen_ratio);
-    }
-    return out;
-}
-
 bool observed(const ScanCells& scan, const VoxelKey& base) {
     for (const VoxelKey& d : neighbourhood27())
         if (scan.cells.contains(base + d)) return true;

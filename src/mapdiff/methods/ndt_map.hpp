@@ -60,8 +60,10 @@ inline VoxelKey map_key(const NdtMap& map, const VoxelKey& base) {
 
 // A scan cut into voxels: every voxel with at least one point (count set; mean, covariance,
 // eigen decomposition and inverse only where count >= min_points), and each point's voxel index
-// (-1 for NaN points). One pass over the points with running sums relative to each voxel's first
-// point (in double), so it costs one hash probe per run of points in the same voxel.
+// (-1 for NaN points). Voxels are numbered in order of their first point. Points are grouped
+// first (a dense box of slots indexed by key, a hash only for boxes too large to clear), then
+// summed in double about each voxel's first point, so point order costs nothing
+// (ndt_voxelise.cpp).
 struct ScanCells {
     VoxelMap<NdtCell> cells{0.4};
     std::vector<std::int32_t> point_voxel;
