@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <numeric>
@@ -277,6 +278,59 @@ TEST(Noise, StereoDepthSigmaIsZSquaredOverFocalTimesBaseline) {
     ASSERT_GT(z.size(), cloud.size() * 9 / 10);
     const double sigma = 36.0 * cfg.disparity_sigma_px / (stereo_focal_px(cfg) * cfg.baseline_m);
     expect_normal(stats(z), 6.0, sigma);
+}
+
+// The matching window correlates the disparity noise: at every depth the per-pixel sigma is
+// still z^2 sigma_d / (f b), and the correlation of two pixels dx apart on a row (inside the
+// image) is the window's overlap, 1 - |dx| / W, zero from W on; with W = 1 neighbours are
+// independent. A wall fills the image, so every pixel sees the same depth.
+TEST(Noise, StereoMatchingWindowCorrelatesTheDepthNoiseByItsOverlap) {
+    for (int window : {1, 9})
+        for (double depth : {4.0, 8.0}) {
+            const RayCaster c = caster_of({body(
+                0, quad_mesh({-80, -80, static_cast<float>(depth)}, {160, 0, 0}, {0, 160, 0}))});
+            StereoCameraConfig cfg;
+            cfg.dropout_probability = 0;
+            cfg.edge_jump_m = 0;
+            cfg.match_window_px = window;
+            const Sensor s = make_stereo_camera(cfg);
+            const PointCloud cloud = simulate_scan(c, s, Eigen::Isometry3d::Identity(), 11, 2);
+            ASSERT_EQ(cloud.width, 320u);
+            const double sigma =
+                depth * depth * cfg.disparity_sigma_px / (stereo_focal_px(cfg) * cfg.baseline_m);
+            // Errors of the interior pixels (the border's windows are cut by the image).
+            const int w = static_cast<int>(cloud.width), h = static_cast<int>(cloud.height);
+            const int r = window / 2;
+            std::vector<double> e(cloud.size(), std::numeric_limits<double>::quiet_NaN());
+            std::vector<double> inner;
+            for (int y = r; y < h - r; ++y)
+                for (int x = r; x < w - r; ++x) {
+                    const auto& p = cloud.points[static_cast<std::size_t>(y * w + x)];
+                    ASSERT_TRUE(is_finite(p));
+                    e[static_cast<std::size_t>(y * w + x)] = p.z() - depth;
+                    inner.push_back(p.z() - depth);
+                }
+            const auto st = stats(inner);
+            // About n / W^2 independent values: the sigma estimate is good to 1/sqrt(2 n / W^2).
+            const double n_eff = static_cast<double>(inner.size()) / (window * window);
+            EXPECT_NEAR(st.std, sigma, 4.0 * sigma / std::sqrt(2.0 * n_eff))
+                << window << " " << depth;
+            EXPECT_NEAR(st.mean, 0.0, 4.0 * sigma / std::sqrt(n_eff)) << window << " " << depth;
+            for (int dx : {1, 2, 4, 6, 9, 12}) {
+                double sum = 0;
+                std::size_t pairs = 0;
+                for (int y = r; y < h - r; ++y)
+                    for (int x = r; x + dx < w - r; ++x) {
+                        sum += (e[static_cast<std::size_t>(y * w + x)] - st.mean) *
+                               (e[static_cast<std::size_t>(y * w + x + dx)] - st.mean);
+                        ++pairs;
+                    }
+                const double corr = sum / static_cast<double>(pairs) / (st.std * st.std);
+                const double expected = std::max(0.0, 1.0 - static_cast<double>(dx) / window);
+                EXPECT_NEAR(corr, expected, 4.0 / std::sqrt(n_eff))
+                    << "window " << window << " depth " << depth << " dx " << dx;
+            }
+        }
 }
 
 TEST(Noise, DropoutsFollowTheConfiguredProbability) {

@@ -25,6 +25,8 @@ struct RoadConfig : CommonConfig {
     int image_height = 240;
     double baseline_m = 0.12;
     double disparity_sigma_px = 0.1;
+    int match_window_px = 1;
+    double max_range_m = 20.0;  // the stereo's own limit (2 px of disparity) is nearer: 14.8 m
     int moved_car = 0;  // 1: the far parked car moves 4 m between the epochs (not in the paper)
 };
 
@@ -40,6 +42,10 @@ std::vector<SimParam<RoadConfig>> road_table() {
         {"image_height", &RoadConfig::image_height, "px: disparity image height"},
         {"baseline_m", &RoadConfig::baseline_m, "m: stereo baseline"},
         {"disparity_sigma_px", &RoadConfig::disparity_sigma_px, "px: disparity noise"},
+        {"match_window_px", &RoadConfig::match_window_px,
+         "px: stereo matching window the disparity noise is correlated over (1: independent)"},
+        {"max_range_m", &RoadConfig::max_range_m,
+         "m: stereo depth cap (a pipeline setting; the 2 px disparity floor also limits it)"},
         {"moved_car", &RoadConfig::moved_car,
          "0/1: the far parked car moves 4 m (a removed and an appeared side)"},
     };
@@ -85,8 +91,12 @@ Expected<Built> build_road(const ScenarioSettings& settings, std::uint64_t seed)
     if (!cfg) return cfg.error();
     const RoadConfig& c = *cfg;
     if (c.stations < 1 || c.tls_step_deg <= 0.01 || c.drive_m <= 0 || c.default_frames < 1 ||
-        c.image_width < 8 || c.image_height < 8 || c.baseline_m <= 0 || c.frames < 0)
-        return make_error("scenario road: a size, count, step or rate is out of range");
+        c.image_width < 8 || c.image_height < 8 || c.baseline_m <= 0 || c.frames < 0 ||
+        c.match_window_px < 1 || c.match_window_px % 2 == 0 || c.match_window_px > 63 ||
+        !(c.max_range_m > 0))
+        return make_error(
+            "scenario road: a size, count, step or rate is out of range (match_window_px: odd, "
+            "1 to 63)");
     Rng rng(stream_seed(seed, 0x20ad));
     Built b;
     ScenarioPlan& plan = b.plan;
@@ -142,6 +152,8 @@ Expected<Built> build_road(const ScenarioSettings& settings, std::uint64_t seed)
     stereo.height = c.image_height;
     stereo.baseline_m = c.baseline_m;
     stereo.disparity_sigma_px = c.disparity_sigma_px;
+    stereo.match_window_px = c.match_window_px;
+    stereo.max_range_m = c.max_range_m;
     plan.scan_sensor = make_stereo_camera(stereo);
     const int frames = c.frames > 0 ? c.frames : c.default_frames;
     const double speed = 0.5;  // m/s: 30 m in a minute

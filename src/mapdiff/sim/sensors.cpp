@@ -239,6 +239,7 @@ Sensor make_stereo_camera(const StereoCameraConfig& c) {
     n.edge_jump_m = c.edge_jump_m;
     n.edge_probability = c.edge_probability;
     n.edge_effect = EdgeEffect::Fattening;
+    n.noise_window_px = c.match_window_px;
     s.stereo_partner_m = Eigen::Vector3f(static_cast<float>(c.baseline_m), 0.0f, 0.0f);
     pinhole(s, c.width, c.height, f, f);
     return s;
@@ -306,6 +307,37 @@ std::int64_t edge_neighbour(
     return best;
 }
 
+// Unit-variance noise per pixel, correlated over a w x w window: independent standard normals
+// (one stream per pixel, apart from the ray's own) summed over the window and divided by the
+// square root of the terms summed, so it stays unit variance at the image border too.
+std::vector<double> window_noise(std::size_t width, std::size_t height, int w, std::uint64_t seed) {
+    const std::size_t count = width * height;
+    std::vector<double> white(count), rows(count), out(count);
+    for (std::size_t i = 0; i < count; ++i) white[i] = Rng(stream_seed(seed, i, 0x5e1f)).normal();
+    const auto r = static_cast<std::ptrdiff_t>(w / 2);
+    const auto W = static_cast<std::ptrdiff_t>(width), H = static_cast<std::ptrdiff_t>(height);
+    for (std::ptrdiff_t y = 0; y < H; ++y)
+        for (std::ptrdiff_t x = 0; x < W; ++x) {
+            double sum = 0;
+            for (std::ptrdiff_t k = std::max<std::ptrdiff_t>(0, x - r); k <= std::min(W - 1, x + r);
+                 ++k)
+                sum += white[static_cast<std::size_t>(y * W + k)];
+            rows[static_cast<std::size_t>(y * W + x)] = sum;
+        }
+    for (std::ptrdiff_t y = 0; y < H; ++y)
+        for (std::ptrdiff_t x = 0; x < W; ++x) {
+            double sum = 0;
+            for (std::ptrdiff_t k = std::max<std::ptrdiff_t>(0, y - r); k <= std::min(H - 1, y + r);
+                 ++k)
+                sum += rows[static_cast<std::size_t>(k * W + x)];
+            const auto nx = std::min(W - 1, x + r) - std::max<std::ptrdiff_t>(0, x - r) + 1;
+            const auto ny = std::min(H - 1, y + r) - std::max<std::ptrdiff_t>(0, y - r) + 1;
+            out[static_cast<std::size_t>(y * W + x)] =
+                sum / std::sqrt(static_cast<double>(nx * ny));
+        }
+    return out;
+}
+
 }  // namespace
 
 namespace {
@@ -322,6 +354,10 @@ PointCloud scan_from(const RayCaster& caster,
     std::vector<Eigen::Vector3f> points(count, Eigen::Vector3f::Constant(kNaN));
     std::vector<std::int32_t> ids(count, -1);
     std::vector<std::uint8_t> ground(count, 0);
+    const bool windowed = sensor.organized && n.noise_window_px > 1;
+    const std::vector<double> unit_noise =
+        windowed ? window_noise(sensor.width, sensor.height, n.noise_window_px, seed)
+                 : std::vector<double>{};
     parallel_for_chunks(count, threads, [&](std::size_t begin, std::size_t end) {
         for (std::size_t i = begin; i < end; ++i) {
             if (std::isnan(truth[i].range_m)) continue;
@@ -355,7 +391,8 @@ PointCloud scan_from(const RayCaster& caster,
             // its ray by dz / cos(angle to the axis).
             const double axis = n.noise_on_depth ? static_cast<double>(d.z()) : 1.0;
             const double depth = range * axis;
-            range += rng.normal(range_sigma_m(n, depth)) / axis;
+            const double sigma = range_sigma_m(n, depth);
+            range += (windowed ? sigma * unit_noise[i] : rng.normal(sigma)) / axis;
             if (range < n.min_range_m || range > n.max_range_m) continue;
             points[i] = static_cast<float>(range) * d;
             ids[i] = id;

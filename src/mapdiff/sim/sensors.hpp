@@ -44,6 +44,13 @@ struct RangeNoiseConfig {
     // surface, however grazing: the rings of a spinning LiDAR on a road) is not. false: any range
     // difference beyond edge_jump_m is (the older model, kept for hall, road and office).
     bool edge_needs_step = false;
+    // Organized sensors: 1 draws the noise independently per pixel. W > 1 (odd) makes it the
+    // per-pixel draws averaged over the W x W window around each pixel, rescaled to the same
+    // sigma: a block-matching stereo camera estimates each disparity from a window of pixels, so
+    // neighbouring errors share most of their window and a surface comes out smooth and offset,
+    // not as a cloud W^2 times as rough. Correlation at pixel offset (dx, dy), inside the image:
+    // (1 - |dx| / W) (1 - |dy| / W), zero from W on.
+    int noise_window_px = 1;
 };
 
 double range_sigma_m(const RangeNoiseConfig& noise, double range_or_depth_m);
@@ -135,7 +142,9 @@ Sensor make_depth_camera(const DepthCameraConfig& config);
 
 // Stereo pair: depth from disparity d = f b / z, so a disparity error sigma_d gives a depth
 // error sigma_z = z^2 sigma_d / (f b); points hidden from the right camera get no depth; edges
-// fatten. The maximum range is where the disparity falls to min_disparity_px.
+// fatten. The maximum range is where the disparity falls to min_disparity_px. The disparity
+// error is correlated over the matching window (RangeNoiseConfig::noise_window_px), as the
+// fattened edges already are.
 struct StereoCameraConfig {
     int width = 320;
     int height = 240;
@@ -148,6 +157,10 @@ struct StereoCameraConfig {
     double max_incidence_deg = 80.0;
     double edge_jump_m = 0.1;
     double edge_probability = 0.5;
+    // The block matcher's window the disparity noise is correlated over (1: independent per
+    // pixel, the default). 9 px at 320 x 240 would be OpenCV StereoBM's default 21 px block at
+    // 640 x 480, halved with the image; on the road it changes Table V little (docs).
+    int match_window_px = 1;
 };
 double stereo_focal_px(const StereoCameraConfig& config);
 Sensor make_stereo_camera(const StereoCameraConfig& config);
