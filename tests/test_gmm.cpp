@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <numbers>
 
 #include "mapdiff/core/transform.hpp"
@@ -24,6 +25,7 @@
 #include "mapdiff/methods/gmm_sdp.hpp"
 #include "mapdiff/methods/gmm_split.hpp"
 #include "mapdiff/methods/gmm_split_em.hpp"
+#include "mapdiff/methods/gmm_tiles.hpp"
 #include "mapdiff/methods/ndt_sdp.hpp"
 #include "mapdiff/methods/registry.hpp"
 #include "mapdiff/sim/random.hpp"
@@ -185,55 +187,113 @@ TEST(GmmEm, EStepIsFiniteForPointsFarFromEveryComponent) {
     EXPECT_NEAR(s.log_likelihood, expected, 1e-9 * std::abs(expected));
     // Detection: p_diff 1 far away, 0 at a mean, finite everywhere.
     const std::vector<Eigen::Vector3f> q{{1e4f, 0, 0}, {0, 0, 0}};
-    const auto p = difference_probability(m, q, 0.9, false, 1);
+    ScoreSettings paper;
+    paper.chi_square = false;
+    paper.threads = 1;
+    const auto p = difference_probability(*make_score_index(m, 20.0), q, paper);
     EXPECT_EQ(p[0], 1.0f);
     EXPECT_NEAR(p[1], 0.0f, 1e-6);
 }
 
-// Detection against the rule written out in double with Eigen's inverse and determinant: the
-// most probable component and every one with posterior > 0.1 explain x, d2 the nearest of them.
-TEST(GmmDetect, MatchesADirectEvaluationOfTheExplainingRule) {
-    Mixture m = three();
-    // Two overlapping components, so that several posteriors exceed 0.1 somewhere.
-    m.push_back({0.2, {0.5, 0.2, 0}, rotated({0.8, 0.3, 0.2}, 1.2, {0, 0, 1})});
-    for (Component& c : m) c.weight /= 1.2;
-    sim::Rng rng(17);
-    std::vector<Eigen::Vector3f> q;
-    for (int i = 0; i < 3000; ++i)
-        q.emplace_back(static_cast<float>(rng.uniform(-3, 13)),
-                       static_cast<float>(rng.uniform(-3, 12)),
-                       static_cast<float>(rng.uniform(-6, 4)));
-    for (bool chi : {false, true}) {
-        const std::vector<float> p = difference_probability(m, q, 0.9, chi, 2);
-        int shared = 0;
-        for (std::size_t t = 0; t < q.size(); ++t) {
-            const Eigen::Vector3d x = q[t].cast<double>();
-            std::vector<double> l, d2;
-            for (const Component& c : m) {
-                const Eigen::Vector3d e = x - c.mean;
-                d2.push_back(e.dot(c.covariance.inverse() * e));
-                l.push_back(
-                    std::log(c.weight) -
-                    0.5 * std::log(std::pow(2 * std::numbers::pi, 3) * c.covariance.determinant()) -
-                    0.5 * d2.back());
-            }
-            const double best = *std::max_element(l.begin(), l.end());
-            double total = 0;
-            for (double v : l) total += std::exp(v - best);
-            double nearest = std::numeric_limits<double>::infinity();
-            int explaining = 0;
-            for (std::size_t i = 0; i < m.size(); ++i)
-                if (l[i] == best || std::exp(l[i] - best) / total > 0.1) {
-                    nearest = std::min(nearest, d2[i]);
-                    ++explaining;
-                }
-            shared += explaining > 1;
-            const double expected =
-                chi ? ndt_sdp::chi_square3_cdf(nearest) : 1 - std::exp(-0.5 * nearest);
-            EXPECT_NEAR(p[t], expected, 1e-4) << t;
-        }
-        EXPECT_GT(shared, 20);  // the overlap case is exercised
+// Many small components in random orientations (flat, linear and round), spread over a room:
+// the case the spatial index of detection is for.
+Mixture scattered(std::size_t k, std::uint64_t seed) {
+    sim::Rng rng(seed);
+    Mixture m;
+    for (std::size_t i = 0; i < k; ++i) {
+        const Eigen::Vector3d axis =
+            Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+        const Eigen::Vector3d sd(rng.uniform(0.005, 0.3), rng.uniform(0.005, 0.3),
+                                 rng.uniform(0.005, 0.05));
+        m.push_back({rng.uniform(0.1, 1.0),
+                     {rng.uniform(0, 6), rng.uniform(0, 4), rng.uniform(0, 3)},
+                     rotated(sd, rng.uniform(0, 3.14), axis)});
     }
+    double total = 0;
+    for (const Component& c : m) total += c.weight;
+    for (Component& c : m) c.weight /= total;
+    return m;
+}
+
+// Detection against the rule written out in double with Eigen's inverse and determinant, over
+// all components (no index): among the components with d2 <= reach, the most probable and every
+// one with posterior > 0.1 explain x, d2 the nearest of them; none within reach gives 1.
+TEST(GmmDetect, MatchesADirectEvaluationOfTheExplainingRule) {
+    Mixture overlapping = three();
+    // Two overlapping components, so that several posteriors exceed 0.1 somewhere.
+    overlapping.push_back({0.2, {0.5, 0.2, 0}, rotated({0.8, 0.3, 0.2}, 1.2, {0, 0, 1})});
+    for (Component& c : overlapping) c.weight /= 1.2;
+    struct Case {
+        Mixture m;
+        Eigen::Vector3d lo, hi;  // where the queries are drawn
+    };
+    const std::vector<Case> cases{{overlapping, {-3, -3, -6}, {13, 12, 4}},
+                                  {scattered(300, 5), {-0.5, -0.5, -0.5}, {6.5, 4.5, 3.5}}};
+    sim::Rng rng(17);
+    int shared = 0, unreached = 0;
+    for (const Case& c : cases) {
+        std::vector<Eigen::Vector3f> q;
+        for (int i = 0; i < 4000; ++i)
+            q.emplace_back(static_cast<float>(rng.uniform(c.lo.x(), c.hi.x())),
+                           static_cast<float>(rng.uniform(c.lo.y(), c.hi.y())),
+                           static_cast<float>(rng.uniform(c.lo.z(), c.hi.z())));
+        q.push_back(Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN()));
+        q.push_back({1e4f, -1e4f, 5e3f});  // far from everything
+        for (double reach : {9.0, reach_for(threshold_d2(0.999, true))})
+            for (bool chi : {false, true}) {
+                ScoreSettings s;
+                s.chi_square = chi;
+                s.threads = 2;
+                const std::vector<float> p =
+                    difference_probability(*make_score_index(c.m, reach), q, s);
+                ASSERT_EQ(p.size(), q.size());
+                EXPECT_TRUE(std::isnan(p[q.size() - 2]));
+                EXPECT_EQ(p.back(), 1.0f);
+                for (std::size_t t = 0; t + 2 < q.size(); ++t) {
+                    const Eigen::Vector3d x = q[t].cast<double>();
+                    std::vector<double> l, d2;
+                    for (const Component& g : c.m) {
+                        const Eigen::Vector3d e = x - g.mean;
+                        const double d = e.dot(g.covariance.inverse() * e);
+                        if (d > reach) continue;
+                        d2.push_back(d);
+                        l.push_back(std::log(g.weight) -
+                                    0.5 * std::log(std::pow(2 * std::numbers::pi, 3) *
+                                                   g.covariance.determinant()) -
+                                    0.5 * d);
+                    }
+                    if (l.empty()) {
+                        ++unreached;
+                        EXPECT_EQ(p[t], 1.0f) << t;
+                        continue;
+                    }
+                    const double best = *std::max_element(l.begin(), l.end());
+                    double total = 0;
+                    for (double v : l) total += std::exp(v - best);
+                    double nearest = std::numeric_limits<double>::infinity();
+                    int explaining = 0;
+                    for (std::size_t i = 0; i < l.size(); ++i)
+                        if (l[i] == best || std::exp(l[i] - best) / total > 0.1) {
+                            nearest = std::min(nearest, d2[i]);
+                            ++explaining;
+                        }
+                    shared += explaining > 1;
+                    const double expected =
+                        chi ? ndt_sdp::chi_square3_cdf(nearest) : 1 - std::exp(-0.5 * nearest);
+                    EXPECT_NEAR(p[t], expected, 1e-4) << t;
+                }
+            }
+    }
+    EXPECT_GT(shared, 100);     // the overlap case is exercised
+    EXPECT_GT(unreached, 100);  // and the one nothing reaches
+}
+
+TEST(GmmDetect, ThresholdD2InvertsTheProbability) {
+    for (double t : {0.5, 0.9, 0.99, 0.999, 0.9999}) {
+        EXPECT_NEAR(ndt_sdp::chi_square3_cdf(threshold_d2(t, true)), t, 1e-12);
+        EXPECT_NEAR(1 - std::exp(-0.5 * threshold_d2(t, false)), t, 1e-12);
+    }
+    EXPECT_NEAR(threshold_d2(0.9, false), 2 * std::log(10.0), 1e-12);  // the paper's 4.61
 }
 
 TEST(GmmCost, MatchesEquation6AndPicksTheTrueNumberOfComponents) {
@@ -341,6 +401,66 @@ TEST(GmmSplitEm, IsDeterministicAndIndependentOfTheThreadCount) {
     }
 }
 
+// Tiles against the plain split-EM run on each tile's points by hand: same components, weights
+// scaled by the tile's share; tile 0 is one mixture; the thread count changes nothing.
+TEST(GmmTiles, EachTileIsItsOwnSplitEmAndTheResultIsThreadIndependent) {
+    // Two blobs 3 m apart in x, a third above the first (same column), a sparse 5-point tile.
+    Mixture truth = three();
+    Drawn d = draw(truth, 6000, 21);
+    std::vector<Eigen::Vector3f> f = as_float(d.points);
+    for (int i = 0; i < 5; ++i) f.push_back({20.5f + 0.01f * i, 0.5f, 0.2f * i});
+    SplitEmSettings s;
+    RunContext one, two;
+    one.threads = 1;
+    two.threads = 2;
+    auto whole = split_em_tiled(f, s, 0.0, one);
+    auto plain = split_em(f, s, one);
+    ASSERT_TRUE(whole.ok() && plain.ok());
+    EXPECT_EQ(whole->tiles, 1u);
+    ASSERT_EQ(whole->fit.mixture.size(), plain->mixture.size());
+    EXPECT_EQ(whole->fit.cost, plain->cost);
+
+    const double tile = 4.0;
+    auto a = split_em_tiled(f, s, tile, one), b = split_em_tiled(f, s, tile, two);
+    ASSERT_TRUE(a.ok() && b.ok());
+    ASSERT_EQ(a->fit.mixture.size(), b->fit.mixture.size());
+    for (std::size_t i = 0; i < a->fit.mixture.size(); ++i) {
+        EXPECT_EQ(a->fit.mixture[i].mean, b->fit.mixture[i].mean);
+        EXPECT_EQ(a->fit.mixture[i].weight, b->fit.mixture[i].weight);
+    }
+    // By hand: columns of 4 m in x and y, in key order (x, then y).
+    std::map<std::pair<int, int>, std::vector<Eigen::Vector3f>> columns;
+    for (const auto& p : f)
+        columns[{static_cast<int>(std::floor(p.x() / tile)),
+                 static_cast<int>(std::floor(p.y() / tile))}]
+            .push_back(p);
+    EXPECT_EQ(a->tiles, columns.size());
+    Mixture expected;
+    for (const auto& [key, points] : columns) {
+        Mixture part;
+        if (points.size() >= 24) {
+            auto r = split_em(points, s, one);
+            ASSERT_TRUE(r.ok());
+            part = r->mixture;
+        } else {
+            part = {sample_component(points, s.em.min_variance_m2)};
+        }
+        for (Component c : part) {
+            c.weight *= static_cast<double>(points.size()) / static_cast<double>(f.size());
+            expected.push_back(c);
+        }
+    }
+    ASSERT_EQ(a->fit.mixture.size(), expected.size());
+    double total = 0;
+    for (std::size_t i = 0; i < expected.size(); ++i) {
+        EXPECT_EQ(a->fit.mixture[i].mean, expected[i].mean);
+        EXPECT_EQ(a->fit.mixture[i].covariance, expected[i].covariance);
+        EXPECT_DOUBLE_EQ(a->fit.mixture[i].weight, expected[i].weight);
+        total += a->fit.mixture[i].weight;
+    }
+    EXPECT_NEAR(total, 1.0, 1e-12);
+}
+
 TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
     gmm_sdp::Model m;
     m.mixture = three();
@@ -349,6 +469,8 @@ TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
     m.mixture[0].mean.x() = 0.1 + 1e-17;  // digits that need all 17 places
     m.origin = Eigen::Vector3d(512345.678, 4.25e6, -3.5);
     m.built_with.voxel_size_m = 0.03;
+    m.built_with.tile_size_m = 1.5;
+    m.tiles = 7;
     m.reference_size = 81234;
     m.em_points = 40000;
     m.cost = -12345.678901234567;
@@ -362,6 +484,8 @@ TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
     EXPECT_EQ(back->mixture[0].mean, m.mixture[0].mean);
     EXPECT_EQ(back->mixture[2].covariance, m.mixture[2].covariance);
     EXPECT_EQ(back->built_with.voxel_size_m, 0.03);
+    EXPECT_EQ(back->built_with.tile_size_m, 1.5);
+    EXPECT_EQ(back->tiles, 7u);
     EXPECT_TRUE(back->reference_points.empty());
 
     const auto rejects = [](std::string t, const std::string& what) {
@@ -374,9 +498,9 @@ TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
     rejects(text.substr(0, text.size() / 2), "truncated");
     rejects(text.substr(0, text.size() - 4), "no end");
     rejects(text + "junk\n", "trailing text");
-    std::string v2 = text;
-    v2.replace(v2.find(" 1\n"), 3, " 2\n");
-    rejects(v2, "version");
+    std::string v1 = text;
+    v1.replace(0, v1.find('\n'), "mapdiff-gmm-model 1");
+    rejects(v1, "version");
     std::string nan = text;
     nan.replace(nan.find("cost ") + 5, 1, "nan");
     rejects(nan, "nan");
@@ -395,7 +519,10 @@ TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
     ASSERT_TRUE(gmm_sdp::Method::save_model(path, m).ok());
     gmm_sdp::Config same;
     same.voxel_size_m = 0.03;
-    EXPECT_TRUE(gmm_sdp::Method::load_model(path, same).ok());
+    same.tile_size_m = 1.5;
+    auto loaded = gmm_sdp::Method::load_model(path, same);
+    ASSERT_TRUE(loaded.ok()) << loaded.error().message;
+    EXPECT_TRUE(loaded->index);  // indexed for scoring on load
     auto other = gmm_sdp::Method::load_model(path, gmm_sdp::Config{});
     ASSERT_FALSE(other.ok());
     EXPECT_NE(other.error().message.find("voxel_size_m=0.03"), std::string::npos)

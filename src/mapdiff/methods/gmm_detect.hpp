@@ -17,8 +17,16 @@
 // component's own points, were it exact, nearer than x.
 // The most probable component always explains x, even where many overlap and no posterior
 // reaches 1 - explain_probability.
+//
+// Reach: only components with d2(x) <= reach_d2 take part (posteriors are normalised over
+// them); a point that none reaches gets p_diff = 1. A component farther than that could only
+// make x changed (its d2 is above any threshold under the reach), and its share of the posterior
+// is below exp(-reach_d2 / 2) times its density's scale. With the reach, a spatial index over the
+// components' ellipsoids gives each point a short list of candidates instead of all of them,
+// which is what makes detection cost independent of the number of components.
 
 #include <Eigen/Core>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -26,11 +34,32 @@
 
 namespace mapdiff::gmm {
 
-// p_diff for every query point, NaN for non-finite ones. Evaluates every component per point.
-std::vector<float> difference_probability(const Mixture& mixture,
+struct ScoreSettings {
+    double explain_probability = 0.9;
+    bool chi_square = true;
+    int threads = 0;
+};
+
+// The d2 at which p_diff equals `threshold` (chi-square: F_chi2_3^-1, else -2 ln(1 - threshold)).
+double threshold_d2(double threshold, bool chi_square);
+
+// The reach for a threshold: its d2 plus max(its d2, 16), so that a component left out weighs
+// below exp(-8) of one at the threshold.
+double reach_for(double threshold_d2);
+
+// p_diff(d2) as above.
+double difference_probability_of(double d2, bool chi_square);
+
+// The mixture prepared for scoring: its components listed per cell of a grid by where their
+// ellipsoid d2 <= reach_d2 may lie. Built once per mixture and reach (a model keeps one).
+class ScoreIndex;
+std::shared_ptr<const ScoreIndex> make_score_index(const Mixture& mixture, double reach_d2);
+double reach_of(const ScoreIndex& index);
+
+// p_diff for every query point, NaN for non-finite ones (every point NaN for an empty or
+// degenerate mixture).
+std::vector<float> difference_probability(const ScoreIndex& index,
                                           std::span<const Eigen::Vector3f> queries,
-                                          double explain_probability,
-                                          bool chi_square,
-                                          int threads);
+                                          const ScoreSettings& settings);
 
 }  // namespace mapdiff::gmm

@@ -90,6 +90,7 @@ std::string serialize(const gmm_sdp::Model& m) {
     out.append(" ").append(std::to_string(kModelVersion)).append("\n");
     const gmm_sdp::Config& c = m.built_with;
     line(out, "voxel_size_m", {c.voxel_size_m});
+    line(out, "tile_size_m", {c.tile_size_m});
     line(out, "max_points", {static_cast<double>(c.max_points)});
     line(out, "min_sigma_m", {c.min_sigma_m});
     line(out, "max_components", {static_cast<double>(c.max_components)});
@@ -99,6 +100,7 @@ std::string serialize(const gmm_sdp::Model& m) {
     line(out, "origin", {m.origin.x(), m.origin.y(), m.origin.z()});
     line(out, "reference_points", {static_cast<double>(m.reference_size)});
     line(out, "em_points", {static_cast<double>(m.em_points)});
+    line(out, "tiles", {static_cast<double>(m.tiles)});
     line(out, "cost", {m.cost});
     line(out, "log_likelihood", {m.log_likelihood});
     line(out, "em_iterations", {static_cast<double>(m.em_iterations)});
@@ -128,9 +130,10 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
     gmm_sdp::Model m;
     gmm_sdp::Config& c = m.built_with;
     double max_points = 0, max_components = 0, attempts = 0, iterations = 0, k = 0;
-    double ref = 0, em_points = 0, em_iterations = 0;
+    double ref = 0, em_points = 0, em_iterations = 0, tiles = 0;
     const double big = 9.0e15;  // integers exact in double
     if (!in.numbers("voxel_size_m", 1, &c.voxel_size_m) ||
+        !in.numbers("tile_size_m", 1, &c.tile_size_m) ||
         !in.integer("max_points", 0, 2e9, max_points) ||
         !in.numbers("min_sigma_m", 1, &c.min_sigma_m) ||
         !in.integer("max_components", 1, 4096, max_components) ||
@@ -138,10 +141,10 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
         !in.integer("max_em_iterations", 1, 2e9, iterations) ||
         !in.numbers("em_tolerance", 1, &c.em_tolerance) ||
         !in.numbers("origin", 3, m.origin.data()) || !in.integer("reference_points", 0, big, ref) ||
-        !in.integer("em_points", 0, big, em_points) || !in.numbers("cost", 1, &m.cost) ||
-        !in.numbers("log_likelihood", 1, &m.log_likelihood) ||
+        !in.integer("em_points", 0, big, em_points) || !in.integer("tiles", 0, big, tiles) ||
+        !in.numbers("cost", 1, &m.cost) || !in.numbers("log_likelihood", 1, &m.log_likelihood) ||
         !in.integer("em_iterations", 0, 2e9, em_iterations) ||
-        !in.integer("components", 1, 4096, k))
+        !in.integer("components", 1, kMaxComponents, k))
         return bad(in.problem);
     c.max_points = static_cast<int>(max_points);
     c.max_components = static_cast<int>(max_components);
@@ -150,6 +153,7 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
     m.reference_size = static_cast<std::size_t>(ref);
     m.em_points = static_cast<std::size_t>(em_points);
     m.em_iterations = static_cast<int>(em_iterations);
+    m.tiles = static_cast<std::size_t>(tiles);
     double total = 0;
     for (int i = 0; i < static_cast<int>(k); ++i) {
         double v[10];
@@ -170,7 +174,8 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
     if (!in.next(w) || w.size() != 1 || w[0] != "end") return bad("missing 'end'");
     while (in.next(w))
         if (!w.empty()) return bad(cat({"line ", std::to_string(in.number), ": text after 'end'"}));
-    if (!(c.voxel_size_m >= 0) || !(c.min_sigma_m > 0) || !(c.em_tolerance > 0))
+    if (!(c.voxel_size_m >= 0) || !(c.tile_size_m >= 0) || !(c.min_sigma_m > 0) ||
+        !(c.em_tolerance > 0))
         return bad("invalid build settings");
     return m;
 }

@@ -3,14 +3,12 @@
 // writes it and `detect --model` reads it back instead of the reference. Text, one item a line,
 // every double with 17 significant digits (a round trip is exact):
 //
-//     mapdiff-gmm-model 1
-//     voxel_size_m V / max_points N / min_sigma_m S / max_components K / split_attempts A /
-//     max_em_iterations I / em_tolerance T          (the build settings, one a line)
-//     origin X Y Z
-//     reference_points N / em_points N / cost C / log_likelihood L / em_iterations I
-//     components K
-//     W MX MY MZ CXX CXY CXZ CYY CYZ CZZ            (K lines: weight, mean, covariance)
-//     end
+//     mapdiff-gmm-model 2
+//     voxel_size_m V / tile_size_m T / max_points N / min_sigma_m S / max_components K /
+//     split_attempts A / max_em_iterations I / em_tolerance T          (the build settings, one a
+//     line) origin X Y Z reference_points N / em_points N / tiles N / cost C / log_likelihood L /
+//     em_iterations I components K W MX MY MZ CXX CXY CXZ CYY CYZ CZZ            (K lines: weight,
+//     mean, covariance) end
 //
 // Loading checks every line (keys in this order, numbers finite, weights positive and summing to
 // 1, covariances positive definite) and reports the first problem as "FILE: line N: ...". The
@@ -25,7 +23,8 @@
 
 namespace mapdiff::gmm {
 
-inline constexpr int kModelVersion = 1;
+inline constexpr int kModelVersion = 2;            // 2: tile_size_m and tiles
+inline constexpr double kMaxComponents = 1 << 26;  // per model, summed over its tiles
 
 std::string serialize(const gmm_sdp::Model& model);
 Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& name);

@@ -8,6 +8,7 @@
 #include "mapdiff/methods/gmm_detect.hpp"
 #include "mapdiff/methods/gmm_model_file.hpp"
 #include "mapdiff/methods/gmm_split_em.hpp"
+#include "mapdiff/methods/gmm_tiles.hpp"
 
 namespace mapdiff::gmm_sdp {
 
@@ -15,11 +16,15 @@ const std::vector<Param<Config>>& params() {
     static const std::vector<Param<Config>> table{
         {"voxel_size_m", &Config::voxel_size_m, "m",
          "voxel grid the reference (and, for the reference side, the scan) is simplified to"},
+        {"tile_size_m", &Config::tile_size_m, "m",
+         "split-EM (and its MDL choice of components) runs per cube of this size; 0: one "
+         "mixture for everything, as in the paper"},
         {"max_points", &Config::max_points, "points",
          "split-EM uses at most this many of the voxel centroids (an even stride)"},
         {"min_sigma_m", &Config::min_sigma_m, "m",
          "its square is added to every covariance's diagonal (keeps flat components invertible)"},
-        {"max_components", &Config::max_components, "", "split-EM stops at this many Gaussians"},
+        {"max_components", &Config::max_components, "",
+         "split-EM stops at this many Gaussians (per tile)"},
         {"split_attempts", &Config::split_attempts, "",
          "components (worst entropy gap first) tried before split-EM stops; 1 as in the paper"},
         {"max_em_iterations", &Config::max_em_iterations, "", "EM iterations per split at most"},
@@ -41,6 +46,9 @@ const std::vector<Param<Config>>& params() {
 
 std::string validate(const Config& c) {
     if (!(c.voxel_size_m >= 0)) return "voxel_size_m must be >= 0 (0: no voxel grid)";
+    if (!(c.tile_size_m >= 0)) return "tile_size_m must be >= 0 (0: one mixture)";
+    if (c.tile_size_m > 0 && c.tile_size_m < c.voxel_size_m)
+        return "tile_size_m must be at least voxel_size_m";
     if (c.max_points < 100) return "max_points must be >= 100";
     if (!(c.min_sigma_m > 0)) return "min_sigma_m must be > 0";
     if (c.max_components < 1 || c.max_components > 4096)
@@ -65,6 +73,7 @@ std::string build_settings_differ(const Config& a, const Config& b) {
         d.append(" (now ").append(detail::format_double(y)).append(")");
     };
     differs("voxel_size_m", a.voxel_size_m, b.voxel_size_m);
+    differs("tile_size_m", a.tile_size_m, b.tile_size_m);
     differs("max_points", a.max_points, b.max_points);
     differs("min_sigma_m", a.min_sigma_m, b.min_sigma_m);
     differs("max_components", a.max_components, b.max_components);
@@ -111,14 +120,34 @@ VoxelMap<std::uint8_t> observed_cells(const PointCloud& scan, double r, int thre
     return dilated;
 }
 
+double reach_d2(const Config& c) {
+    return gmm::reach_for(gmm::threshold_d2(c.threshold, c.probability == "chi2"));
+}
+
+// The model's own index when it was made for this config's reach, else a new one.
+std::shared_ptr<const gmm::ScoreIndex> index_for(const Model& m, const Config& c) {
+    if (m.index && gmm::reach_of(*m.index) == reach_d2(c)) return m.index;
+    return gmm::make_score_index(m.mixture, reach_d2(c));
+}
+
+gmm::ScoreSettings score_settings(const Config& c, int threads) {
+    gmm::ScoreSettings s;
+    s.explain_probability = c.explain_probability;
+    s.chi_square = c.probability == "chi2";
+    s.threads = threads;
+    return s;
+}
+
 }  // namespace
 
 Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx) {
     const std::vector<Eigen::Vector3f> points = preprocess(reference, config);
-    auto fit = gmm::split_em(points, split_settings(config), ctx);
-    if (!fit) return fit.error();
+    auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
+    if (!tiled) return tiled.error();
+    gmm::SplitEmResult* fit = &tiled->fit;
     Model m;
     m.mixture = std::move(fit->mixture);
+    m.tiles = tiled->tiles;
     m.origin = reference.origin;
     m.built_with = config;
     m.reference_size = reference.size();
@@ -127,6 +156,7 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     m.log_likelihood = fit->log_likelihood;
     m.em_iterations = fit->em_iterations;
     m.reference_points = reference.points;
+    m.index = gmm::make_score_index(m.mixture, reach_d2(config));
     return m;
 }
 
@@ -137,9 +167,8 @@ Expected<ChangeResult> detect(const Model& model,
     ChangeResult result;
     const auto threshold = static_cast<float>(config.threshold);
     Stopwatch appear_clock;
-    result.scan_score =
-        gmm::difference_probability(model.mixture, scan.points, config.explain_probability,
-                                    config.probability == "chi2", ctx.threads);
+    result.scan_score = gmm::difference_probability(*index_for(model, config), scan.points,
+                                                    score_settings(config, ctx.threads));
     result.scan_change.resize(scan.size());
     for (std::size_t i = 0; i < scan.size(); ++i)
         result.scan_change[i] = result.scan_score[i] > threshold;  // false for NaN
@@ -150,13 +179,15 @@ Expected<ChangeResult> detect(const Model& model,
     // Roles swapped: the scan's mixture explains the reference points.
     Stopwatch scan_model_clock;
     Config scan_config = model.built_with;
-    auto scan_fit = gmm::split_em(preprocess(scan, scan_config), split_settings(scan_config), ctx);
+    const std::vector<Eigen::Vector3f> scan_points = preprocess(scan, scan_config);
+    auto scan_fit =
+        gmm::split_em_tiled(scan_points, split_settings(scan_config), scan_config.tile_size_m, ctx);
     if (!scan_fit) return scan_fit.error();
     result.timings.push_back({"scan_model", scan_model_clock.ms()});
     Stopwatch removed_clock;
-    const std::vector<float> p = gmm::difference_probability(
-        scan_fit->mixture, model.reference_points, config.explain_probability,
-        config.probability == "chi2", ctx.threads);
+    const std::vector<float> p =
+        gmm::difference_probability(*gmm::make_score_index(scan_fit->fit.mixture, reach_d2(config)),
+                                    model.reference_points, score_settings(config, ctx.threads));
     const VoxelMap<std::uint8_t> seen = observed_cells(scan, config.observed_radius_m, ctx.threads);
     const std::size_t n = model.reference_points.size();
     result.reference_change.assign(n, 0);
@@ -184,6 +215,7 @@ Expected<void> Method::save_model(const std::filesystem::path& path, const Model
 Expected<Model> Method::load_model(const std::filesystem::path& path, const Config& c) {
     auto m = gmm::load_model(path);
     if (!m) return m;
+    m->index = gmm::make_score_index(m->mixture, reach_d2(c));
     if (std::string d = build_settings_differ(m->built_with, c); !d.empty()) {
         std::string message = path.string();
         message.append(": model built with ")

@@ -18,12 +18,14 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "mapdiff/core/change_result.hpp"
 #include "mapdiff/core/context.hpp"
 #include "mapdiff/core/point_cloud.hpp"
+#include "mapdiff/methods/gmm_detect.hpp"
 #include "mapdiff/methods/gmm_mixture.hpp"
 #include "mapdiff/methods/params.hpp"
 
@@ -32,10 +34,11 @@ namespace mapdiff::gmm_sdp {
 struct Config {
     // Build: these shape the mixture, and a model file must have been built with the same.
     double voxel_size_m = 0.02;  // pre-processing voxel grid (the paper's value)
+    double tile_size_m = 2.0;    // split-EM per square column (gmm_tiles.hpp); 0: one mixture
     int max_points = 100000;     // EM points at most, after the voxel grid
     double min_sigma_m = 0.01;   // standard deviation floor added to every covariance
-    int max_components = 64;
-    int split_attempts = 1;  // components tried per round before split-EM stops (paper: 1)
+    int max_components = 64;     // per tile
+    int split_attempts = 1;      // components tried per round before split-EM stops (paper: 1)
     int max_em_iterations = 100;
     double em_tolerance = 1e-3;  // nats per point: EM stops when it gains less
     // Detect.
@@ -52,10 +55,14 @@ struct Model {
     Config built_with;               // its build settings (the detect ones are not used)
     std::size_t reference_size = 0;  // points in the reference
     std::size_t em_points = 0;       // after the voxel grid and max_points
+    std::size_t tiles = 0;           // cubes split-EM ran on (1: one mixture)
     double cost = 0, log_likelihood = 0;
     int em_iterations = 0;
     // The reference's points, for the reference side; empty in a model loaded from a file.
     std::vector<Eigen::Vector3f> reference_points;
+    // The mixture indexed for scoring at the reach of the threshold it was built or loaded
+    // with; detect builds another for a different threshold.
+    std::shared_ptr<const gmm::ScoreIndex> index;
 };
 
 const std::vector<Param<Config>>& params();
