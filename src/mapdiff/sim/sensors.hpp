@@ -47,8 +47,8 @@ struct RangeNoiseConfig {
     // Organized sensors: 1 draws the noise independently per pixel. W > 1 (odd) makes it the
     // per-pixel draws averaged over the W x W window around each pixel, rescaled to the same
     // sigma: a block-matching stereo camera estimates each disparity from a window of pixels, so
-    // neighbouring errors share most of their window and a surface comes out smooth and offset,
-    // not as a cloud W^2 times as rough. Correlation at pixel offset (dx, dy), inside the image:
+    // neighbouring errors share most of their window and a surface comes out smooth and offset
+    // rather than rough pixel by pixel. Correlation at pixel offset (dx, dy), inside the image:
     // (1 - |dx| / W) (1 - |dy| / W), zero from W on.
     int noise_window_px = 1;
 };
@@ -142,9 +142,9 @@ Sensor make_depth_camera(const DepthCameraConfig& config);
 
 // Stereo pair: depth from disparity d = f b / z, so a disparity error sigma_d gives a depth
 // error sigma_z = z^2 sigma_d / (f b); points hidden from the right camera get no depth; edges
-// fatten. The maximum range is where the disparity falls to min_disparity_px. The disparity
-// error is correlated over the matching window (RangeNoiseConfig::noise_window_px), as the
-// fattened edges already are.
+// fatten. The maximum range is where the disparity falls to min_disparity_px (or max_range_m,
+// a pipeline's depth cap, if nearer). The disparity error can be correlated over the matching
+// window (match_window_px, RangeNoiseConfig::noise_window_px); independent by default.
 struct StereoCameraConfig {
     int width = 320;
     int height = 240;
