@@ -7,6 +7,9 @@
 // reference (about 86k points) and the first scan (the person), put in the world frame with its
 // true pose. Detection is the scan side only (removed=false), as in the paper's tables; the
 // removed side models the scan as well and costs about one build more.
+//
+// The argument is tile_size_m in mm: 0 fits one mixture (the default, as the paper), 2000 runs
+// split-EM per 2 m column (gmm_tiles.hpp). Detection uses the model's index, built with it.
 
 #include <benchmark/benchmark.h>
 
@@ -41,13 +44,21 @@ const Office& office() {
     return o;
 }
 
+gmm_sdp::Config config_of(const benchmark::State& state) {
+    gmm_sdp::Config config;
+    config.tile_size_m = static_cast<double>(state.range(0)) / 1000;
+    config.removed = false;
+    return config;
+}
+
 void BM_GmmBuild(benchmark::State& state) {
+    const gmm_sdp::Config config = config_of(state);
     RunContext one;
     one.threads = 1;
     std::size_t components = 0, em_points = 0;
     int em_iterations = 0;
     for (auto _ : state) {
-        auto model = gmm_sdp::build(office().reference, {}, one);
+        auto model = gmm_sdp::build(office().reference, config, one);
         if (!model) {
             state.SkipWithError(model.error().message.c_str());
             break;
@@ -64,8 +75,7 @@ void BM_GmmBuild(benchmark::State& state) {
 }
 
 void BM_GmmDetect(benchmark::State& state) {
-    gmm_sdp::Config config;
-    config.removed = false;
+    const gmm_sdp::Config config = config_of(state);
     RunContext one;
     one.threads = 1;
     auto model = gmm_sdp::build(office().reference, config, one);
@@ -89,8 +99,8 @@ void BM_GmmDetect(benchmark::State& state) {
     state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(office().scan.size()));
 }
 
-BENCHMARK(BM_GmmBuild)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_GmmDetect)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_GmmBuild)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_GmmDetect)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
