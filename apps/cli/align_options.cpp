@@ -13,9 +13,13 @@ align::AlignConfig align_config(const Settings& settings) {
     return *cfg;
 }
 
+nlohmann::json pose_xyz_quat(const Eigen::Isometry3d& pose) {
+    const Eigen::Quaterniond q(pose.linear());
+    const Eigen::Vector3d t = pose.translation();
+    return {t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w()};
+}
+
 nlohmann::json alignment_json(const align::AlignResult& r, align::Method method) {
-    const Eigen::Quaterniond q(r.pose.linear());
-    const Eigen::Vector3d t = r.pose.translation();
     nlohmann::json matrix = nlohmann::json::array();
     for (int i = 0; i < 4; ++i) {
         nlohmann::json row = nlohmann::json::array();
@@ -42,7 +46,7 @@ nlohmann::json alignment_json(const align::AlignResult& r, align::Method method)
             {"inlier_ratio", r.inlier_ratio},
             {"iterations", r.iterations},
             {"time_ms", r.time_ms},
-            {"pose_xyz_quat", {t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w()}},
+            {"pose_xyz_quat", pose_xyz_quat(r.pose)},
             {"matrix", matrix}};
 }
 
@@ -53,7 +57,7 @@ std::string alignment_refusal(const align::AlignResult& r,
     if (r.converged || allow_unconverged) return {};
     // A degenerate result whose only fault is the degeneracy: its message names the weak
     // directions, and --allow-degenerate takes it.
-    const bool only_degenerate = r.degenerate && r.message.starts_with("degenerate");
+    const bool only_degenerate = align::only_degenerate(r);
     if (only_degenerate && allow_degenerate) return {};
     std::string out = only_degenerate ? "the pose is not determined: " : "did not converge: ";
     out.append(r.message).append(" (");

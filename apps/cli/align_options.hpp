@@ -12,6 +12,8 @@ namespace mapdiff::cli {
 
 // Settings applied over the defaults; an unknown key or bad value throws Failure.
 align::AlignConfig align_config(const Settings& settings);
+// [x, y, z, qx, qy, qz, qw], as --scan-pose takes it.
+nlohmann::json pose_xyz_quat(const Eigen::Isometry3d& pose);
 nlohmann::json alignment_json(const align::AlignResult& r, align::Method method);
 // Empty when the pose may be used: converged, or degenerate (but otherwise converged) with
 // allow_degenerate, or anything with allow_unconverged. Otherwise the one-line reason, ending in

@@ -23,6 +23,7 @@
 #include "align_options.hpp"
 #include "commands.hpp"
 #include "common.hpp"
+#include "mapdiff/align/sequence.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
@@ -51,6 +52,7 @@ struct BenchOptions {
     bool plots = true;
     std::string align = "none";  // icp, ndt: align every scan from its estimated pose first
     std::vector<std::string> align_sets;
+    bool align_chain = false;  // start each alignment from the previous scan's correction
 };
 
 // One column of the tables: a registry method with its settings. `label` is the spec as given
@@ -587,7 +589,7 @@ void plot(const fs::path& staged) {
 
 // What --align did to one sequence's poses.
 struct AlignmentTally {
-    int converged = 0, degenerate = 0, failed = 0;
+    align::AlignmentCounts counts;
     std::vector<double> error_before_m, error_after_m;
     nlohmann::json json() const {
         const auto median = [](std::vector<double> v) {
@@ -596,18 +598,18 @@ struct AlignmentTally {
                              v.end());
             return v[v.size() / 2];
         };
-        return {{"converged", converged},
-                {"degenerate_remapped", degenerate},
-                {"not_converged_kept_estimate", failed},
+        return {{"converged", counts.converged},
+                {"degenerate_remapped", counts.degenerate_used},
+                {"not_converged_kept_estimate", counts.fell_back},
                 {"median_error_before_m", median(error_before_m)},
                 {"median_error_after_m", median(error_after_m)}};
     }
 };
 
 // The pose each scan is detected with: its estimated pose, or with --align that pose refined
-// against the reference. A converged alignment is used; a degenerate one (remapped: the
-// determined directions aligned, the rest from the estimate) too, as `detect --align
-// --allow-degenerate` would; anything else keeps the estimate.
+// against the reference (prepared once per sequence), as `sequence --align --allow-degenerate`
+// does: a converged alignment is used, a degenerate one remapped (the determined directions
+// aligned, the rest from the estimate) too, anything else keeps the (chained) estimate.
 std::vector<Eigen::Isometry3d> detection_poses(const sim::Simulation& s,
                                                const BenchOptions& o,
                                                const align::AlignConfig& cfg,
@@ -620,26 +622,27 @@ std::vector<Eigen::Isometry3d> detection_poses(const sim::Simulation& s,
     if (o.align == "none") return poses;
     const auto method = align::parse_method(o.align);
     if (!method) throw Failure("--align: " + method.error().message);
+    progress.stage(where + ": preparing the reference for --align " + o.align);
+    auto prepared = align::prepare_reference(s.reference, *method, cfg, ctx);
+    if (!prepared) throw Failure(where + ": --align: " + prepared.error().message);
+    align::SequenceAligner aligner(std::move(*prepared),
+                                   {.allow_degenerate = true, .chain = o.align_chain});
     for (std::size_t i = 0; i < s.scans.size(); ++i) {
         const sim::SimulatedScan& scan = s.scans[i];
         if (!check_input(scan.cloud).empty()) continue;
         if (i % 10 == 0)
             progress.stage(where + ": aligning scan " + std::to_string(i + 1) + " of " +
                            std::to_string(s.scans.size()));
-        auto r = align::align(s.reference, scan.cloud, scan.estimated_pose, *method, cfg, ctx);
-        if (!r)
-            throw Failure(where + ": --align scan " + std::to_string(i) + ": " + r.error().message);
-        const bool usable = r->converged || (r->degenerate && r->remapped &&
-                                             alignment_refusal(*r, false, true, "").empty());
-        tally.converged += r->converged;
-        tally.degenerate += !r->converged && usable;
-        tally.failed += !usable;
-        if (usable) poses[i] = r->pose;
+        auto a = aligner.next(scan.cloud, scan.estimated_pose, ctx);
+        if (!a)
+            throw Failure(where + ": --align scan " + std::to_string(i) + ": " + a.error().message);
+        poses[i] = a->pose;
         tally.error_before_m.push_back(
             (scan.true_pose.translation() - scan.estimated_pose.translation()).norm());
         tally.error_after_m.push_back(
             (scan.true_pose.translation() - poses[i].translation()).norm());
     }
+    tally.counts = aligner.counts();
     return poses;
 }
 
@@ -692,8 +695,9 @@ int run_bench(const BenchOptions& o) {
                 std::fprintf(stderr,
                              "mapdiff: %s: --align %s: %d converged, %d degenerate (remapped), %d "
                              "kept the estimate; median position error %.3f m -> %.3f m\n",
-                             where.c_str(), o.align.c_str(), tally.converged, tally.degenerate,
-                             tally.failed, t["median_error_before_m"].get<double>(),
+                             where.c_str(), o.align.c_str(), tally.counts.converged,
+                             tally.counts.degenerate_used, tally.counts.fell_back,
+                             t["median_error_before_m"].get<double>(),
                              t["median_error_after_m"].get<double>());
                 alignments.push_back({{"scenario", sc.name}, {"seed", seed}, {"tally", t}});
             }
@@ -763,7 +767,9 @@ int run_bench(const BenchOptions& o) {
                            {"threads", o.threads},
                            {"curve_points", o.curve_points}};
     results["scenarios"] = scenario_json;
-    if (o.align != "none") results["alignment"] = {{"method", o.align}, {"sequences", alignments}};
+    if (o.align != "none")
+        results["alignment"] = {
+            {"method", o.align}, {"chain", o.align_chain}, {"sequences", alignments}};
     results["results"] = nlohmann::json::array();
     for (const Row& r : rows) results["results"].push_back(row_json(r));
     const std::string md = markdown(rows, o);
@@ -818,11 +824,14 @@ std::function<int()> add_bench(CLI::App& app) {
                     "most points per curve CSV (0: all; AP and AUC always use all)")
         ->capture_default_str();
     cmd->add_option("--align", o->align,
-                    "align every scan from its estimated pose first: icp, ndt, none (a "
+                    "align every scan from its estimated pose first: icp, ndt, pf, none (a "
                     "degenerate alignment is used remapped, a failed one keeps the estimate)")
-        ->check(CLI::IsMember({"icp", "ndt", "none"}))
+        ->check(CLI::IsMember({"icp", "ndt", "pf", "none"}))
         ->capture_default_str();
     cmd->add_option("--align-set", o->align_sets, "alignment parameter key=value (repeatable)");
+    cmd->add_flag("--align-chain", o->align_chain,
+                  "start each scan's alignment from its estimate corrected by the previous scan's "
+                  "alignment (as sequence --align-chain)");
     cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
         ->check(CLI::Range(0, 1024));
     cmd->add_flag(

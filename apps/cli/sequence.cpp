@@ -3,7 +3,11 @@
 // method that reports clusters (occupancy) maps them over the sortie (change_tracker.hpp): its
 // change map is the confirmed clusters, each printed as it is confirmed; other methods' change
 // map is the union of each scan's changed points in the reference frame. The per-stage timing
-// table (median and mean ms per scan) is printed at the end.
+// table (median and mean ms per scan) is printed at the end. With --align each scan is first
+// aligned to the reference from its given pose (mapdiff/align/sequence.hpp); a scan whose
+// alignment is not used is detected in that pose, with a warning line.
+
+#include "mapdiff/align/sequence.hpp"
 
 #include <algorithm>
 #include <cstdio>
@@ -11,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "align_options.hpp"
 #include "change_tracker.hpp"
 #include "commands.hpp"
 #include "common.hpp"
@@ -34,6 +39,9 @@ struct SequenceOptions {
     std::string reference_scans, reference_poses;  // optional: the scans the reference was made of
     BagInputOptions bag;
     std::vector<std::string> sets;
+    std::string align = "none";  // icp, ndt, pf
+    std::vector<std::string> align_sets;
+    align::SequenceAlignConfig align_sequence;
     int threads = 0;
     int n_overlap = 2;
 };
@@ -69,6 +77,29 @@ nlohmann::json scan_json(const std::string& label,
     for (const StageTime& t : r.timings) timings[t.stage] = t.ms;
     j["timings_ms"] = timings;
     return j;
+}
+
+// The aligner of --align, its reference prepared once; empty for --align none.
+std::optional<align::SequenceAligner> make_aligner(const SequenceOptions& o,
+                                                   const PointCloud& reference,
+                                                   const RunContext& ctx) {
+    if (o.align == "none") return std::nullopt;
+    const auto method = align::parse_method(o.align);
+    if (!method) throw Failure("--align: " + method.error().message);
+    auto prepared = align::prepare_reference(reference, *method,
+                                             align_config(collect_settings(o.align_sets, "")), ctx);
+    if (!prepared) throw Failure(o.reference + ": --align: " + prepared.error().message);
+    return align::SequenceAligner(std::move(*prepared), o.align_sequence);
+}
+
+nlohmann::json alignment_summary(const align::SequenceAligner& a) {
+    const align::AlignmentCounts& n = a.counts();
+    return {{"method", std::string(align::method_name(a.reference().method))},
+            {"chain", a.config().chain},
+            {"allow_degenerate", a.config().allow_degenerate},
+            {"converged", n.converged},
+            {"degenerate_used", n.degenerate_used},
+            {"fell_back", n.fell_back}};
 }
 
 double median_of(std::vector<double> v) {
@@ -130,6 +161,10 @@ int run_sequence(const SequenceOptions& o) {
         throw Failure(o.reference + ": " + built.error().message);
     SequenceChangeMap map(online, reference.origin);
     const double build_ms = build_clock.ms();
+    if (o.align != "none") progress.stage("preparing the reference for --align " + o.align);
+    Stopwatch prepare_clock;
+    std::optional<align::SequenceAligner> aligner = make_aligner(o, reference, ctx);
+    const double prepare_ms = prepare_clock.ms();
 
     StagedFolder staging(o.output);
     std::error_code ec;
@@ -150,9 +185,23 @@ int run_sequence(const SequenceOptions& o) {
     for (std::size_t i = 0; i < count; ++i) {
         progress.stage("scan " + std::to_string(i + 1) + " of " + std::to_string(count));
         const PointCloud scan = in.load(i);
-        const PointCloud aligned = to_reference_frame(scan, in.poses[i], reference.origin);
+        Eigen::Isometry3d pose = in.poses[i];
+        std::optional<align::ScanAlignment> alignment;
+        if (aligner) {
+            auto a = aligner->next(scan, pose, ctx);
+            if (!a) throw Failure(in.labels[i] + ": --align " + o.align + ": " + a.error().message);
+            if (!a->used)
+                std::fprintf(stderr, "mapdiff: %s: --align %s: %s; detected in the %s pose\n",
+                             in.labels[i].c_str(), o.align.c_str(), a->fallback.c_str(),
+                             o.align_sequence.chain ? "chained" : "given");
+            pose = a->pose;
+            alignment = std::move(*a);
+        }
+        const PointCloud aligned = to_reference_frame(scan, pose, reference.origin);
         auto result = online.detect(aligned, ctx);
         if (!result) throw Failure(in.labels[i] + ": " + result.error().message);
+        if (alignment)
+            result->timings.insert(result->timings.begin(), {"align", alignment->result.time_ms});
         if (std::string p = check_result(*result, reference.size(), scan.size()); !p.empty())
             throw Failure(o.method + " broke its contract: " + p);
         map.add(aligned, *result, static_cast<std::uint32_t>(i));
@@ -171,6 +220,12 @@ int run_sequence(const SequenceOptions& o) {
         const std::string name = "scans/" + scan_name(i, in.extensions[i]);
         save_cloud(staging.path() / name, annotate_scan(scan, *result));
         per_scan.push_back(scan_json(in.labels[i], in.stamps[i], name, scan, *result));
+        if (alignment) {
+            per_scan.back()["alignment"] =
+                alignment_json(alignment->result, aligner->reference().method);
+            per_scan.back()["alignment"]["used"] = alignment->used;
+            per_scan.back()["pose_used"] = pose_xyz_quat(pose);
+        }
         total_points += scan.size();
         total_changed += result->scan_changed_count();
     }
@@ -199,6 +254,10 @@ int run_sequence(const SequenceOptions& o) {
                              {"points", total_points},
                              {"changed", total_changed},
                              {"timings_ms", {{"build", build_ms}, {"scans", run_clock.ms()}}}}}};
+    if (aligner) {
+        summary["alignment"] = alignment_summary(*aligner);
+        summary["totals"]["timings_ms"]["prepare_alignment"] = prepare_ms;
+    }
     if (tracks) {
         summary["changes"] = {{"n_overlap", o.n_overlap}, {"confirmed", tracker.json()}};
         summary["change_map"]["confirmed_clusters"] = tracker.confirmed();
@@ -208,6 +267,14 @@ int run_sequence(const SequenceOptions& o) {
     std::fprintf(stderr, "%s: %zu scans, %zu of %zu points new; change map %zu of %zu %s\n",
                  o.method.c_str(), count, total_changed, total_points, map_changed,
                  change_map.size(), map.voting() ? "voxels changed" : "points");
+    if (aligner) {
+        const align::AlignmentCounts& n = aligner->counts();
+        std::fprintf(stderr,
+                     "--align %s: %d of %zu scans converged, %d degenerate used, %d detected in "
+                     "the %s pose\n",
+                     o.align.c_str(), n.converged, count, n.degenerate_used, n.fell_back,
+                     o.align_sequence.chain ? "chained" : "given");
+    }
     if (tracks)
         std::fprintf(stderr, "%s: %zu change clusters confirmed (n_overlap %d)\n", o.method.c_str(),
                      tracker.confirmed(), o.n_overlap);
@@ -255,6 +322,18 @@ std::function<int()> add_sequence(CLI::App& app) {
                     "one pose per reference scan (TUM or KITTI), with --reference-scans");
     cmd->add_option("--set", o->sets, "method parameter key=value (repeatable)");
     cmd->add_option("--config", o->config, "JSON file of method parameters");
+    cmd->add_option("--align", o->align,
+                    "align each scan to the reference first, from its given pose: icp, ndt, pf, "
+                    "none (a scan whose alignment does not converge is detected in that pose)")
+        ->check(CLI::IsMember({"icp", "ndt", "pf", "none"}))
+        ->capture_default_str();
+    cmd->add_option("--align-set", o->align_sets, "alignment parameter key=value (repeatable)");
+    cmd->add_flag("--allow-degenerate", o->align_sequence.allow_degenerate,
+                  "use a degenerate --align pose (aligned in the directions the scan determines, "
+                  "the others from the given pose) instead of the given pose");
+    cmd->add_flag("--align-chain", o->align_sequence.chain,
+                  "start each scan's alignment from the given pose corrected by the previous "
+                  "scan's alignment (learns a lasting localisation offset or drift)");
     cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
         ->check(CLI::Range(0, 1024));
     cmd->add_option("--n-overlap", o->n_overlap,
@@ -268,6 +347,9 @@ std::function<int()> add_sequence(CLI::App& app) {
             throw Failure("--bag " + o->bag.bag + ": give the PointCloud2 topic with --topic");
         if (!o->bag.bag.empty() && o->bag.pose_topic.empty() && o->poses.empty())
             throw Failure("--bag " + o->bag.bag + ": give --pose-topic or --poses");
+        if (o->align == "none" && (!o->align_sets.empty() || o->align_sequence.allow_degenerate ||
+                                   o->align_sequence.chain))
+            throw Failure("--align-set, --allow-degenerate and --align-chain need --align");
         o->bag.poses_file = o->poses;
         return run_sequence(*o);
     };

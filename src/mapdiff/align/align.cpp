@@ -113,29 +113,62 @@ std::vector<Eigen::Vector3f> subsample(const std::vector<Eigen::Vector3f>& pts,
 
 }  // namespace
 
+bool only_degenerate(const AlignResult& r) {
+    return !r.converged && r.degenerate && r.message.starts_with("degenerate");
+}
+
+struct ReferenceModel {
+    IcpTarget target;           // always: ICP, the fitness and the degeneracy test use it
+    std::vector<NdtLevel> ndt;  // ndt and pf only, coarsest first
+};
+
+Expected<PreparedReference> prepare_reference(const PointCloud& reference,
+                                              Method method,
+                                              const AlignConfig& cfg,
+                                              const RunContext& ctx) {
+    if (std::string p = validate(cfg); !p.empty()) return make_error("align: " + p);
+    if (reference.size() == count_nonfinite(reference))
+        return make_error("align: the reference has no finite points");
+    ctx.report("align: preparing the reference", 0.0);
+    // The points stay relative to the reference's origin (the solvers' frame, see align()).
+    PointCloud ref_local = reference;
+    ref_local.fields.clear();
+    auto model = std::make_shared<ReferenceModel>(ReferenceModel{
+        make_icp_target(voxel_downsample(ref_local, cfg.voxel_size_m).points, cfg.normal_neighbours,
+                        ctx.threads),
+        method == Method::Icp ? std::vector<NdtLevel>{} : ndt_levels(ref_local, cfg, ctx.threads)});
+    return PreparedReference{method, cfg, reference.origin, std::move(model)};
+}
+
 Expected<AlignResult> align(const PointCloud& reference,
                             const PointCloud& scan,
                             const Eigen::Isometry3d& initial,
                             Method method,
                             const AlignConfig& cfg,
                             const RunContext& ctx) {
+    auto prepared = prepare_reference(reference, method, cfg, ctx);
+    if (!prepared) return prepared.error();
+    return align(*prepared, scan, initial, ctx);
+}
+
+Expected<AlignResult> align(const PreparedReference& reference,
+                            const PointCloud& scan,
+                            const Eigen::Isometry3d& initial,
+                            const RunContext& ctx) {
     Stopwatch clock;
-    if (std::string p = validate(cfg); !p.empty()) return make_error("align: " + p);
-    if (reference.size() == count_nonfinite(reference))
-        return make_error("align: the reference has no finite points");
+    if (!reference.model) return make_error("align: the reference was not prepared");
     if (scan.size() == count_nonfinite(scan))
         return make_error("align: the scan has no finite points");
+    const Method method = reference.method;
+    const AlignConfig& cfg = reference.config;
+    const IcpTarget& target = reference.model->target;
+    const std::vector<NdtLevel>& ndt = reference.model->ndt;
     const int threads = ctx.threads;
     // Work relative to the reference's origin: local = T(-ref.origin) * pose * T(scan.origin).
     const Eigen::Isometry3d to_local = translation(-reference.origin);
     const Eigen::Isometry3d from_scan = translation(scan.origin);
     Eigen::Isometry3d pose = to_local * initial * from_scan;
 
-    ctx.report("align: preparing the reference", 0.0);
-    PointCloud ref_local = reference;
-    ref_local.fields.clear();
-    const IcpTarget target = make_icp_target(voxel_downsample(ref_local, cfg.voxel_size_m).points,
-                                             cfg.normal_neighbours, threads);
     auto levels = scan_levels(scan, cfg.voxel_size_m, cfg.levels);
     if (method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp"))
         for (auto& l : levels) add_covariances(l, cfg.normal_neighbours, threads);
@@ -149,8 +182,6 @@ Expected<AlignResult> align(const PointCloud& reference,
         return out;
     };
 
-    const auto ndt =
-        method == Method::Icp ? std::vector<NdtLevel>{} : ndt_levels(ref_local, cfg, threads);
     const auto ndt_pts = method == Method::Icp ? std::vector<ScanLevel>{} : ndt_scan();
     const bool by_icp =
         method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp");

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -91,9 +92,37 @@ struct AlignResult {
     double time_ms = 0.0;
 };
 
-// The pose that maps `scan` (world coordinates) onto `reference`, starting from `initial`.
-// Errors are bad input only (empty clouds, invalid config); failing to converge is a result with
-// converged = false and the reason in message.
+// Not converged only because the scan leaves some direction undetermined: otherwise a good fit,
+// and (remapped) usable in the determined directions (`--allow-degenerate`).
+bool only_degenerate(const AlignResult& r);
+
+struct ReferenceModel;  // align.cpp: the downsampled points, their tree and covariances, NDT maps
+
+// The reference as one method aligns to it, prepared once (the downsampled cloud, its kd-tree
+// and covariances; for ndt and pf the NDT maps too) and shared by every scan aligned to it, as
+// `sequence --align` and `bench --align` do. Copies share the (immutable) model.
+struct PreparedReference {
+    Method method = Method::Icp;
+    AlignConfig config;
+    Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // the reference cloud's
+    std::shared_ptr<const ReferenceModel> model;
+};
+
+// Errors: an invalid config or a reference without finite points.
+Expected<PreparedReference> prepare_reference(const PointCloud& reference,
+                                              Method method,
+                                              const AlignConfig& cfg,
+                                              const RunContext& ctx);
+
+// The pose that maps `scan` (world coordinates) onto the reference, starting from `initial`.
+// Errors are bad input only (a scan without finite points, an unprepared reference); failing to
+// converge is a result with converged = false and the reason in message.
+Expected<AlignResult> align(const PreparedReference& reference,
+                            const PointCloud& scan,
+                            const Eigen::Isometry3d& initial,
+                            const RunContext& ctx);
+
+// One-shot: prepare_reference, then align (the same result, bit for bit).
 Expected<AlignResult> align(const PointCloud& reference,
                             const PointCloud& scan,
                             const Eigen::Isometry3d& initial,
