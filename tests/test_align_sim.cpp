@@ -1,6 +1,7 @@
 // Alignment on a simulated scene with exact poses (the office scenario): ICP and NDT from known
 // offsets up to 0.5 m and 10 deg, the particle filter from 1.5 m and 30 deg, each within 5 cm
-// and 1 deg of the true pose. bench/bench_align_convergence.cpp runs the 100-trial version.
+// and 1 deg of the true pose (bench/bench_align_convergence.cpp runs the 100-trial version); the
+// prepared reference against the one-shot call, and the sequence aligner (chaining, fallback).
 
 #include <gtest/gtest.h>
 
@@ -9,6 +10,7 @@
 #include <numbers>
 
 #include "mapdiff/align/align.hpp"
+#include "mapdiff/align/sequence.hpp"
 #include "mapdiff/sim/scenario.hpp"
 
 using namespace mapdiff;
@@ -86,4 +88,76 @@ TEST(AlignSim, ParticleFilterFromOneAndAHalfMetres) {
     auto r = align::align(s.reference, scan.cloud, start, align::Method::ParticleFilter, {}, ctx);
     ASSERT_TRUE(r.ok()) << r.error().message;
     expect_close(*r, scan.true_pose, "pf 1.5 m 30 deg");
+}
+
+// The reference prepared once gives the one-shot call's result bit for bit, for every method,
+// and the same PreparedReference serves several scans.
+TEST(AlignSim, PreparedReferenceMatchesOneShot) {
+    const auto& s = office();
+    ASSERT_GE(s.scans.size(), 2u);
+    RunContext ctx;
+    for (auto m : {align::Method::Icp, align::Method::Ndt, align::Method::ParticleFilter}) {
+        auto prepared = align::prepare_reference(s.reference, m, {}, ctx);
+        ASSERT_TRUE(prepared.ok()) << prepared.error().message;
+        for (std::size_t i = 0; i < 2; ++i) {
+            const auto& scan = s.scans[i];
+            const Eigen::Isometry3d start = scan.true_pose * offset({0.2, -0.1, 0}, 5, {0, 0, 1});
+            auto once = align::align(s.reference, scan.cloud, start, m, {}, ctx);
+            auto reused = align::align(*prepared, scan.cloud, start, ctx);
+            ASSERT_TRUE(once.ok() && reused.ok());
+            const std::string what =
+                std::string(align::method_name(m)) + " scan " + std::to_string(i);
+            EXPECT_TRUE(once->pose.matrix() == reused->pose.matrix()) << what;
+            EXPECT_EQ(once->converged, reused->converged) << what;
+            EXPECT_EQ(once->iterations, reused->iterations) << what;
+            EXPECT_EQ(once->fitness, reused->fitness) << what;
+            expect_close(*reused, scan.true_pose, what.c_str());
+        }
+    }
+}
+
+// A constant localisation offset in the world: with chaining, the correction learned on the
+// first scan starts the next ones at their true poses; without, they start at the given ones.
+TEST(AlignSim, ChainingLearnsAConstantOffset) {
+    const auto& s = office();
+    ASSERT_GE(s.scans.size(), 3u);
+    RunContext ctx;
+    auto prepared = align::prepare_reference(s.reference, align::Method::Icp, {}, ctx);
+    ASSERT_TRUE(prepared.ok());
+    const Eigen::Isometry3d error = offset({0.3, -0.2, 0}, 4, {0, 0, 1});
+    for (bool chain : {false, true}) {
+        align::SequenceAligner aligner(*prepared, {.allow_degenerate = false, .chain = chain});
+        for (std::size_t i = 0; i < s.scans.size(); ++i) {
+            const auto& scan = s.scans[i];
+            const Eigen::Isometry3d given = error * scan.true_pose;
+            auto a = aligner.next(scan.cloud, given, ctx);
+            ASSERT_TRUE(a.ok());
+            ASSERT_TRUE(a->used) << a->result.message;
+            expect_close(a->result, scan.true_pose, chain ? "chained" : "from given");
+            const double start_error_m =
+                (a->start.translation() - scan.true_pose.translation()).norm();
+            if (chain && i > 0)
+                EXPECT_LT(start_error_m, 0.03) << "scan " << i;
+            else
+                EXPECT_GT(start_error_m, 0.15) << "scan " << i;
+        }
+        EXPECT_EQ(aligner.counts().converged, static_cast<int>(s.scans.size()));
+    }
+}
+
+// A start far from the map cannot converge: the scan falls back to its start, counted.
+TEST(AlignSim, UnconvergedScanFallsBackToItsStart) {
+    const auto& s = office();
+    ASSERT_FALSE(s.scans.empty());
+    RunContext ctx;
+    auto prepared = align::prepare_reference(s.reference, align::Method::Ndt, {}, ctx);
+    ASSERT_TRUE(prepared.ok());
+    align::SequenceAligner aligner(*prepared, {});
+    const Eigen::Isometry3d far = offset({40, 0, 0}, 0, {0, 0, 1}) * s.scans[0].true_pose;
+    auto a = aligner.next(s.scans[0].cloud, far, ctx);
+    ASSERT_TRUE(a.ok());
+    EXPECT_FALSE(a->used);
+    EXPECT_FALSE(a->fallback.empty());
+    EXPECT_TRUE(a->pose.matrix() == far.matrix());
+    EXPECT_EQ(aligner.counts().fell_back, 1);
 }
