@@ -7,6 +7,8 @@
 
 #include "bindings.hpp"
 #include "convert.hpp"
+#include "mapdiff/align/params.hpp"
+#include "mapdiff/align/sequence.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/annotate.hpp"
 #include "mapdiff/methods/online.hpp"
@@ -232,10 +234,13 @@ void save_model(const BuiltModel& m, const std::string& path) {
 }
 
 // `mapdiff sequence` one scan at a time: the model built once, then each scan judged in turn
-// (ndt-class with voting votes over the sequence; every other method detects per scan).
+// (ndt-class with voting votes over the sequence; every other method detects per scan). With
+// `align`, each scan is first aligned from its pose as `sequence --align` does.
 struct Sequence {
     std::shared_ptr<const Detector> detector;  // before `online`, which refers to it
     std::unique_ptr<OnlineDetector> online;
+    std::optional<align::SequenceAligner> aligner;
+    std::optional<align::ScanAlignment> last_alignment;
     Eigen::Vector3d origin = Eigen::Vector3d::Zero();
     std::size_t reference_size = 0;
     std::size_t scans = 0;
@@ -245,20 +250,42 @@ struct Sequence {
 std::unique_ptr<Sequence> make_sequence(const std::string& method,
                                         const py::object& reference,
                                         int threads,
+                                        const std::string& align_method,
+                                        const py::object& align_params,
+                                        bool allow_degenerate,
+                                        bool align_chain,
                                         const py::kwargs& params) {
     auto s = std::make_unique<Sequence>();
     s->detector = detector_for(method, settings_from(params));
     s->online = std::make_unique<OnlineDetector>(*s->detector);
     s->threads = threads;
+    std::optional<align::Method> how;
+    align::AlignConfig align_cfg;
+    if (align_method != "none") {
+        how = value_or_raise(align::parse_method(align_method), "align");
+        const py::kwargs given = align_params.is_none()
+                                     ? py::kwargs()
+                                     : py::reinterpret_borrow<py::kwargs>(py::dict(align_params));
+        align_cfg = value_or_raise(align::configure_align(settings_from(given)), "align_params");
+    } else if (!align_params.is_none() || allow_degenerate || align_chain) {
+        raise_value("align_params, allow_degenerate and align_chain need align='icp'|'ndt'|'pf'");
+    }
     const Reference ref = reference_from(reference);
     RunContext ctx;
     ctx.threads = threads;
     Expected<void> built;
+    Expected<align::PreparedReference> prepared = make_error("");
     {
         py::gil_scoped_release release;
         built = s->online->build(*ref.cloud, ctx);
+        if (built && how) prepared = align::prepare_reference(*ref.cloud, *how, align_cfg, ctx);
     }
     if (!built) raise_value(ref.name + ": " + built.error().message);
+    if (how) {
+        if (!prepared) raise_value(ref.name + ": " + prepared.error().message);
+        s->aligner.emplace(std::move(*prepared),
+                           align::SequenceAlignConfig{allow_degenerate, align_chain});
+    }
     s->origin = ref.cloud->origin;
     s->reference_size = ref.cloud->size();
     return s;
@@ -266,20 +293,45 @@ std::unique_ptr<Sequence> make_sequence(const std::string& method,
 
 Result sequence_detect(Sequence& s, const Cloud& scan, const py::object& scan_pose) {
     check_cloud(scan, "scan");
-    const Eigen::Isometry3d pose = pose_from(scan_pose, "scan_pose");
+    Eigen::Isometry3d pose = pose_from(scan_pose, "scan_pose");
     RunContext ctx;
     ctx.threads = s.threads;
     Expected<ChangeResult> result = make_error("");
+    Expected<align::ScanAlignment> alignment = make_error("");
     {
         py::gil_scoped_release release;
-        result = s.online->detect(to_reference_frame(scan.cloud, pose, s.origin), ctx);
+        if (s.aligner) alignment = s.aligner->next(scan.cloud, pose, ctx);
+        if (alignment) pose = alignment->pose;
+        if (!s.aligner || alignment)
+            result = s.online->detect(to_reference_frame(scan.cloud, pose, s.origin), ctx);
     }
+    if (s.aligner && !alignment)
+        raise_value(scan.name("scan") + ": align: " + alignment.error().message);
     if (!result) raise_value(scan.name("scan") + ": " + result.error().message);
+    if (s.aligner) s.last_alignment = std::move(*alignment);
     const std::string method(s.detector->name());
     if (std::string p = check_result(*result, s.reference_size, scan.cloud.size()); !p.empty())
         raise_runtime(method + " broke its contract: " + p);
     ++s.scans;
     return Result{std::move(result).value(), method, s.detector->parameters(), s.origin};
+}
+
+py::object alignment_dict(const Sequence& s) {
+    if (!s.last_alignment) return py::none();
+    const align::ScanAlignment& a = *s.last_alignment;
+    py::dict d;
+    d["used"] = a.used;
+    d["pose"] = matrix_array(a.pose);
+    d["start"] = matrix_array(a.start);
+    d["fallback"] = a.fallback;
+    d["converged"] = a.result.converged;
+    d["degenerate"] = a.result.degenerate;
+    d["message"] = a.result.message;
+    d["fitness"] = a.result.fitness;
+    d["rmse_m"] = a.result.rmse_m;
+    d["iterations"] = a.result.iterations;
+    d["time_ms"] = a.result.time_ms;
+    return d;
 }
 
 template <class T>
@@ -449,13 +501,19 @@ void bind_detect(py::module_& m) {
             py::arg("core_points") = py::none(), py::arg("threads") = 0,
             "detect(scan, ...) with this model: as mapdiff.detect(method, None, scan, model=self)");
 
-    py::class_<Sequence>(m, "Sequence", R"(Sequence(method, reference, *, threads=0, **params)
+    py::class_<Sequence>(m, "Sequence", R"(Sequence(method, reference, *, threads=0, align='none',
+         align_params=None, allow_degenerate=False, align_chain=False, **params)
 
 `mapdiff sequence`, one scan at a time: the model is built once from the reference, then
 detect(scan, scan_pose) judges each scan in turn, as the CLI does; ndt-class with voting
-accumulates its votes over the scans, so a scan's verdict depends on those before it.)")
+accumulates its votes over the scans, so a scan's verdict depends on those before it.
+align='icp'|'ndt'|'pf' aligns each scan from scan_pose first (sequence --align; align_params as
+mapdiff.align's keywords, allow_degenerate as --allow-degenerate, align_chain as --align-chain);
+a scan whose alignment is not used is judged in its pose (see `alignment`).)")
         .def(py::init(&make_sequence), py::arg("method"), py::arg("reference"), py::kw_only(),
-             py::arg("threads") = 0)
+             py::arg("threads") = 0, py::arg("align") = "none",
+             py::arg("align_params") = py::none(), py::arg("allow_degenerate") = false,
+             py::arg("align_chain") = false)
         .def("detect", &sequence_detect, py::arg("scan"), py::arg("scan_pose") = py::none(),
              "the next scan (scan_pose: scan -> reference, as detect's) -> Result")
         .def_property_readonly("method",
@@ -467,7 +525,22 @@ accumulates its votes over the scans, so a scan's verdict depends on those befor
             "voting", [](const Sequence& s) { return s.online->voting(); },
             "True for ndt-class with voting")
         .def_property_readonly(
-            "scans", [](const Sequence& s) { return s.scans; }, "scans judged so far");
+            "scans", [](const Sequence& s) { return s.scans; }, "scans judged so far")
+        .def_property_readonly("alignment", &alignment_dict,
+                               "the last scan's alignment (align only, else None): used, pose "
+                               "(the 4x4 judged with), start, fallback (why not used), converged, "
+                               "degenerate, message, fitness, rmse_m, iterations, time_ms")
+        .def_property_readonly(
+            "alignment_counts",
+            [](const Sequence& s) {
+                py::dict d;
+                if (!s.aligner) return d;
+                d["converged"] = s.aligner->counts().converged;
+                d["degenerate_used"] = s.aligner->counts().degenerate_used;
+                d["fell_back"] = s.aligner->counts().fell_back;
+                return d;
+            },
+            "scans aligned so far: converged, degenerate_used, fell_back (empty without align)");
 
     m.def("methods", &methods_list,
           "every method: name, summary, source, parameters (key, type, default, unit, help), "

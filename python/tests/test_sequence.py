@@ -1,6 +1,8 @@
 """Sequence against `mapdiff sequence` on the same simulated files: every scan's change and
 score equal the CLI's per-scan outputs, votes included (ndt-class)."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -47,3 +49,35 @@ def test_sequence_errors(office):
     with pytest.raises(ValueError, match="scan: cloud is empty"):
         seq.detect(mapdiff.Cloud(np.zeros((0, 3))))
     assert seq.scans == 0
+
+
+def test_sequence_align_equals_the_cli(tmp_path, cli, office):
+    """Sequence(align='icp') against `sequence --align icp`: the same poses used, the same
+    change flags, and each used pose near the true one (the given poses are 7 cm off)."""
+    out = tmp_path / "out"
+    cli("sequence", "--method", "c2c", "--reference", office / "reference.ply", "--scans",
+        office / "scans", "--poses", office / "poses.txt", "--output", out, "--align", "icp")
+    summary = json.loads((out / "summary.json").read_text())
+    seq = mapdiff.Sequence("c2c", mapdiff.read_cloud(str(office / "reference.ply")), align="icp")
+    scans = sorted((office / "scans").glob("*.ply"))
+    truth = tum_poses(office / "poses_true.txt")
+    for k, (path, pose) in enumerate(zip(scans, tum_poses(office / "poses.txt"))):
+        r = seq.detect(mapdiff.read_cloud(str(path)), pose)
+        a = seq.alignment
+        assert a["used"] and a["converged"], a["message"]
+        assert np.allclose(a["pose"][:3, 3], summary["scans"][k]["pose_used"][:3], atol=1e-9)
+        assert np.linalg.norm(a["pose"][:3, 3] - np.array(truth[k][:3])) < 0.02
+        theirs = mapdiff.read_cloud(str(out / "scans" / path.name))
+        assert np.array_equal(r.change, theirs.field("change")), path.name
+    assert seq.alignment_counts == {"converged": 3, "degenerate_used": 0, "fell_back": 0}
+
+
+def test_sequence_align_errors(office):
+    ref = mapdiff.read_cloud(str(office / "reference.ply"))
+    with pytest.raises(ValueError, match="unknown alignment method 'sgd'"):
+        mapdiff.Sequence("c2c", ref, align="sgd")
+    with pytest.raises(ValueError, match="need align="):
+        mapdiff.Sequence("c2c", ref, align_chain=True)
+    with pytest.raises(ValueError, match="voxel"):
+        mapdiff.Sequence("c2c", ref, align="icp", align_params={"voxel": 0.1})
+    assert mapdiff.Sequence("c2c", ref).alignment is None
