@@ -276,6 +276,26 @@ TEST_F(BagSequence, NdtClassVotingFromBagEqualsFilesAndPoses) {
     expect_same_results(files, from_bag);
 }
 
+// --align goes through the same loop for a bag: the same aligned poses and results as from files.
+TEST_F(BagSequence, AlignFromBagEqualsFilesAndPoses) {
+    const fs::path files = dir() / "align_files", from_bag = dir() / "align_bag";
+    auto r = run(files_args("c2c", files) + " --align icp");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    r = run(bag_args("c2c", "--pose-topic /pose", from_bag) + " --align icp");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    expect_same_results(files, from_bag);
+    std::ifstream sa(files / "summary.json"), sb(from_bag / "summary.json");
+    const auto ja = nlohmann::json::parse(sa), jb = nlohmann::json::parse(sb);
+    ASSERT_EQ(ja["scans"].size(), jb["scans"].size());
+    EXPECT_EQ(jb["alignment"]["method"], "icp");
+    EXPECT_EQ(ja["alignment"]["converged"], jb["alignment"]["converged"]);
+    for (std::size_t i = 0; i < ja["scans"].size(); ++i)
+        for (int k = 0; k < 7; ++k)
+            EXPECT_NEAR(ja["scans"][i]["pose_used"][k].get<double>(),
+                        jb["scans"][i]["pose_used"][k].get<double>(), 1e-6)
+                << "scan " << i;
+}
+
 TEST_F(BagSequence, EveryPoseSourceGivesTheSameResult) {
     const fs::path files = dir() / "src_files";
     ASSERT_EQ(run(files_args("c2c", files)).exit_code, 0);
