@@ -116,20 +116,24 @@ TEST(AlignSim, PreparedReferenceMatchesOneShot) {
     }
 }
 
-// A constant localisation offset in the world: with chaining, the correction learned on the
-// first scan starts the next ones at their true poses; without, they start at the given ones.
+// A constant localisation offset: with chaining, the correction learned on the first scan starts
+// the next ones at their true poses; without, they start at the given ones.
 TEST(AlignSim, ChainingLearnsAConstantOffset) {
     const auto& s = office();
     ASSERT_GE(s.scans.size(), 3u);
     RunContext ctx;
     auto prepared = align::prepare_reference(s.reference, align::Method::Icp, {}, ctx);
     ASSERT_TRUE(prepared.ok());
-    const Eigen::Isometry3d error = offset({0.3, -0.2, 0}, 4, {0, 0, 1});
+    // A localiser's error: its position 0.36 m off, its heading 4 deg (about the sensor).
+    const Eigen::Matrix3d heading =
+        Eigen::AngleAxisd(4 * kDeg, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     for (bool chain : {false, true}) {
         align::SequenceAligner aligner(*prepared, {.allow_degenerate = false, .chain = chain});
         for (std::size_t i = 0; i < s.scans.size(); ++i) {
             const auto& scan = s.scans[i];
-            const Eigen::Isometry3d given = error * scan.true_pose;
+            Eigen::Isometry3d given = scan.true_pose;
+            given.linear() = heading * scan.true_pose.linear();
+            given.translation() += Eigen::Vector3d(0.3, -0.2, 0);
             auto a = aligner.next(scan.cloud, given, ctx);
             ASSERT_TRUE(a.ok());
             ASSERT_TRUE(a->used) << a->result.message;
@@ -139,14 +143,14 @@ TEST(AlignSim, ChainingLearnsAConstantOffset) {
             if (chain && i > 0)
                 EXPECT_LT(start_error_m, 0.03) << "scan " << i;
             else
-                EXPECT_GT(start_error_m, 0.15) << "scan " << i;
+                EXPECT_GT(start_error_m, 0.3) << "scan " << i;
         }
         EXPECT_EQ(aligner.counts().converged, static_cast<int>(s.scans.size()));
     }
 }
 
-// A start far from the map cannot converge: the scan falls back to its start, counted.
-TEST(AlignSim, UnconvergedScanFallsBackToItsStart) {
+// A pose far from the map cannot converge: the scan falls back to its given pose, counted.
+TEST(AlignSim, UnconvergedScanFallsBackToItsGivenPose) {
     const auto& s = office();
     ASSERT_FALSE(s.scans.empty());
     RunContext ctx;

@@ -191,9 +191,8 @@ int run_sequence(const SequenceOptions& o) {
             auto a = aligner->next(scan, pose, ctx);
             if (!a) throw Failure(in.labels[i] + ": --align " + o.align + ": " + a.error().message);
             if (!a->used)
-                std::fprintf(stderr, "mapdiff: %s: --align %s: %s; detected in the %s pose\n",
-                             in.labels[i].c_str(), o.align.c_str(), a->fallback.c_str(),
-                             o.align_sequence.chain ? "chained" : "given");
+                std::fprintf(stderr, "mapdiff: %s: --align %s: %s; detected in the given pose\n",
+                             in.labels[i].c_str(), o.align.c_str(), a->fallback.c_str());
             pose = a->pose;
             alignment = std::move(*a);
         }
@@ -271,9 +270,8 @@ int run_sequence(const SequenceOptions& o) {
         const align::AlignmentCounts& n = aligner->counts();
         std::fprintf(stderr,
                      "--align %s: %d of %zu scans converged, %d degenerate used, %d detected in "
-                     "the %s pose\n",
-                     o.align.c_str(), n.converged, count, n.degenerate_used, n.fell_back,
-                     o.align_sequence.chain ? "chained" : "given");
+                     "the given pose\n",
+                     o.align.c_str(), n.converged, count, n.degenerate_used, n.fell_back);
     }
     if (tracks)
         std::fprintf(stderr, "%s: %zu change clusters confirmed (n_overlap %d)\n", o.method.c_str(),
@@ -332,8 +330,8 @@ std::function<int()> add_sequence(CLI::App& app) {
                   "use a degenerate --align pose (aligned in the directions the scan determines, "
                   "the others from the given pose) instead of the given pose");
     cmd->add_flag("--align-chain", o->align_sequence.chain,
-                  "start each scan's alignment from the given pose corrected by the previous "
-                  "scan's alignment (learns a lasting localisation offset or drift)");
+                  "start each scan's alignment from the given pose corrected by the last "
+                  "converged alignment (learns a lasting localisation offset or drift)");
     cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
         ->check(CLI::Range(0, 1024));
     cmd->add_option("--n-overlap", o->n_overlap,

@@ -3,13 +3,15 @@
 // sequence --align`, `mapdiff bench --align` and the bindings' Sequence do. Each scan starts from
 // its given pose (from the localiser: --poses, a bag's pose topic). A converged alignment is
 // used; a degenerate one (remapped: aligned in the directions the scan determines, the others
-// kept) only with allow_degenerate; anything else falls back to the starting pose and says why.
+// kept) only with allow_degenerate; anything else falls back to the given pose and says why.
 //
-// Chaining (optional): the correction of the last used alignment, C = aligned * given^-1, is
-// applied to the next given pose before aligning it, so an error the localiser keeps for a while
-// (an offset, a slow drift) is learned; the fallback pose is then the corrected one too. For
-// errors drawn anew per scan it makes the start worse (the sum of two errors), so it is off by
-// default.
+// Chaining (optional) learns an error the localiser keeps for a while (an offset, a slow drift):
+// the correction of the last converged alignment, a position offset dt = t_aligned - t_given and
+// a rotation dR = R_aligned R_given^T about the sensor (the form of a localisation error), is
+// applied to the next given pose before aligning it. Only converged alignments update it: a
+// degenerate one may slide along its weak directions, and chaining would carry that on. A scan
+// that falls back resets it (and is detected in its given pose). For errors drawn anew per scan
+// it makes the start worse (the difference of two errors), so it is off by default.
 
 #include <string>
 
@@ -55,7 +57,9 @@ class SequenceAligner {
   private:
     PreparedReference reference_;
     SequenceAlignConfig cfg_;
-    Eigen::Isometry3d correction_ = Eigen::Isometry3d::Identity();  // chaining only
+    // Chaining only: the last converged alignment's position offset and rotation (see above).
+    Eigen::Vector3d offset_m_ = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d rotation_ = Eigen::Matrix3d::Identity();
     AlignmentCounts counts_;
 };
 
