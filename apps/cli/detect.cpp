@@ -186,9 +186,11 @@ int run_detect(const DetectOptions& o) {
         progress.stage("aligning with " + o.align);
         const auto method = align::parse_method(o.align);
         if (!method) throw Failure("--align: " + method.error().message);
-        auto aligned = align::align(reference, scan, pose, *method,
-                                    align_config(collect_settings(o.align_sets, "")), ctx);
-        if (!aligned) throw Failure(aligned.error().message);
+        auto prepared = align::prepare_reference(
+            reference, *method, align_config(collect_settings(o.align_sets, "")), ctx);
+        if (!prepared) throw Failure(ref_name + ": " + prepared.error().message);
+        auto aligned = align::align(*prepared, scan, pose, ctx);
+        if (!aligned) throw Failure(o.scan + ": " + aligned.error().message);
         if (std::string refusal = alignment_refusal(*aligned, o.allow_unconverged,
                                                     o.allow_degenerate, "detect anyway");
             !refusal.empty())
