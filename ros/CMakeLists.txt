@@ -30,7 +30,7 @@ add_library(mapdiff::ros ALIAS mapdiff_ros)
 target_include_directories(mapdiff_ros PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(mapdiff_ros SYSTEM PUBLIC ${ros_include_dirs})
 target_compile_options(mapdiff_ros PRIVATE ${MAPDIFF_WARNINGS})
-target_link_libraries(mapdiff_ros PUBLIC mapdiff::io mapdiff::methods ${roscpp_LIBRARIES}
+target_link_libraries(mapdiff_ros PUBLIC mapdiff::io mapdiff::methods mapdiff::align ${roscpp_LIBRARIES}
                                          ${rosbag_LIBRARIES})
 
 add_executable(mapdiff_node mapdiff_node.cpp)

@@ -1,5 +1,6 @@
 #include "change_node.hpp"
 
+#include "mapdiff/align/params.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/io/octomap_io.hpp"
@@ -42,6 +43,8 @@ Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& confi
     node->online_ = std::make_unique<OnlineDetector>(*node->detector_);
     if (config.reference_path.empty() == config.model_path.empty())
         return make_error("give one of reference (a cloud file) or model (a saved model)");
+    if (config.align != "none" && !config.model_path.empty())
+        return make_error("align needs a reference cloud, not a model file");
     if (!config.model_path.empty()) {
         auto model = node->detector_->load_model(config.model_path);
         if (!model) return model.error();
@@ -59,12 +62,29 @@ Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& confi
             return make_error(config.reference_path + ": " + built.error().message);
         node->reference_ = std::move(reference).value();
     }
+    if (config.align != "none") {
+        auto method = align::parse_method(config.align);
+        if (!method) return method.error();
+        auto cfg = align::configure_align(config.align_settings);
+        if (!cfg) return cfg.error();
+        auto prepared = align::prepare_reference(*node->reference_, *method, *cfg, node->ctx_);
+        if (!prepared) return make_error(config.reference_path + ": " + prepared.error().message);
+        node->aligner_.emplace(std::move(*prepared), config.align_sequence);
+    }
     node->map_ = std::make_unique<SequenceChangeMap>(*node->online_, node->origin_);
     return node;
 }
 
-Expected<NodeOutput> ChangeNode::process(const PointCloud& scan, const Eigen::Isometry3d& pose) {
+Expected<NodeOutput> ChangeNode::process(const PointCloud& scan, const Eigen::Isometry3d& given) {
     if (std::string p = check_input(scan); !p.empty()) return make_error("scan: " + p);
+    NodeOutput out;
+    Eigen::Isometry3d pose = given;
+    if (aligner_) {
+        auto a = aligner_->next(scan, given, ctx_);
+        if (!a) return a.error();
+        pose = a->pose;
+        out.alignment = std::move(*a);
+    }
     PointCloud aligned = transform_to_origin(scan, pose, origin_);
     // A scan without a sensor pose was taken at its frame's origin (methods casting rays).
     if (!scan.sensor_pose) aligned.sensor_pose = pose;
@@ -75,7 +95,6 @@ Expected<NodeOutput> ChangeNode::process(const PointCloud& scan, const Eigen::Is
     if (std::string p = check_result(*result, m, scan.size()); !p.empty())
         return make_error(std::string(detector_->name()).append(" broke its contract: ").append(p));
     map_->add(aligned, *result, scans_++);
-    NodeOutput out;
     out.appeared = annotate_scan(aligned, *result);
     out.changed = result->scan_changed_count();
     out.gone = result->reference_changed_count();

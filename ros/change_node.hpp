@@ -2,8 +2,9 @@
 // What mapdiff_node does with each cloud, without ROS types so that it is tested without a ROS
 // master: the reference (or a saved model) is loaded once, every scan goes through the same
 // online pipeline as `mapdiff sequence` (OnlineDetector: ndt-class votes over the sequence;
-// SequenceChangeMap: the accumulated change map), and the outputs the node publishes come back
-// as clouds in the reference's frame.
+// SequenceChangeMap: the accumulated change map; with `align`, SequenceAligner first, as
+// `sequence --align`), and the outputs the node publishes come back as clouds in the reference's
+// frame.
 
 #include <Eigen/Geometry>
 #include <memory>
@@ -11,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "mapdiff/align/sequence.hpp"
 #include "mapdiff/core/change_result.hpp"
 #include "mapdiff/core/context.hpp"
 #include "mapdiff/methods/detector.hpp"
@@ -25,6 +27,10 @@ struct NodeConfig {
     std::string reference_path;  // a cloud file (world frame), or
     std::string model_path;      // a saved model (mapdiff detect --save-model)
     int threads = 0;             // 0: all cores
+    // Align each scan to the reference from its pose first (icp, ndt, pf; "none": as given).
+    std::string align = "none";
+    Settings align_settings;  // AlignConfig's parameters, key=value
+    align::SequenceAlignConfig align_sequence;
 };
 
 struct NodeOutput {
@@ -37,6 +43,7 @@ struct NodeOutput {
     PointCloud change_map;
     std::vector<Cluster> clusters;  // this scan's, boxes relative to the reference's origin
     std::size_t changed = 0, gone = 0;
+    std::optional<align::ScanAlignment> alignment;  // with `align`: what it did to the pose
 };
 
 class ChangeNode {
@@ -45,7 +52,8 @@ class ChangeNode {
     static Expected<std::unique_ptr<ChangeNode>> create(const NodeConfig& config,
                                                         const RunContext& ctx);
 
-    // One scan (in its own frame) with its pose (scan frame -> world).
+    // One scan (in its own frame) with its pose (scan frame -> world; with `align`, where its
+    // alignment starts).
     Expected<NodeOutput> process(const PointCloud& scan, const Eigen::Isometry3d& pose);
 
     const Eigen::Vector3d& origin() const { return origin_; }
@@ -59,6 +67,7 @@ class ChangeNode {
     Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
     std::unique_ptr<OnlineDetector> online_;
     std::unique_ptr<SequenceChangeMap> map_;
+    std::optional<align::SequenceAligner> aligner_;
     RunContext ctx_;
     std::uint32_t scans_ = 0;
 };

@@ -10,7 +10,9 @@
 //             (~threshold_m), ~parameters (dict key: value), ~set (list of "key=value"),
 //             ~threads (0 = all), ~map_frame (map),
 //             ~pose_topic ("": clouds already in the reference frame), ~pose_type (pose |
-//             odometry), ~pose_tolerance (0.05 s).
+//             odometry), ~pose_tolerance (0.05 s), ~align (none | icp | ndt | pf: align each
+//             cloud to the reference from its pose first, as `mapdiff sequence --align`),
+//             ~align_set (list of "key=value"), ~allow_degenerate, ~align_chain (false).
 // The work per cloud is ChangeNode::process (change_node.hpp), shared with the tests; the
 // PointCloud2 conversion is cloud_msg.hpp, shared with `mapdiff sequence --bag`.
 
@@ -186,6 +188,9 @@ class Node {
             ROS_WARN_THROTTLE(5, "cloud skipped: %s", result.error().message.c_str());
             return;
         }
+        if (result->alignment && !result->alignment->used)
+            ROS_WARN("cloud at %.3f s: align: %s; detected in the given pose",
+                     msg->header.stamp.toSec(), result->alignment->fallback.c_str());
         publish(appeared_, result->appeared, out);
         publish(disappeared_, result->disappeared, out);
         publish(change_map_, result->change_map, out);
@@ -224,6 +229,19 @@ int main(int argc, char** argv) {
     pnh.param<std::string>("model", config.model_path, "");
     pnh.param<int>("threads", config.threads, 0);
     if (!read_settings(pnh, config.method, config.settings)) return 1;
+    pnh.param<std::string>("align", config.align, "none");
+    pnh.param<bool>("allow_degenerate", config.align_sequence.allow_degenerate, false);
+    pnh.param<bool>("align_chain", config.align_sequence.chain, false);
+    std::vector<std::string> align_set;
+    pnh.param<std::vector<std::string>>("align_set", align_set, {});
+    for (const std::string& s : align_set) {
+        const auto eq = s.find('=');
+        if (eq == std::string::npos || eq == 0) {
+            ROS_FATAL("~align_set '%s': expected key=value", s.c_str());
+            return 1;
+        }
+        config.align_settings.emplace_back(s.substr(0, eq), s.substr(eq + 1));
+    }
     mapdiff::RunContext ctx;
     ctx.log = [](std::string_view line) {
         ROS_INFO("%.*s", static_cast<int>(line.size()), line.data());

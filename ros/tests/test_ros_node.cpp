@@ -19,6 +19,7 @@
 #include "cli_test_util.hpp"
 #include "cloud_msg.hpp"
 #include "mapdiff/io/cloud_io.hpp"
+#include "mapdiff/io/trajectory_io.hpp"
 #include "mapdiff/methods/annotate.hpp"
 #include "mapdiff/methods/registry.hpp"
 
@@ -116,6 +117,44 @@ TEST_F(NodeLogic, BadConfigurationAndScansAreErrors) {
     auto node = ChangeNode::create(config, {});
     ASSERT_TRUE(node.ok());
     EXPECT_FALSE((*node)->process(PointCloud{}, Eigen::Isometry3d::Identity()).ok());
+}
+
+// ~align icp: each cloud of a simulated sortie, given with its estimated pose (7 cm off), is
+// judged in its aligned pose, which is the true one; an unknown aligner or a model file is an
+// error.
+TEST_F(NodeLogic, AlignCorrectsTheGivenPose) {
+    const test::CliRun sim = test::run_cli(
+        "simulate --scenario office --seed 2 --output " + (dir_ / "sim").string(), dir_);
+    ASSERT_EQ(sim.exit_code, 0) << sim.err;
+    auto given = io::read_trajectory(dir_ / "sim" / "poses.txt");
+    auto truth = io::read_trajectory(dir_ / "sim" / "poses_true.txt");
+    ASSERT_TRUE(given.ok() && truth.ok());
+    NodeConfig config;
+    config.reference_path = (dir_ / "sim" / "reference.ply").string();
+    config.align = "icp";
+    auto node = ChangeNode::create(config, {});
+    ASSERT_TRUE(node.ok()) << node.error().message;
+    for (std::size_t i = 0; i < given->size(); ++i) {
+        char name[32];
+        std::snprintf(name, sizeof name, "%06zu.ply", i);
+        auto scan = io::read_cloud(dir_ / "sim" / "scans" / name);
+        ASSERT_TRUE(scan.ok());
+        auto out = (*node)->process(*scan, (*given)[i].pose);
+        ASSERT_TRUE(out.ok()) << out.error().message;
+        ASSERT_TRUE(out->alignment.has_value());
+        EXPECT_TRUE(out->alignment->used) << out->alignment->result.message;
+        const Eigen::Vector3d t = (*truth)[i].pose.translation();
+        EXPECT_LT((out->alignment->pose.translation() - t).norm(), 0.02) << name;
+        EXPECT_GT(((*given)[i].pose.translation() - t).norm(), 0.02) << name;  // it was off
+    }
+    config.align = "sgd";
+    EXPECT_FALSE(ChangeNode::create(config, {}).ok());
+    config.align = "icp";
+    config.reference_path.clear();
+    config.model_path = (dir_ / "none.model").string();
+    auto with_model = ChangeNode::create(config, {});
+    ASSERT_FALSE(with_model.ok());
+    EXPECT_NE(with_model.error().message.find("align needs a reference"), std::string::npos);
 }
 
 // ~model: a model saved by `detect --save-model` serves like the reference it was built from.
