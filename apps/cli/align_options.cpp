@@ -13,6 +13,15 @@ align::AlignConfig align_config(const Settings& settings) {
     return *cfg;
 }
 
+PointCloud alignment_target(const PointCloud& reference) {
+    const Field* occupied = reference.field("occupied");
+    if (!occupied) return reference;
+    std::vector<std::size_t> keep;
+    for (std::size_t i = 0; i < reference.size(); ++i)
+        if (occupied->get(i) != 0) keep.push_back(i);
+    return select(reference, keep);
+}
+
 nlohmann::json pose_xyz_quat(const Eigen::Isometry3d& pose) {
     const Eigen::Quaterniond q(pose.linear());
     const Eigen::Vector3d t = pose.translation();

@@ -12,6 +12,9 @@ namespace mapdiff::cli {
 
 // Settings applied over the defaults; an unknown key or bad value throws Failure.
 align::AlignConfig align_config(const Settings& settings);
+// What the aligners align to: the reference without an OctoMap's free leaves (`occupied` 0),
+// which load_reference keeps for the methods that use free space.
+PointCloud alignment_target(const PointCloud& reference);
 // [x, y, z, qx, qy, qz, qw], as --scan-pose takes it.
 nlohmann::json pose_xyz_quat(const Eigen::Isometry3d& pose);
 nlohmann::json alignment_json(const align::AlignResult& r, align::Method method);

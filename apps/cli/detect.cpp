@@ -186,8 +186,9 @@ int run_detect(const DetectOptions& o) {
         progress.stage("aligning with " + o.align);
         const auto method = align::parse_method(o.align);
         if (!method) throw Failure("--align: " + method.error().message);
-        auto prepared = align::prepare_reference(
-            reference, *method, align_config(collect_settings(o.align_sets, "")), ctx);
+        auto prepared =
+            align::prepare_reference(alignment_target(reference), *method,
+                                     align_config(collect_settings(o.align_sets, "")), ctx);
         if (!prepared) throw Failure(ref_name + ": " + prepared.error().message);
         auto aligned = align::align(*prepared, scan, pose, ctx);
         if (!aligned) throw Failure(o.scan + ": " + aligned.error().message);

@@ -86,7 +86,7 @@ std::optional<align::SequenceAligner> make_aligner(const SequenceOptions& o,
     if (o.align == "none") return std::nullopt;
     const auto method = align::parse_method(o.align);
     if (!method) throw Failure("--align: " + method.error().message);
-    auto prepared = align::prepare_reference(reference, *method,
+    auto prepared = align::prepare_reference(alignment_target(reference), *method,
                                              align_config(collect_settings(o.align_sets, "")), ctx);
     if (!prepared) throw Failure(o.reference + ": --align: " + prepared.error().message);
     return align::SequenceAligner(std::move(*prepared), o.align_sequence);
