@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "mapdiff/align/sequence.hpp"
+#include "mapdiff/align/sequence_aligner.hpp"
 #include "mapdiff/core/change_result.hpp"
 #include "mapdiff/core/context.hpp"
 #include "mapdiff/methods/detector.hpp"

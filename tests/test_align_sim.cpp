@@ -10,7 +10,7 @@
 #include <numbers>
 
 #include "mapdiff/align/align.hpp"
-#include "mapdiff/align/sequence.hpp"
+#include "mapdiff/align/sequence_aligner.hpp"
 #include "mapdiff/sim/scenario.hpp"
 
 using namespace mapdiff;

@@ -23,7 +23,7 @@
 #include "align_options.hpp"
 #include "commands.hpp"
 #include "common.hpp"
-#include "mapdiff/align/sequence.hpp"
+#include "mapdiff/align/sequence_aligner.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"

@@ -4,10 +4,8 @@
 // change map is the confirmed clusters, each printed as it is confirmed; other methods' change
 // map is the union of each scan's changed points in the reference frame. The per-stage timing
 // table (median and mean ms per scan) is printed at the end. With --align each scan is first
-// aligned to the reference from its given pose (mapdiff/align/sequence.hpp); a scan whose
-// alignment is not used is detected in that pose, with a warning line.
-
-#include "mapdiff/align/sequence.hpp"
+// aligned to the reference from its given pose (mapdiff/align/sequence_aligner.hpp); a scan
+// whose alignment is not used is detected in that pose, with a warning line.
 
 #include <algorithm>
 #include <cstdio>
@@ -19,6 +17,7 @@
 #include "change_tracker.hpp"
 #include "commands.hpp"
 #include "common.hpp"
+#include "mapdiff/align/sequence_aligner.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/methods/annotate.hpp"

@@ -8,7 +8,7 @@
 #include "bindings.hpp"
 #include "convert.hpp"
 #include "mapdiff/align/params.hpp"
-#include "mapdiff/align/sequence.hpp"
+#include "mapdiff/align/sequence_aligner.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/annotate.hpp"
 #include "mapdiff/methods/online.hpp"

@@ -1,4 +1,4 @@
-#include "mapdiff/align/sequence.hpp"
+#include "mapdiff/align/sequence_aligner.hpp"
 
 namespace mapdiff::align {
 
