@@ -142,23 +142,25 @@ float nearest_explaining(const ScoreIndex& ix,
                          float* d2,
                          float* l) {
     evaluate(ix, b, x, d2, l);
-    std::uint32_t n = 0;  // those within reach, packed to the front
+    std::uint32_t n = 0;  // those within reach, packed to the front; the most probable first
     for (std::uint32_t i = 0; i < b.count; ++i)
         if (d2[i] <= reach) {
             d2[n] = d2[i];
-            l[n++] = l[i];
+            l[n] = l[i];
+            if (l[n] > l[0]) {
+                std::swap(d2[0], d2[n]);
+                std::swap(l[0], l[n]);
+            }
+            ++n;
         }
     if (n == 0) return std::numeric_limits<float>::infinity();
-    std::uint32_t best_i = 0;
-    for (std::uint32_t i = 1; i < n; ++i)
-        if (l[i] > l[best_i]) best_i = i;
-    const float best = l[best_i];
+    const float best = l[0];
     // The most probable component always explains x. Another matters only if it is nearer and
     // within -log_explains nats of it (the log-sum-exp is at least `best`); mostly none is, and
     // then the posteriors need not be normalised at all.
-    float nearest = d2[best_i];
+    float nearest = d2[0];
     bool rivals = false;
-    for (std::uint32_t i = 0; i < n; ++i) rivals |= d2[i] < nearest && l[i] > best + log_explains;
+    for (std::uint32_t i = 1; i < n; ++i) rivals |= d2[i] < nearest && l[i] > best + log_explains;
     if (!rivals) return nearest;
     float sum = 0;
     for (std::uint32_t i = 0; i < n; ++i)

@@ -34,7 +34,7 @@ namespace mapdiff::gmm_sdp {
 struct Config {
     // Build: these shape the mixture, and a model file must have been built with the same.
     double voxel_size_m = 0.02;  // pre-processing voxel grid (the paper's value)
-    double tile_size_m = 2.0;    // split-EM per square column (gmm_tiles.hpp); 0: one mixture
+    double tile_size_m = 0.0;    // split-EM per square column (gmm_tiles.hpp); 0: one mixture
     int max_points = 100000;     // EM points at most, after the voxel grid
     double min_sigma_m = 0.01;   // standard deviation floor added to every covariance
     int max_components = 64;     // per tile

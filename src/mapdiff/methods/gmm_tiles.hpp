@@ -10,8 +10,11 @@
 // grows with N k, and k itself with the scene; per tile it grows with N_tile k_tile, and tiles
 // run in parallel. Per tile the same MDL rule picks as many components as that tile's geometry
 // needs (a bare floor tile keeps one or two), so the count still follows the data; it grows with
-// the map. On the office (docs/reproduction.md) 2 m tiles build 5 to 10 times faster than one
-// mixture with the same or better kappa. tile_size_m = 0 fits one mixture, as the paper does.
+// the map. On the simulated office (docs/reproduction.md) 2 m tiles build 5 times faster than
+// one mixture with the same or better kappa; but on real pairs, where the scan samples the
+// surfaces along other rings or from another place, the tighter per-tile components flag 2 to
+// 7 times more of a static scene (docs/real-data.md). So the default, tile_size_m = 0, fits one
+// mixture, as the paper does; tiles are for dense, well-aligned data and large maps.
 //
 // A tile with fewer than two components' worth of points gets one Gaussian, their sample mean
 // and covariance (regularised), so that no reference point is left unmodelled. Tiles are fitted
