@@ -563,8 +563,9 @@ std::vector<std::uint8_t> finite_mask(const PointCloud& cloud) {
 // world frame with their true poses: this measures the method, not the localisation. The bars
 // are the goal, kappa 0.8, for the person (the paper's weakest case, 0.34) on both
 // seeds, and 0.6 for the cylinder. The box, on the floor beside the meeting table, is missed
-// (kappa about 0 on both seeds: a component with a large vertical spread explains it), which
-// docs/reproduction.md reports; here it is only checked not to be flagged wholesale wrong.
+// (kappa about 0 on every seed: light, wide components over the floor, the furniture and the
+// table edge's mixed pixels explain it), which docs/reproduction.md reports; here it is only
+// checked not to be flagged wholesale wrong.
 TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
     for (std::uint64_t seed : {1u, 2u}) {
         auto sim = sim::simulate_scenario("office", seed, {}, {});
