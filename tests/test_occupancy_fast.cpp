@@ -157,6 +157,63 @@ TEST(VoxelTraversalBlocks, AllOrNothingAndStoppingEarly) {
     }
 }
 
+TEST(VoxelTraversalBlocks, TwoLevelWalkVisitsThePlainWalksVoxelsInTheCellsAndBlocksItNeeds) {
+    std::mt19937 rng(29);
+    const float res = 0.075f, inv = 1.0f / res;
+    for (int trial = 0; trial < 20000; ++trial) {
+        // Long segments too, so that many cells of 32 voxels are crossed whole.
+        const float extent = trial % 3 == 0 ? 0.5f : (trial % 3 == 1 ? 6.0f : 30.0f);
+        const Eigen::Vector3f a = random_point(rng, extent, res);
+        Eigen::Vector3f b = random_point(rng, extent, res);
+        if (trial % 10 == 0) b.z() = a.z();
+        if (trial % 20 == 0) b.y() = a.y();
+        if (trial % 97 == 0) b = a;
+        if (trial % 7 == 0)  // on a cell corner
+            b = (b / (32 * res)).array().round().matrix() * (32 * res);
+        const std::uint32_t salt = rng(), cell_salt = rng();
+        // Cells needed with probability 1/4 on most trials (long free runs), 3/4 on the others.
+        const bool sparse = trial % 4 != 0;
+        auto need_cell = [&](const VoxelKey& c) {
+            const std::uint32_t h = (VoxelKeyHash{}(c) ^ cell_salt) * 2654435761u >> 9;
+            return sparse ? (h & 3u) == 0 : (h & 3u) != 0;
+        };
+        auto need = [&](const VoxelKey& blk) {
+            return ((VoxelKeyHash{}(blk) ^ salt) * 2654435761u >> 7) & 1u;
+        };
+        std::vector<VoxelKey> expected;
+        const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+            const VoxelKey cell{k.x >> 5, k.y >> 5, k.z >> 5};
+            if (need_cell(cell) && need(OccupancyMap::block_of(k))) expected.push_back(k);
+            return true;
+        });
+        std::vector<VoxelKey> got;
+        const std::uint32_t count =
+            traverse_segment_two_level<3, 5>(a, b, inv, need_cell, need, [&](const VoxelKey& k) {
+                got.push_back(k);
+                return true;
+            });
+        ASSERT_EQ(count, plain) << "trial " << trial;
+        ASSERT_EQ(got.size(), expected.size()) << "trial " << trial;
+        for (std::size_t i = 0; i < got.size(); ++i)
+            ASSERT_TRUE(got[i] == expected[i]) << "trial " << trial << " voxel " << i;
+        // Stopping early gives traverse_segment's count up to there.
+        if (!expected.empty()) {
+            const std::size_t stop_at = expected.size() / 2;
+            std::size_t seen = 0, steps_to_stop = 0;
+            traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+                ++steps_to_stop;
+                const VoxelKey cell{k.x >> 5, k.y >> 5, k.z >> 5};
+                if (need_cell(cell) && need(OccupancyMap::block_of(k))) return seen++ != stop_at;
+                return true;
+            });
+            seen = 0;
+            const std::uint32_t stopped = traverse_segment_two_level<3, 5>(
+                a, b, inv, need_cell, need, [&](const VoxelKey&) { return seen++ != stop_at; });
+            ASSERT_EQ(stopped, steps_to_stop) << "trial " << trial;
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The map's block grid and occupied masks.
 
@@ -258,6 +315,49 @@ TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnRandomMaps) {
         const Visibility want = plain_visibility(map, some, points, sensor, 0.0);
         const Visibility got = cast_visibility(map, some, points, {}, sensor, 0.0, 2);
         ASSERT_EQ(got.voxel_crossed, want.voxel_crossed);
+    }
+}
+
+TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnSparseMaps) {
+    // Mostly free space (whole cells of 32 voxels with no occupied voxel, crossed in one step),
+    // a few occupied slabs and isolated voxels; then the same with far-apart clusters, so that
+    // the cells go through their hash rather than a dense array.
+    std::mt19937 rng(31);
+    for (int trial = 0; trial < 4; ++trial) {
+        const double res = trial % 2 ? 0.075 : 0.2;
+        const bool far = trial >= 2;
+        OccupancyMap map(res);
+        std::uniform_int_distribution<int> v(0, 999);
+        const int half = 100;
+        for (int x = -half; x <= half; ++x)
+            for (int y = -half; y <= half; ++y)
+                for (int z = -12; z <= 12; ++z) {
+                    const int r = v(rng);
+                    if (r < 5) continue;  // unobserved
+                    const bool slab = (x == 37 && std::abs(y) < 40) || (z == -12 && x < -60) ||
+                                      (y == -71 && z > 0);
+                    map.set({x, y, z}, slab || r < 7 ? 2.0f : -1.0f);
+                }
+        if (far)  // occupied blocks 2^20 voxels away: a box of cells far too large to be dense
+            for (int i = 0; i < 50; ++i)
+                map.set({(1 << 20) + i * 40, -(1 << 20) + i * 33, i}, 2.0f);
+        const VoxelMap<std::uint8_t> occ = numbering(map);
+        std::vector<Eigen::Vector3f> points;
+        const Eigen::Vector3f sensor = random_point(rng, 2.0f, static_cast<float>(res));
+        for (int i = 0; i < 3000; ++i)
+            points.push_back(
+                random_point(rng, 110.0f * static_cast<float>(res), static_cast<float>(res)));
+        for (const double max_range : {0.0, 7.0}) {
+            const Visibility want = plain_visibility(map, occ, points, sensor, max_range);
+            for (const int threads : {1, 2}) {
+                const Visibility got =
+                    cast_visibility(map, occ, points, {}, sensor, max_range, threads);
+                ASSERT_EQ(got.voxels_walked, want.voxels_walked);
+                ASSERT_EQ(got.point_observed, want.point_observed);
+                ASSERT_EQ(got.voxel_crossed, want.voxel_crossed) << "trial " << trial;
+            }
+            EXPECT_GT(std::count(want.voxel_crossed.begin(), want.voxel_crossed.end(), 1), 50);
+        }
     }
 }
 

@@ -1,5 +1,8 @@
 #include "mapdiff/methods/occupancy_visibility.hpp"
 
+#include <tsl/hopscotch_set.h>
+
+#include <algorithm>
 #include <atomic>
 #include <bit>
 
@@ -12,25 +15,95 @@ namespace mapdiff::occupancy {
 namespace {
 
 constexpr int kWords = OccupancyMap::kMaskWords;
+// Cells of 4^3 blocks (32 voxels, 2.4 m at 7.5 cm): in a hall or a street most of a beam runs
+// through such cells with no occupied voxel, crossed in one step each.
+constexpr int kCellBits = OccupancyMap::kBlockBits + 2;
+
+// What the walk asks of the map, precomputed once per scan: per block whether it holds an
+// occupied voxel (a byte array, not the 2 KiB blocks), and per cell of kCellBits the same, in a
+// dense array over the box of the occupied blocks where that box is small enough, else a hash.
+class OccupiedCells {
+  public:
+    explicit OccupiedCells(const OccupancyMap& map) {
+        const auto& blocks = map.blocks();
+        block_any_.resize(blocks.size());
+        std::vector<VoxelKey> cells;
+        for (std::size_t b = 0; b < blocks.size(); ++b) {
+            block_any_[b] = blocks[b].any_occupied();
+            if (block_any_[b]) cells.push_back(cell_of_block(map.block_keys()[b]));
+        }
+        if (cells.empty()) return;
+        VoxelKey lo = cells.front(), hi = lo;
+        for (const VoxelKey& c : cells) {
+            lo = {std::min(lo.x, c.x), std::min(lo.y, c.y), std::min(lo.z, c.z)};
+            hi = {std::max(hi.x, c.x), std::max(hi.y, c.y), std::max(hi.z, c.z)};
+        }
+        const std::int64_t nx = std::int64_t{hi.x} - lo.x + 1, ny = std::int64_t{hi.y} - lo.y + 1,
+                           nz = std::int64_t{hi.z} - lo.z + 1;
+        const auto limit = static_cast<std::int64_t>(std::max<std::size_t>(1 << 20, 16 * cells.size()));
+        dense_ = nx <= limit && ny <= limit && nz <= limit && nx * ny <= limit &&
+                 nx * ny * nz <= limit;
+        if (dense_) {
+            lo_ = lo;
+            nx_ = nx;
+            ny_ = ny;
+            nz_ = nz;
+            dense_any_.assign(static_cast<std::size_t>(nx * ny * nz), 0);
+            for (const VoxelKey& c : cells) dense_any_[static_cast<std::size_t>(slot(c))] = 1;
+        } else {
+            for (const VoxelKey& c : cells) sparse_any_.insert(c);
+        }
+    }
+
+    bool block(std::size_t b) const { return block_any_[b] != 0; }
+    bool cell(const VoxelKey& c) const {
+        if (!dense_) return sparse_any_.count(c) != 0;
+        const std::int64_t s = slot(c);
+        return s >= 0 && dense_any_[static_cast<std::size_t>(s)] != 0;
+    }
+
+  private:
+    static VoxelKey cell_of_block(const VoxelKey& b) {
+        constexpr int shift = kCellBits - OccupancyMap::kBlockBits;
+        return {b.x >> shift, b.y >> shift, b.z >> shift};
+    }
+    std::int64_t slot(const VoxelKey& c) const {
+        const std::int64_t x = std::int64_t{c.x} - lo_.x, y = std::int64_t{c.y} - lo_.y,
+                           z = std::int64_t{c.z} - lo_.z;
+        if (static_cast<std::uint64_t>(x) >= static_cast<std::uint64_t>(nx_) ||
+            static_cast<std::uint64_t>(y) >= static_cast<std::uint64_t>(ny_) ||
+            static_cast<std::uint64_t>(z) >= static_cast<std::uint64_t>(nz_))
+            return -1;
+        return (z * ny_ + y) * nx_ + x;
+    }
+
+    std::vector<std::uint8_t> block_any_;
+    bool dense_ = true;
+    VoxelKey lo_{0, 0, 0};
+    std::int64_t nx_ = 0, ny_ = 0, nz_ = 0;
+    std::vector<std::uint8_t> dense_any_;
+    tsl::hopscotch_set<VoxelKey, VoxelKeyHash> sparse_any_;
+};
 
 // Marks, per block and in its occupied-mask layout, the occupied voxels the beam from `sensor` to
-// `stop` passes through. Blocks without occupied voxels (most of the way: free space) and
-// unobserved ones are crossed without visiting their voxels; the voxels visited are those of the
-// plain walk (voxel_traversal.hpp).
+// `stop` passes through. Cells and blocks without occupied voxels (most of the way: free space)
+// and unobserved ones are crossed without visiting their voxels; the voxels visited are those of
+// the plain walk (voxel_traversal.hpp).
 std::uint32_t mark_beam(const OccupancyMap& map,
+                        const OccupiedCells& any,
                         const Eigen::Vector3f& sensor,
                         const Eigen::Vector3f& stop,
                         std::vector<std::uint64_t>& crossed) {
     const OccupancyMap::Block* block = nullptr;
     std::uint64_t* marks = nullptr;
-    return traverse_segment_blocks<OccupancyMap::kBlockBits>(
-        sensor, stop, map.inv_resolution(),
+    return traverse_segment_two_level<OccupancyMap::kBlockBits, kCellBits>(
+        sensor, stop, map.inv_resolution(), [&](const VoxelKey& c) { return any.cell(c); },
         [&](const VoxelKey& b) {
             const std::int64_t index = map.block_index(b);
-            if (index < 0) return false;
+            if (index < 0 || !any.block(static_cast<std::size_t>(index))) return false;
             block = &map.blocks()[static_cast<std::size_t>(index)];
             marks = &crossed[static_cast<std::size_t>(index) * kWords];
-            return block->any_occupied();
+            return true;
         },
         [&](const VoxelKey& k) {
             const int i = OccupancyMap::local_index(k);
@@ -81,6 +154,7 @@ Visibility cast_visibility(const OccupancyMap& map,
     std::vector<std::uint64_t> crossed(map.blocks().size() * kWords, 0);
     const auto max_range = static_cast<float>(max_range_m);
     std::atomic<std::uint64_t> walked{0};
+    const OccupiedCells any(map);
     parallel_for_chunks(
         points.size(), threads,
         [&](std::size_t begin, std::size_t end) {
@@ -92,7 +166,7 @@ Visibility cast_visibility(const OccupancyMap& map,
                 const float r = d.norm();
                 const bool cut = max_range > 0 && r > max_range;
                 if (cut) stop = sensor + d * (max_range / r);
-                steps += mark_beam(map, sensor, stop, crossed);
+                steps += mark_beam(map, any, sensor, stop, crossed);
                 // The walk's last voxel is the point's own (the same float key).
                 v.point_observed[i] = !cut && map.observed(map.key_of(stop));
             }

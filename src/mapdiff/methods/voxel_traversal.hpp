@@ -20,6 +20,7 @@
 // float sums per axis (at most 2^bits each) but no visits and no unpredictable branches.
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -82,55 +83,56 @@ struct SegmentWalk {
 
     // Steps, none visited, until the walk leaves the block of 2^bits voxels it is in; false when
     // the segment ends inside it first (the walk is then left at an arbitrary voxel of it).
+    // Each axis's crossings inside the block are summed once into a sorted list (the float sums
+    // advance() makes); the other axes' crossings before the exit are counted by binary search
+    // in their lists, so a block of 2^bits voxels costs about 2^bits additions per axis.
     template <int Bits>
     bool cross_block() {
         constexpr std::int32_t kSide = 1 << Bits;
         if (!finite) return step_out_of_block<Bits>();
+        // seq[i][m]: the t of axis i's (m + 1)-th crossing from here, for m < avail[i];
         // n[i]: the steps along i that leave the block; exit[i]: the t of the last of them.
-        std::int32_t n[3];
+        float seq[3][kSide];
+        std::int32_t n[3], avail[3];
         float exit[3];
         for (int i = 0; i < 3; ++i) {
             const std::int32_t local = key[i] & (kSide - 1);
             n[i] = step[i] > 0 ? kSide - local : local + 1;
-            exit[i] = kInfinity;
-            if (left[i] < n[i]) continue;
+            avail[i] = std::min(n[i], left[i]);
             float t = t_max[i];
-            for (std::int32_t m = 1; m < n[i]; ++m) t += t_delta[i];
-            exit[i] = t;
+            for (std::int32_t m = 0; m < avail[i]; ++m) {
+                seq[i][m] = t;
+                t += t_delta[i];
+            }
+            exit[i] = left[i] >= n[i] ? seq[i][n[i] - 1] : kInfinity;
         }
         const int e = exit[0] < exit[1] ? (exit[0] < exit[2] ? 0 : 2) : (exit[1] < exit[2] ? 1 : 2);
         if (exit[e] == kInfinity) return false;
         for (int i = 0; i < 3; ++i) {
-            if (i == e) {
-                take(i, n[i]);
-                continue;
+            // Crossings of axis i that sort before axis e's exit: t smaller, or equal and i > e
+            // (for i = e, all n[e] of them). A prefix of the sorted list; never all n[i] of it
+            // for i != e, or axis i would leave the block first.
+            std::int32_t c = n[e];
+            if (i != e) {
+                const float* first = seq[i];
+                const float x = exit[e];
+                c = static_cast<std::int32_t>(
+                    (i > e ? std::upper_bound(first, first + avail[i], x)
+                           : std::lower_bound(first, first + avail[i], x)) -
+                    first);
             }
-            // Crossings of axis i that sort before axis e's exit: t smaller, or equal and i > e.
-            std::int32_t c = 0;
-            float t = t_max[i];
-            while (c < left[i] && (t < exit[e] || (t == exit[e] && i > e))) {
-                ++c;
-                t += t_delta[i];
-            }
-            take(i, c);
+            if (c == 0) continue;
+            key[i] += c * step[i];
+            left[i] -= c;
+            // t_max after c more sums: list entry c, or one sum past the exit crossing.
+            t_max[i] = left[i] == 0 ? kInfinity
+                                    : (c < avail[i] ? seq[i][c] : seq[i][c - 1] + t_delta[i]);
         }
         return true;
     }
 
   private:
     static constexpr float kInfinity = std::numeric_limits<float>::infinity();
-
-    // c steps along axis i, with the float sums advance() would make.
-    void take(int i, std::int32_t c) {
-        if (c == 0) return;
-        key[i] += c * step[i];
-        left[i] -= c;
-        if (left[i] == 0) {
-            t_max[i] = kInfinity;
-            return;
-        }
-        for (std::int32_t m = 0; m < c; ++m) t_max[i] += t_delta[i];
-    }
 
     template <int Bits>
     bool step_out_of_block() {
@@ -187,6 +189,48 @@ std::uint32_t traverse_segment_blocks(const Eigen::Vector3f& a,
             const int axis = w.advance();
             if ((w.key[axis] >> Bits) != block[axis]) break;
         }
+    }
+}
+
+// traverse_segment_blocks with a second, coarser level: cells of 2^CoarseBits voxels a side
+// (CoarseBits > Bits), each made of blocks of 2^Bits. need_cell(cell_key) (voxel key >>
+// CoarseBits) is asked once per cell the segment enters: false crosses the whole cell unseen
+// (long runs of free space in a few sums per axis and no block lookups), true walks it block by
+// block as traverse_segment_blocks does, with need(block_key) and visit(key). The same cross_block
+// proof holds at either size, so the voxels visited and the count are traverse_segment's.
+template <int Bits, int CoarseBits, class NeedCell, class Need, class Visit>
+std::uint32_t traverse_segment_two_level(const Eigen::Vector3f& a,
+                                         const Eigen::Vector3f& b,
+                                         float inv_voxel_size,
+                                         NeedCell&& need_cell,
+                                         Need&& need,
+                                         Visit&& visit) {
+    static_assert(CoarseBits > Bits);
+    SegmentWalk w(a, b, inv_voxel_size);
+    const auto total = static_cast<std::uint32_t>(w.steps_left()) + 1;
+    auto cell_of = [&] {
+        return VoxelKey{w.key[0] >> CoarseBits, w.key[1] >> CoarseBits, w.key[2] >> CoarseBits};
+    };
+    while (true) {
+        const VoxelKey cell = cell_of();
+        if (!need_cell(cell)) {
+            if (!w.template cross_block<CoarseBits>()) return total;
+            continue;
+        }
+        // Block by block until the walk leaves the cell.
+        do {
+            const std::int32_t block[3] = {w.key[0] >> Bits, w.key[1] >> Bits, w.key[2] >> Bits};
+            if (!need(VoxelKey{block[0], block[1], block[2]})) {
+                if (!w.template cross_block<Bits>()) return total;
+                continue;
+            }
+            while (true) {
+                if (!visit(w.voxel())) return total - static_cast<std::uint32_t>(w.steps_left());
+                if (w.steps_left() == 0) return total;
+                const int axis = w.advance();
+                if ((w.key[axis] >> Bits) != block[axis]) break;
+            }
+        } while (cell_of() == cell);
     }
 }
 
