@@ -423,14 +423,18 @@ TEST(SphericalIndexFast, KnnMatchesBruteForce) {
         std::vector<SphericalNeighbor> got;
         for (const Eigen::Vector3f& q : cloud_around(rng, 300, false)) {
             const Eigen::Vector3f w = whiten(to_spherical(q, sensor), noise);
-            std::vector<float> all;
-            for (std::size_t i = 0; i < index.size(); ++i) all.push_back(l2(w, index.whitened(i)));
+            // By distance, then id (the duplicates tie: the lower id first).
+            std::vector<std::pair<float, std::uint32_t>> all;
+            for (std::size_t i = 0; i < index.size(); ++i)
+                all.emplace_back(l2(w, index.whitened(i)), index.id(i));
             std::sort(all.begin(), all.end());
             for (const std::size_t k : {1u, 4u, 9u}) {
                 index.knn(w, k, got);
                 ASSERT_EQ(got.size(), std::min(k, all.size()));
                 for (std::size_t j = 0; j < got.size(); ++j) {
-                    ASSERT_EQ(got[j].distance_sq, all[j]) << "trial " << trial << " k " << k;
+                    ASSERT_EQ(got[j].distance_sq, all[j].first) << "trial " << trial << " k " << k;
+                    ASSERT_EQ(got[j].id, all[j].second) << "trial " << trial << " k " << k;
+                    ASSERT_EQ(got[j].id, index.id(got[j].index));
                     ASSERT_EQ(got[j].distance_sq, l2(w, index.whitened(got[j].index)));
                 }
             }
@@ -499,4 +503,208 @@ TEST(OccupancyDistanceFast, SameScoresAsTheKdTreeOnASimulatedScene) {
     }
     for (std::size_t i = 0; i < gone.size(); ++i) ASSERT_EQ(gone[i], want_gone[i]) << "voxel " << i;
     EXPECT_GT(over, 100u);  // the scene has changes: the comparison covers large scores too
+}
+
+// ---------------------------------------------------------------------------------------------
+// Culling: culled_distances against distances() over the index of the whole set, bit for bit.
+
+namespace {
+
+// Same floats, NaN for NaN.
+void expect_same_scores(const std::vector<float>& got,
+                        const std::vector<float>& want,
+                        const std::string& what) {
+    ASSERT_EQ(got.size(), want.size()) << what;
+    for (std::size_t i = 0; i < got.size(); ++i) {
+        if (std::isnan(want[i])) {
+            ASSERT_TRUE(std::isnan(got[i])) << what << " query " << i;
+            continue;
+        }
+        ASSERT_EQ(got[i], want[i]) << what << " query " << i;
+    }
+}
+
+// The full path and the culled one on the same inputs; the culled path's statistics.
+CullStats compare_culled(std::span<const Eigen::Vector3f> set,
+                         std::span<const Eigen::Vector3f> queries,
+                         std::span<const std::uint8_t> observed,
+                         const Eigen::Vector3f& sensor,
+                         const DistanceConfig& config,
+                         double seam,
+                         int threads,
+                         const std::string& what) {
+    const SphericalIndex full(set, sensor, config.noise, seam, threads);
+    const std::vector<float> want = distances(full, queries, observed, sensor, config, threads);
+    CullStats stats;
+    const std::vector<float> got =
+        culled_distances(set, queries, observed, sensor, config, seam, threads, &stats);
+    expect_same_scores(got, want, what);
+    return stats;
+}
+
+// Occupied voxel centres of a room (floor, ceiling, walls) with random boxes in it.
+std::vector<Eigen::Vector3f> room_voxels(std::mt19937& rng, float res) {
+    std::vector<Eigen::Vector3f> out;
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    const int nx = 120, ny = 80, nz = 40;
+    auto add = [&](int x, int y, int z) {
+        out.emplace_back((x + 0.5f) * res, (y + 0.5f) * res, (z + 0.5f) * res);
+    };
+    for (int x = -nx / 2; x < nx / 2; ++x)
+        for (int y = -ny / 2; y < ny / 2; ++y) {
+            add(x, y, -1);
+            add(x, y, nz);
+        }
+    for (int z = 0; z < nz; ++z) {
+        for (int x = -nx / 2; x < nx / 2; ++x) {
+            add(x, -ny / 2, z);
+            add(x, ny / 2 - 1, z);
+        }
+        for (int y = -ny / 2; y < ny / 2; ++y) {
+            add(-nx / 2, y, z);
+            add(nx / 2 - 1, y, z);
+        }
+    }
+    for (int b = 0; b < 6; ++b) {  // crates, their faces
+        const int x0 = static_cast<int>(u(rng) * 90) - 45, y0 = static_cast<int>(u(rng) * 60) - 30;
+        const int s = 4 + static_cast<int>(u(rng) * 10);
+        for (int x = x0; x < x0 + s; ++x)
+            for (int y = y0; y < y0 + s; ++y)
+                for (int z = 0; z < s; ++z)
+                    if (x == x0 || x == x0 + s - 1 || y == y0 || y == y0 + s - 1 || z == s - 1)
+                        add(x, y, z);
+    }
+    return out;
+}
+
+}  // namespace
+
+TEST(OccupancyCullFast, SameScoresAsTheFullIndexOnRandomRooms) {
+    // Scans of a few elevation bands (a spinning LiDAR's -25..+2 deg, a camera's +-20 deg, a
+    // full sphere), points on the room's surfaces with noise and new objects in free space.
+    std::mt19937 rng(41);
+    std::normal_distribution<float> noise(0.0f, 0.02f);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    const float res = 0.1f;
+    bool culled_some = false, second_pass = false, full_pass = false, decided_alone = false;
+    for (int trial = 0; trial < 12; ++trial) {
+        const std::vector<Eigen::Vector3f> set = room_voxels(rng, res);
+        const Eigen::Vector3f sensor(u(rng) * 4 - 2, u(rng) * 3 - 1.5f, 0.5f + u(rng) * 2.5f);
+        const double band[3][2] = {{-25, 2}, {-20, 20}, {-90, 90}};
+        const auto& b = band[trial % 3];
+        std::vector<Eigen::Vector3f> queries;
+        std::vector<std::uint8_t> observed;
+        for (int i = 0; i < 1500; ++i) {
+            const double el = (b[0] + (b[1] - b[0]) * u(rng)) * std::numbers::pi / 180;
+            const double az = (2 * u(rng) - 1) * std::numbers::pi;
+            const Eigen::Vector3f dir(static_cast<float>(std::cos(el) * std::cos(az)),
+                                      static_cast<float>(std::cos(el) * std::sin(az)),
+                                      static_cast<float>(std::sin(el)));
+            // At the range of the nearest of 200 random room voxels within 6 deg of the
+            // direction (near a surface), or a point in free space.
+            float best = std::numeric_limits<float>::infinity();
+            for (int s = 0; s < 200; ++s) {
+                const Eigen::Vector3f d = set[rng() % set.size()] - sensor;
+                if (d.normalized().dot(dir) > 0.995f) best = std::min(best, d.norm());
+            }
+            const float r = i % 10 == 0 || !std::isfinite(best) ? 0.5f + 5 * u(rng) : best;
+            Eigen::Vector3f q = sensor + dir * (r + noise(rng));
+            if (i % 97 == 0) q = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
+            queries.push_back(q);
+            observed.push_back(i % 13 != 0);
+        }
+        if (trial == 5) queries.push_back(set[17]);  // a query exactly on a voxel centre
+        if (trial == 5) observed.push_back(1);
+        for (const int k : {1, 4, 9}) {
+            DistanceConfig config;
+            config.noise = {0.05, 0.0175, 0.0175};
+            config.k = k;
+            config.half_voxel_m = trial % 2 ? res / 2 : 0.0f;
+            // Margins from none (many queries need the second pass) to the default.
+            config.cull_margin =
+                static_cast<float>((trial + k) % 4 == 0 ? 0 : 2 * ((trial + k) % 4));
+            const double seam = trial % 4 == 0 ? 0.7 : 0.0;
+            const CullStats st =
+                compare_culled(set, queries, observed, sensor, config, seam, 1 + trial % 2,
+                               "trial " + std::to_string(trial) + " k " + std::to_string(k));
+            culled_some = culled_some || st.indexed < st.set_points;
+            second_pass = second_pass || (st.fallback > 0 && !st.full_index);
+            full_pass = full_pass || st.full_index;
+            decided_alone = decided_alone || st.fallback < st.queries;
+        }
+    }
+    // Every path was taken (the full index where the culled one held fewer than k points).
+    EXPECT_TRUE(culled_some);
+    EXPECT_TRUE(second_pass);
+    EXPECT_TRUE(decided_alone);
+    // A set with fewer than k points in the queries' box: the full index decides.
+    const std::vector<Eigen::Vector3f> far = {{0, 0, 10}, {0.1f, 0, 10}, {5, 0, 0.1f}};
+    const std::vector<Eigen::Vector3f> q = {{5, 0.2f, 0}, {4, 0, 0}};
+    DistanceConfig config;
+    config.k = 4;
+    const CullStats st = compare_culled(far, q, {}, Eigen::Vector3f::Zero(), config, 0.0, 1, "few");
+    EXPECT_TRUE(st.full_index || full_pass);
+    // No queries, an empty set.
+    compare_culled(far, {}, {}, Eigen::Vector3f::Zero(), config, 0.0, 1, "no queries");
+    compare_culled({}, q, {}, Eigen::Vector3f::Zero(), config, 0.0, 1, "empty set");
+}
+
+namespace {
+
+// Scenario check: a map from the reference scans (each cast from its station), the first scan's
+// observed points against its occupied voxels, culled and full.
+void expect_culled_on_scenario(const std::string& name,
+                               const sim::ScenarioSettings& settings,
+                               double expect_culled_below) {
+    auto sim = sim::simulate_scenario(name, 1, settings, RunContext{});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    OccupancyMap map(0.075);
+    if (sim->reference_scans.empty()) {
+        map.insert_scan(sim->reference.points,
+                        (sim->stations.front().translation() - sim->reference.origin).cast<float>(),
+                        0.0, 0);
+    } else {
+        for (std::size_t k = 0; k < sim->reference_scans.size(); ++k) {
+            const PointCloud c = transform_to_origin(sim->reference_scans[k], sim->stations[k],
+                                                     sim->reference.origin);
+            map.insert_scan(c.points,
+                            (sim->stations[k].translation() - sim->reference.origin).cast<float>(),
+                            0.0, 0);
+        }
+    }
+    std::vector<Eigen::Vector3f> centres;
+    for (const VoxelKey& k : map.occupied_keys()) centres.push_back(map.centre(k));
+    for (const auto& scan : {sim->scans.front(), sim->scans.back()}) {
+        const PointCloud world =
+            transform_to_origin(scan.cloud, scan.estimated_pose, sim->reference.origin);
+        const Eigen::Vector3f sensor =
+            (scan.estimated_pose.translation() - sim->reference.origin).cast<float>();
+        const Visibility vis =
+            cast_visibility(map, numbering(map), world.points, {}, sensor, 0.0, 2);
+        DistanceConfig config;
+        config.noise = {0.05, 0.0175, 0.0175};
+        config.half_voxel_m = 0.0375f;
+        const double seam = std::min(std::numbers::pi, 40 * 0.0175);
+        const CullStats st = compare_culled(centres, world.points, vis.point_observed, sensor,
+                                            config, seam, 2, name);
+        EXPECT_GT(st.queries, 1000u) << name;
+        EXPECT_LT(static_cast<double>(st.indexed),
+                  expect_culled_below * static_cast<double>(st.set_points) * 1.5)
+            << name;
+        std::printf(
+            "%s: %zu of %zu voxels indexed, %zu of %zu queries "
+            "needed the second pass%s\n",
+            name.c_str(), st.indexed, st.set_points, st.fallback, st.queries,
+            st.full_index ? " (full index)" : "");
+    }
+}
+
+}  // namespace
+
+TEST(OccupancyCullFast, SameScoresAsTheFullIndexOnTheOfficeAndPlant) {
+    // The office's tilting UTM-30LX and the plant's sweeping one see nearly the whole sphere, so
+    // little is culled there; the check is that nothing changes.
+    expect_culled_on_scenario("office", {}, 1.0);
+    expect_culled_on_scenario(
+        "plant", {{"reference_spacing_m", "30"}, {"frames", "2"}, {"sweep_period_s", "1"}}, 1.0);
 }

@@ -281,8 +281,10 @@ Expected<ChangeResult> detect(const Model& model,
         if ((q - sensor).squaredNorm() <= reach * reach) near.push_back(q);
     std::vector<std::uint8_t> candidate(n);
     for (std::size_t i = 0; i < n; ++i) candidate[i] = vis.point_observed[i] && !ground[i];
-    const SphericalIndex map_index(near, sensor, noise, seam, ctx.threads);
-    result.scan_score = distances(map_index, scan.points, candidate, sensor, dist, ctx.threads);
+    // Only the voxels near the observed points' box in range and elevation are indexed; the
+    // scores are those of the index over all of `near` (culled_distances).
+    result.scan_score =
+        culled_distances(near, scan.points, candidate, sensor, dist, seam, ctx.threads);
     result.scan_change.resize(n);
     for (std::size_t i = 0; i < n; ++i) result.scan_change[i] = result.scan_score[i] > threshold;
     result.scan_fields.push_back(byte_field("observed", vis.point_observed));

@@ -1,6 +1,7 @@
 #include "mapdiff/methods/occupancy_distance.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -58,28 +59,63 @@ float distance_sq(const Eigen::Vector3f& q, const Eigen::Vector3f& p) {
     return result;
 }
 
-// Keeps the k smallest, closest first; on equal distances the one found first.
-void offer(std::vector<SphericalNeighbor>& out, std::size_t k, std::uint32_t index, float d) {
-    if (out.size() == k && !(d < out.back().distance_sq)) return;
-    auto at = std::upper_bound(out.begin(), out.end(), d, [](float v, const SphericalNeighbor& n) {
-        return v < n.distance_sq;
-    });
-    out.insert(at, {index, d});
-    if (out.size() > k) out.pop_back();
+// The whitened point of spherical s (main) and, within `margin` of the azimuth seam, its copy
+// shifted by -+2 pi (copy); returns how many (1 or 2).
+int whiten_with_copy(const Eigen::Vector3f& s,
+                     const SphericalNoise& noise,
+                     float margin,
+                     Eigen::Vector3f& main,
+                     Eigen::Vector3f& copy) {
+    const auto pi = static_cast<float>(std::numbers::pi);
+    main = whiten(s, noise);
+    if (s.y() > pi - margin) {
+        copy = whiten({s.x(), s.y() - 2 * pi, s.z()}, noise);
+        return 2;
+    }
+    if (s.y() < -pi + margin) {
+        copy = whiten({s.x(), s.y() + 2 * pi, s.z()}, noise);
+        return 2;
+    }
+    return 1;
+}
+
+// The order of the k nearest: by distance, equal distances by id, so that the k nearest of a set
+// do not depend on how it is indexed (a culled index and the full one agree).
+bool before(const SphericalNeighbor& a, const SphericalNeighbor& b) {
+    return a.distance_sq < b.distance_sq || (a.distance_sq == b.distance_sq && a.id < b.id);
+}
+
+// Keeps the k smallest in that order, closest first (insertion into a short sorted list).
+inline void offer(std::vector<SphericalNeighbor>& out, std::size_t k, SphericalNeighbor c) {
+    if (out.size() == k) {
+        if (!before(c, out.back())) return;
+        out.pop_back();
+    }
+    out.push_back(c);
+    for (std::size_t j = out.size() - 1; j > 0 && before(out[j], out[j - 1]); --j)
+        std::swap(out[j], out[j - 1]);
 }
 
 float worst(const std::vector<SphericalNeighbor>& out, std::size_t k) {
     return out.size() < k ? std::numeric_limits<float>::infinity() : out.back().distance_sq;
 }
 
+// A pruning bound (a squared distance no point beyond it can beat) excludes only what lies
+// strictly farther than the k-th found: a point at exactly that distance may still win on its id.
+bool beyond(float bound_sq, float worst_sq) {
+    return bound_sq * (1 - kBoundSlack) > worst_sq;
+}
+
 // Whitened points of `points`, each followed by its shifted copy when it lies within `margin`
-// of the azimuth seam, non-finite ones left out. Parallel; the order is the input's.
-std::vector<Eigen::Vector3f> whiten_all(std::span<const Eigen::Vector3f> points,
-                                        const Eigen::Vector3f& sensor,
-                                        const SphericalNoise& noise,
-                                        float margin,
-                                        int threads) {
-    const auto pi = static_cast<float>(std::numbers::pi);
+// of the azimuth seam, non-finite ones left out; ids 2 i (point i) and 2 i + 1 (its copy).
+// Parallel; the order is the input's.
+void whiten_all(std::span<const Eigen::Vector3f> points,
+                const Eigen::Vector3f& sensor,
+                const SphericalNoise& noise,
+                float margin,
+                int threads,
+                std::vector<Eigen::Vector3f>& out,
+                std::vector<std::uint32_t>& ids) {
     const std::size_t n = points.size();
     std::vector<Eigen::Vector3f> main(n), shifted(n);
     std::vector<std::uint8_t> count(n, 0);
@@ -89,25 +125,25 @@ std::vector<Eigen::Vector3f> whiten_all(std::span<const Eigen::Vector3f> points,
             for (std::size_t i = begin; i < end; ++i) {
                 if (!is_finite(points[i])) continue;
                 const Eigen::Vector3f s = to_spherical(points[i], sensor);
-                main[i] = whiten(s, noise);
-                count[i] = 1;
-                if (s.y() > pi - margin) {
-                    shifted[i] = whiten({s.x(), s.y() - 2 * pi, s.z()}, noise);
-                    count[i] = 2;
-                } else if (s.y() < -pi + margin) {
-                    shifted[i] = whiten({s.x(), s.y() + 2 * pi, s.z()}, noise);
-                    count[i] = 2;
-                }
+                count[i] = whiten_with_copy(s, noise, margin, main[i], shifted[i]);
             }
         },
         4096);
-    std::vector<Eigen::Vector3f> out;
+    out.clear();
+    ids.clear();
     out.reserve(n + n / 4);
+    ids.reserve(n + n / 4);
     for (std::size_t i = 0; i < n; ++i) {
-        if (count[i] >= 1) out.push_back(main[i]);
-        if (count[i] == 2) out.push_back(shifted[i]);
+        const auto id = static_cast<std::uint32_t>(2 * i);
+        if (count[i] >= 1) {
+            out.push_back(main[i]);
+            ids.push_back(id);
+        }
+        if (count[i] == 2) {
+            out.push_back(shifted[i]);
+            ids.push_back(id + 1);
+        }
     }
-    return out;
 }
 
 }  // namespace
@@ -117,8 +153,21 @@ SphericalIndex::SphericalIndex(std::span<const Eigen::Vector3f> points,
                                const SphericalNoise& noise,
                                double seam_margin_rad,
                                int threads) {
-    const std::vector<Eigen::Vector3f> all =
-        whiten_all(points, sensor, noise, static_cast<float>(seam_margin_rad), threads);
+    std::vector<Eigen::Vector3f> all;
+    std::vector<std::uint32_t> ids;
+    whiten_all(points, sensor, noise, static_cast<float>(seam_margin_rad), threads, all, ids);
+    build(all, ids, threads);
+}
+
+SphericalIndex::SphericalIndex(const std::vector<Eigen::Vector3f>& whitened,
+                               const std::vector<std::uint32_t>& ids,
+                               int threads) {
+    build(whitened, ids, threads);
+}
+
+void SphericalIndex::build(const std::vector<Eigen::Vector3f>& all,
+                           const std::vector<std::uint32_t>& ids,
+                           int threads) {
     const std::size_t n = all.size();
     if (n == 0) return;
     // The grid: about kPointsPerCell points a cell were they spread evenly (a cell is searched
@@ -151,7 +200,7 @@ SphericalIndex::SphericalIndex(std::span<const Eigen::Vector3f> points,
         return static_cast<std::size_t>(ie) * static_cast<std::size_t>(g.nu) +
                static_cast<std::size_t>(iu);
     };
-    // Counting sort by cell, then each cell by range (ties in input order).
+    // Counting sort by cell, then each cell by range (ties by id).
     g.start.assign(cells + 1, 0);
     std::vector<std::uint32_t> cell_index(n);
     for (std::size_t i = 0; i < n; ++i) {
@@ -168,47 +217,61 @@ SphericalIndex::SphericalIndex(std::span<const Eigen::Vector3f> points,
             for (std::size_t c = begin; c < end; ++c)
                 std::sort(order.begin() + g.start[c], order.begin() + g.start[c + 1],
                           [&](std::uint32_t a, std::uint32_t b) {
-                              return all[a].x() != all[b].x() ? all[a].x() < all[b].x() : a < b;
+                              return all[a].x() != all[b].x() ? all[a].x() < all[b].x()
+                                                              : ids[a] < ids[b];
                           });
         },
         4096);
     whitened_.resize(n);
-    for (std::size_t i = 0; i < n; ++i) whitened_[i] = all[order[i]];
+    ranges_.resize(n);
+    ids_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        whitened_[i] = all[order[i]];
+        ranges_[i] = whitened_[i].x();
+        ids_[i] = ids[order[i]];
+    }
 }
 
-void SphericalIndex::search_cell(std::int32_t iu,
-                                 std::int32_t ie,
-                                 const Eigen::Vector3f& q,
-                                 std::size_t k,
-                                 std::vector<SphericalNeighbor>& out) const {
-    const Grid& g = grid_;
-    const std::size_t c = static_cast<std::size_t>(ie) * static_cast<std::size_t>(g.nu) +
-                          static_cast<std::size_t>(iu);
-    const std::uint32_t begin = g.start[c], end = g.start[c + 1];
-    if (begin == end) return;
+float SphericalIndex::cell_gap_sq(std::int32_t iu,
+                                  std::int32_t ie,
+                                  const Eigen::Vector3f& q) const {
     // The query's distance to the cell in (u, e), less the slack.
+    const Grid& g = grid_;
     const float slack = kCellSlack * g.cell;
     const float u0 = g.lo_u + static_cast<float>(iu) * g.cell;
     const float e0 = g.lo_e + static_cast<float>(ie) * g.cell;
-    const float gu = std::max({0.0f, u0 - q.y() - slack, q.y() - (u0 + g.cell) - slack});
-    const float ge = std::max({0.0f, e0 - q.z() - slack, q.z() - (e0 + g.cell) - slack});
-    const float gap_sq = gu * gu + ge * ge;
-    if (gap_sq * (1 - kBoundSlack) >= worst(out, k)) return;
+    const float gu = std::max(0.0f, std::max(u0 - q.y(), q.y() - (u0 + g.cell)) - slack);
+    const float ge = std::max(0.0f, std::max(e0 - q.z(), q.z() - (e0 + g.cell)) - slack);
+    return gu * gu + ge * ge;
+}
+
+void SphericalIndex::search_cell(std::size_t c,
+                                 float gap_sq,
+                                 const Eigen::Vector3f& q,
+                                 std::size_t k,
+                                 std::vector<SphericalNeighbor>& out) const {
+    const std::uint32_t begin = grid_.start[c], end = grid_.start[c + 1];
+    if (begin == end) return;
+    float bound = worst(out, k);
+    if (beyond(gap_sq, bound)) return;
     // From the query's range outwards, while the range difference alone cannot exceed the k-th.
-    const auto first = whitened_.begin() + begin, last = whitened_.begin() + end;
-    const auto mid = static_cast<std::uint32_t>(
-        std::lower_bound(first, last, q.x(),
-                         [](const Eigen::Vector3f& w, float r) { return w.x() < r; }) -
-        whitened_.begin());
+    const float* r = ranges_.data();
+    const auto mid = static_cast<std::uint32_t>(std::lower_bound(r + begin, r + end, q.x()) - r);
     for (std::uint32_t i = mid; i < end; ++i) {
-        const float dr = whitened_[i].x() - q.x();
-        if ((dr * dr + gap_sq) * (1 - kBoundSlack) >= worst(out, k)) break;
-        offer(out, k, i, distance_sq(q, whitened_[i]));
+        const float dr = r[i] - q.x();
+        if (beyond(dr * dr + gap_sq, bound)) break;
+        const float d = distance_sq(q, whitened_[i]);
+        if (d > bound) continue;  // cannot make the k nearest, whatever its id
+        offer(out, k, {i, ids_[i], d});
+        bound = worst(out, k);
     }
     for (std::uint32_t i = mid; i-- > begin;) {
-        const float dr = q.x() - whitened_[i].x();
-        if ((dr * dr + gap_sq) * (1 - kBoundSlack) >= worst(out, k)) break;
-        offer(out, k, i, distance_sq(q, whitened_[i]));
+        const float dr = q.x() - r[i];
+        if (beyond(dr * dr + gap_sq, bound)) break;
+        const float d = distance_sq(q, whitened_[i]);
+        if (d > bound) continue;
+        offer(out, k, {i, ids_[i], d});
+        bound = worst(out, k);
     }
 }
 
@@ -229,25 +292,66 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
                            kCellSlack);
     const std::int32_t first_ring = std::max({0, -qu, qu - (g.nu - 1), -qe, qe - (g.ne - 1)});
     const std::int32_t last_ring = std::max({qu, g.nu - 1 - qu, qe, g.ne - 1 - qe});
+    // A ring's cells, nearest first for the first rings (the k-th found shrinks sooner, so more
+    // of the others are skipped by their gap); the result does not depend on the order.
+    constexpr std::int32_t kSortedRings = 2;
+    std::array<std::pair<float, std::size_t>, 8 * kSortedRings> cells;
     for (std::int32_t ring = first_ring; ring <= last_ring; ++ring) {
         if (ring > 0) {
             // Every cell of this ring and beyond is at least this far from the query.
             const float bound = (static_cast<float>(ring - 1) + inner) * g.cell;
-            if (bound * bound * (1 - kBoundSlack) >= worst(out, k)) break;
+            if (beyond(bound * bound, worst(out, k))) break;
         }
+        std::size_t count = 0;
+        const bool sorted = ring <= kSortedRings;
+        auto visit = [&](std::int32_t iu, std::int32_t ie) {
+            const std::size_t c = static_cast<std::size_t>(ie) * static_cast<std::size_t>(g.nu) +
+                                  static_cast<std::size_t>(iu);
+            if (grid_.start[c] == grid_.start[c + 1]) return;
+            const float gap_sq = cell_gap_sq(iu, ie, q);
+            if (sorted)
+                cells[count++] = {gap_sq, c};
+            else
+                search_cell(c, gap_sq, q, k, out);
+        };
         const std::int32_t u_lo = std::max(qu - ring, 0), u_hi = std::min(qu + ring, g.nu - 1);
         const std::int32_t e_lo = std::max(qe - ring, 0), e_hi = std::min(qe + ring, g.ne - 1);
         for (std::int32_t ie = e_lo; ie <= e_hi; ++ie) {
             const bool edge_row = ie == qe - ring || ie == qe + ring;
             if (edge_row) {
-                for (std::int32_t iu = u_lo; iu <= u_hi; ++iu) search_cell(iu, ie, q, k, out);
+                for (std::int32_t iu = u_lo; iu <= u_hi; ++iu) visit(iu, ie);
                 continue;
             }
-            if (qu - ring >= 0 && qu - ring < g.nu) search_cell(qu - ring, ie, q, k, out);
-            if (qu + ring >= 0 && qu + ring < g.nu) search_cell(qu + ring, ie, q, k, out);
+            if (qu - ring >= 0 && qu - ring < g.nu) visit(qu - ring, ie);
+            if (qu + ring >= 0 && qu + ring < g.nu) visit(qu + ring, ie);
+        }
+        if (!sorted) continue;
+        for (std::size_t a = 1; a < count; ++a)
+            for (std::size_t b = a; b > 0 && cells[b].first < cells[b - 1].first; --b)
+                std::swap(cells[b], cells[b - 1]);
+        for (std::size_t a = 0; a < count; ++a) {
+            if (beyond(cells[a].first, worst(out, k))) break;  // the rest are farther still
+            search_cell(cells[a].second, cells[a].first, q, k, out);
         }
     }
 }
+
+namespace {
+
+// D^2 of a query (spherical s, whitened w) from its k nearest: the smallest corrected distance.
+float score_of(const SphericalIndex& set,
+               const std::vector<SphericalNeighbor>& neighbours,
+               const Eigen::Vector3f& s,
+               const Eigen::Vector3f& w,
+               const DistanceConfig& config) {
+    float best = neighbours.empty() ? config.empty_score : std::numeric_limits<float>::infinity();
+    for (const SphericalNeighbor& nb : neighbours)
+        best = std::min(best, corrected_distance_sq(w - set.whitened(nb.index), s.x(),
+                                                    config.half_voxel_m, config.noise));
+    return best;
+}
+
+}  // namespace
 
 std::vector<float> distances(const SphericalIndex& set,
                              std::span<const Eigen::Vector3f> queries,
@@ -271,15 +375,270 @@ std::vector<float> distances(const SphericalIndex& set,
                 const Eigen::Vector3f s = to_spherical(queries[i], sensor);
                 const Eigen::Vector3f w = whiten(s, config.noise);
                 set.knn(w, k, neighbours);
-                float best = neighbours.empty() ? config.empty_score
-                                                : std::numeric_limits<float>::infinity();
-                for (const SphericalNeighbor& nb : neighbours)
-                    best = std::min(best, corrected_distance_sq(w - set.whitened(nb.index), s.x(),
-                                                                config.half_voxel_m, config.noise));
-                out[i] = best;
+                out[i] = score_of(set, neighbours, s, w, config);
             }
         },
         256);
+    return out;
+}
+
+namespace {
+
+// The queries' box in whitened (range, elevation), widened by the margin on every side.
+struct CullBox {
+    float r_lo = std::numeric_limits<float>::infinity(), r_hi = -r_lo;
+    float e_lo = r_lo, e_hi = -r_lo;
+
+    void widen(float margin) {
+        r_lo -= margin;
+        r_hi += margin;
+        e_lo -= margin;
+        e_hi += margin;
+    }
+    bool contains(const Eigen::Vector3f& w) const {
+        return w.x() >= r_lo && w.x() <= r_hi && w.z() >= e_lo && w.z() <= e_hi;
+    }
+    // How far a whitened query inside the box is from its faces: every point outside the box
+    // differs from it by more than this in range or in elevation.
+    float clearance(const Eigen::Vector3f& w) const {
+        return std::min({w.x() - r_lo, r_hi - w.x(), w.z() - e_lo, e_hi - w.z()});
+    }
+};
+
+// A test on the raw point, with no atan2, that is true only for points whose whitened range or
+// elevation (as to_spherical and whiten compute them in float) lies outside the box: range
+// against the box's range limits, elevation by its tangent dz / horizontal against the tangents
+// of the box's elevation limits. Both in double with slack (1e-4 rad, a relative 1e-5 in range)
+// far above float rounding (~1e-7), so what it calls outside is outside; the points it lets
+// through are whitened and tested exactly.
+class OutsideTest {
+  public:
+    OutsideTest(const CullBox& box, const SphericalNoise& noise) {
+        constexpr double kSlackRad = 1e-4, kSlackRange = 1e-5, kHalfPi = std::numbers::pi / 2;
+        const double sigma_r = static_cast<float>(noise.sigma_range_m);
+        const double sigma_e = static_cast<float>(noise.sigma_elevation_rad);
+        r_min_ = box.r_lo * sigma_r * (1 - kSlackRange);
+        r_max_ = box.r_hi * sigma_r * (1 + kSlackRange);
+        const double lo = box.e_lo * sigma_e - kSlackRad, hi = box.e_hi * sigma_e + kSlackRad;
+        below_ = lo > -kHalfPi;
+        above_ = hi < kHalfPi;
+        tan_lo_ = below_ ? std::tan(lo) : 0.0;
+        tan_hi_ = above_ ? std::tan(hi) : 0.0;
+    }
+    bool operator()(const Eigen::Vector3f& p, const Eigen::Vector3f& sensor) const {
+        const Eigen::Vector3f d = p - sensor;  // as to_spherical rounds it
+        const double dx = d.x(), dy = d.y(), dz = d.z();
+        const double h_sq = dx * dx + dy * dy, r_sq = h_sq + dz * dz;
+        if ((r_min_ > 0 && r_sq < r_min_ * r_min_) || r_sq > r_max_ * r_max_) return true;
+        const double h = std::sqrt(h_sq);
+        return (below_ && dz < h * tan_lo_) || (above_ && dz > h * tan_hi_);
+    }
+
+  private:
+    double r_min_ = 0, r_max_ = 0, tan_lo_ = 0, tan_hi_ = 0;
+    bool below_ = false, above_ = false;
+};
+
+// Points i with count[i] > 0 (main[i], and copy[i] when count[i] == 2) with their ids, in order.
+void compact(const std::vector<Eigen::Vector3f>& main,
+             const std::vector<Eigen::Vector3f>& copy,
+             const std::vector<std::uint8_t>& count,
+             std::vector<Eigen::Vector3f>& out,
+             std::vector<std::uint32_t>& ids) {
+    out.clear();
+    ids.clear();
+    for (std::size_t i = 0; i < count.size(); ++i) {
+        if (count[i] == 0) continue;
+        const auto id = static_cast<std::uint32_t>(2 * i);
+        out.push_back(main[i]);
+        ids.push_back(id);
+        if (count[i] == 2) {
+            out.push_back(copy[i]);
+            ids.push_back(id + 1);
+        }
+    }
+}
+
+// score_of over the k nearest of two disjoint indexes together (na from a, nb from b).
+float merged_score(const SphericalIndex& a,
+                   const std::vector<SphericalNeighbor>& na,
+                   const SphericalIndex& b,
+                   const std::vector<SphericalNeighbor>& nb,
+                   std::size_t k,
+                   const Eigen::Vector3f& s,
+                   const Eigen::Vector3f& w,
+                   const DistanceConfig& config) {
+    if (na.empty() && nb.empty()) return config.empty_score;
+    float best = std::numeric_limits<float>::infinity();
+    std::size_t i = 0, j = 0;
+    for (std::size_t taken = 0; taken < k && (i < na.size() || j < nb.size()); ++taken) {
+        const bool from_a = j == nb.size() || (i < na.size() && before(na[i], nb[j]));
+        const Eigen::Vector3f& p = from_a ? a.whitened(na[i++].index) : b.whitened(nb[j++].index);
+        best =
+            std::min(best, corrected_distance_sq(w - p, s.x(), config.half_voxel_m, config.noise));
+    }
+    return best;
+}
+
+}  // namespace
+
+std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
+                                    std::span<const Eigen::Vector3f> queries,
+                                    std::span<const std::uint8_t> observed,
+                                    const Eigen::Vector3f& sensor,
+                                    const DistanceConfig& config,
+                                    double seam_margin_rad,
+                                    int threads,
+                                    CullStats* stats) {
+    const std::size_t nq = queries.size(), n = set.size();
+    std::vector<float> out(nq, 0.0f);
+    const auto k = static_cast<std::size_t>(std::max(1, config.k));
+    CullStats local;
+    local.set_points = n;
+
+    // 1. The queries, whitened once, and their box.
+    std::vector<Eigen::Vector3f> qs(nq), qw(nq);
+    std::vector<std::uint8_t> use(nq, 0);
+    parallel_for_chunks(
+        nq, threads,
+        [&](std::size_t begin, std::size_t end) {
+            for (std::size_t i = begin; i < end; ++i) {
+                if (!is_finite(queries[i])) {
+                    out[i] = std::numeric_limits<float>::quiet_NaN();
+                    continue;
+                }
+                if (!observed.empty() && !observed[i]) continue;  // Algorithm 1: no change
+                qs[i] = to_spherical(queries[i], sensor);
+                qw[i] = whiten(qs[i], config.noise);
+                use[i] = 1;
+            }
+        },
+        1024);
+    CullBox box;
+    for (std::size_t i = 0; i < nq; ++i) {
+        if (!use[i]) continue;
+        ++local.queries;
+        box.r_lo = std::min(box.r_lo, qw[i].x());
+        box.r_hi = std::max(box.r_hi, qw[i].x());
+        box.e_lo = std::min(box.e_lo, qw[i].z());
+        box.e_hi = std::max(box.e_hi, qw[i].z());
+    }
+    if (local.queries == 0) {
+        if (stats) *stats = local;
+        return out;
+    }
+    box.widen(std::max(0.0f, config.cull_margin));
+
+    // 2. The set points in the box, whitened (with their seam copies), the others left out.
+    const OutsideTest outside(box, config.noise);
+    const auto margin = static_cast<float>(seam_margin_rad);
+    std::vector<Eigen::Vector3f> main(n), copy(n);
+    std::vector<std::uint8_t> count(n, 0);
+    parallel_for_chunks(
+        n, threads,
+        [&](std::size_t begin, std::size_t end) {
+            for (std::size_t i = begin; i < end; ++i) {
+                if (!is_finite(set[i]) || outside(set[i], sensor)) continue;
+                const Eigen::Vector3f s = to_spherical(set[i], sensor);
+                const int c = whiten_with_copy(s, config.noise, margin, main[i], copy[i]);
+                if (box.contains(main[i])) count[i] = static_cast<std::uint8_t>(c);
+            }
+        },
+        4096);
+    std::vector<Eigen::Vector3f> kept;
+    std::vector<std::uint32_t> ids;
+    compact(main, copy, count, kept, ids);
+    local.indexed = static_cast<std::size_t>(n - std::count(count.begin(), count.end(), 0));
+    const SphericalIndex index(kept, ids, threads);
+
+    // 3. Each query against the culled index, where its k nearest provably are the full set's.
+    // The others keep their k-th distance found (infinite with fewer than k).
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    std::vector<std::uint8_t> redo(nq, 0);
+    std::vector<float> kth_sq(nq, kInf);
+    parallel_for_chunks(
+        nq, threads,
+        [&](std::size_t begin, std::size_t end) {
+            std::vector<SphericalNeighbor> neighbours;
+            neighbours.reserve(k + 1);
+            for (std::size_t i = begin; i < end; ++i) {
+                if (!use[i]) continue;
+                index.knn(qw[i], k, neighbours);
+                const float g = box.clearance(qw[i]);
+                // Points left out are at least g^2 (1 - 1e-6) away, float rounding included.
+                if (neighbours.size() == k && neighbours.back().distance_sq < g * g * 0.9999f) {
+                    out[i] = score_of(index, neighbours, qs[i], qw[i], config);
+                    continue;
+                }
+                redo[i] = 1;
+                if (neighbours.size() == k) kth_sq[i] = neighbours.back().distance_sq;
+            }
+        },
+        256);
+    local.fallback = static_cast<std::size_t>(std::count(redo.begin(), redo.end(), 1));
+    if (local.fallback == 0) {
+        if (stats) *stats = local;
+        return out;
+    }
+
+    // 4. The queries left: nothing farther than their k-th distance found can be among their k
+    // nearest, so the left-out points within that of them (a second box around those queries,
+    // widened against float rounding) are indexed too and both indexes' k nearest merged. Should
+    // one of them have found fewer than k, they are scored against the full index.
+    CullBox second;
+    bool bounded = true;
+    for (std::size_t i = 0; i < nq && bounded; ++i) {
+        if (!redo[i]) continue;
+        bounded = std::isfinite(kth_sq[i]);
+        const Eigen::Vector3f& w = qw[i];
+        const float reach =
+            std::sqrt(kth_sq[i]) * 1.001f + (std::abs(w.x()) + std::abs(w.z())) * 1e-6f;
+        second.r_lo = std::min(second.r_lo, w.x() - reach);
+        second.r_hi = std::max(second.r_hi, w.x() + reach);
+        second.e_lo = std::min(second.e_lo, w.z() - reach);
+        second.e_hi = std::max(second.e_hi, w.z() + reach);
+    }
+    if (!bounded) {
+        const SphericalIndex full(set, sensor, config.noise, seam_margin_rad, threads);
+        const std::vector<float> again = distances(full, queries, redo, sensor, config, threads);
+        for (std::size_t i = 0; i < nq; ++i)
+            if (redo[i]) out[i] = again[i];
+        local.full_index = true;
+        if (stats) *stats = local;
+        return out;
+    }
+    const OutsideTest outside_second(second, config.noise);
+    std::vector<std::uint8_t> count_second(n, 0);
+    parallel_for_chunks(
+        n, threads,
+        [&](std::size_t begin, std::size_t end) {
+            for (std::size_t i = begin; i < end; ++i) {
+                if (count[i] != 0 || !is_finite(set[i]) || outside_second(set[i], sensor)) continue;
+                const Eigen::Vector3f s = to_spherical(set[i], sensor);
+                const int c = whiten_with_copy(s, config.noise, margin, main[i], copy[i]);
+                if (second.contains(main[i])) count_second[i] = static_cast<std::uint8_t>(c);
+            }
+        },
+        4096);
+    compact(main, copy, count_second, kept, ids);
+    local.indexed_second =
+        static_cast<std::size_t>(n - std::count(count_second.begin(), count_second.end(), 0));
+    const SphericalIndex more(kept, ids, threads);
+    parallel_for_chunks(
+        nq, threads,
+        [&](std::size_t begin, std::size_t end) {
+            std::vector<SphericalNeighbor> a, b;
+            a.reserve(k + 1);
+            b.reserve(k + 1);
+            for (std::size_t i = begin; i < end; ++i) {
+                if (!redo[i]) continue;
+                index.knn(qw[i], k, a);
+                more.knn(qw[i], k, b);
+                out[i] = merged_score(index, a, more, b, k, qs[i], qw[i], config);
+            }
+        },
+        64);
+    if (stats) *stats = local;
     return out;
 }
 

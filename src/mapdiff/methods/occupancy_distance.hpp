@@ -64,10 +64,15 @@ float corrected_distance_sq(const Eigen::Vector3f& diff,
 
 struct SphericalNeighbor {
     std::uint32_t index = 0;  // into SphericalIndex::whitened()
+    std::uint32_t id = 0;     // SphericalIndex::id(index)
     float distance_sq = 0.0f;
 };
 
 // A point set in whitened spherical coordinates around one sensor, for k-NN queries.
+// Each indexed point has an id: 2 i for input point i, 2 i + 1 for its seam copy (so at most
+// 2^31 input points). The k nearest are the k smallest by (distance, id): a set's k nearest do
+// not depend on the grid it was indexed with, which is what lets a culled index stand in for the
+// full one (culled_distances).
 class SphericalIndex {
   public:
     SphericalIndex(std::span<const Eigen::Vector3f> points,
@@ -75,11 +80,16 @@ class SphericalIndex {
                    const SphericalNoise& noise,
                    double seam_margin_rad,
                    int threads);
+    // Points already whitened (seam copies included), with their ids.
+    SphericalIndex(const std::vector<Eigen::Vector3f>& whitened,
+                   const std::vector<std::uint32_t>& ids,
+                   int threads);
     std::size_t size() const { return whitened_.size(); }
     // The indexed points (with the seam duplicates), in the index's own order.
     const Eigen::Vector3f& whitened(std::size_t i) const { return whitened_[i]; }
-    // The min(k, size()) points nearest to the whitened query, closest first, into `out`
-    // (reused: a loop of queries allocates nothing).
+    std::uint32_t id(std::size_t i) const { return ids_[i]; }
+    // The min(k, size()) points nearest to the whitened query, closest first (by distance, then
+    // id), into `out` (reused: a loop of queries allocates nothing).
     void knn(const Eigen::Vector3f& query,
              std::size_t k,
              std::vector<SphericalNeighbor>& out) const;
@@ -91,13 +101,19 @@ class SphericalIndex {
         std::int32_t nu = 0, ne = 0;
         std::vector<std::uint32_t> start;  // first point of each cell, then one past the last
     };
-    void search_cell(std::int32_t iu,
-                     std::int32_t ie,
+    void build(const std::vector<Eigen::Vector3f>& all,
+               const std::vector<std::uint32_t>& ids,
+               int threads);
+    float cell_gap_sq(std::int32_t iu, std::int32_t ie, const Eigen::Vector3f& query) const;
+    void search_cell(std::size_t cell,
+                     float gap_sq,
                      const Eigen::Vector3f& query,
                      std::size_t k,
                      std::vector<SphericalNeighbor>& out) const;
 
     std::vector<Eigen::Vector3f> whitened_;  // with the seam duplicates, by cell, then range
+    std::vector<float> ranges_;              // whitened_[i].x(), for the searches by range
+    std::vector<std::uint32_t> ids_;         // in whitened_'s order
     Grid grid_;
 };
 
@@ -106,6 +122,9 @@ struct DistanceConfig {
     int k = 4;                   // candidates per query for Algorithm 2
     float half_voxel_m = 0.0f;   // resolution / 2 (0: no correction)
     float empty_score = 1.0e6f;  // D^2 when the indexed set is empty
+    // culled_distances: set points farther than this (whitened units, i.e. sigmas) outside the
+    // queries' box of whitened range and elevation are left out of the index.
+    float cull_margin = 8.0f;
 };
 
 // Algorithm 1: D^2 from each query point (model frame) to the indexed set, with the voxel
@@ -117,5 +136,35 @@ std::vector<float> distances(const SphericalIndex& set,
                              const Eigen::Vector3f& sensor,
                              const DistanceConfig& config,
                              int threads);
+
+// What culled_distances did: the set points indexed, and the queries it had to score against
+// the full index because a left-out point might have been among their k nearest.
+struct CullStats {
+    std::size_t set_points = 0;
+    std::size_t indexed = 0;         // set points in the culled index
+    std::size_t queries = 0;         // observed, finite queries
+    std::size_t fallback = 0;        // of them not decided by the culled index alone
+    std::size_t indexed_second = 0;  // set points in the second index, around those
+    bool full_index = false;         // the fallback queries went to the full index instead
+};
+
+// distances(SphericalIndex(set, sensor, noise, seam_margin_rad), queries, ...), bit for bit,
+// without whitening the whole set. The observed queries span a box in whitened range and
+// elevation; set points more than cull_margin outside it are left out of the index, found with a
+// tangent test on their elevation (no atan2) and their range. A left-out point p is, for a query
+// q in the box, at least g(q) away (g: q's distance to the widened box's faces, as the whitened
+// distance is at least the range and the elevation differences), so where q's k-th nearest in
+// the culled index is nearer than g(q), q's k nearest are the full set's. For the queries where
+// it is not (a new object far from any map surface, a query at the box's edge), the left-out
+// points within their k-th distance found are indexed in a second pass and the k nearest of both
+// merged; the full index is built only should one of them have found fewer than k.
+std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
+                                    std::span<const Eigen::Vector3f> queries,
+                                    std::span<const std::uint8_t> observed,
+                                    const Eigen::Vector3f& sensor,
+                                    const DistanceConfig& config,
+                                    double seam_margin_rad,
+                                    int threads,
+                                    CullStats* stats = nullptr);
 
 }  // namespace mapdiff::occupancy

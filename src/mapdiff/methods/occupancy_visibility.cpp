@@ -40,9 +40,10 @@ class OccupiedCells {
         }
         const std::int64_t nx = std::int64_t{hi.x} - lo.x + 1, ny = std::int64_t{hi.y} - lo.y + 1,
                            nz = std::int64_t{hi.z} - lo.z + 1;
-        const auto limit = static_cast<std::int64_t>(std::max<std::size_t>(1 << 20, 16 * cells.size()));
-        dense_ = nx <= limit && ny <= limit && nz <= limit && nx * ny <= limit &&
-                 nx * ny * nz <= limit;
+        const auto limit =
+            static_cast<std::int64_t>(std::max<std::size_t>(1 << 20, 16 * cells.size()));
+        dense_ =
+            nx <= limit && ny <= limit && nz <= limit && nx * ny <= limit && nx * ny * nz <= limit;
         if (dense_) {
             lo_ = lo;
             nx_ = nx;

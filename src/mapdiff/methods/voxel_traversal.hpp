@@ -116,17 +116,17 @@ struct SegmentWalk {
             if (i != e) {
                 const float* first = seq[i];
                 const float x = exit[e];
-                c = static_cast<std::int32_t>(
-                    (i > e ? std::upper_bound(first, first + avail[i], x)
-                           : std::lower_bound(first, first + avail[i], x)) -
-                    first);
+                c = static_cast<std::int32_t>((i > e
+                                                   ? std::upper_bound(first, first + avail[i], x)
+                                                   : std::lower_bound(first, first + avail[i], x)) -
+                                              first);
             }
             if (c == 0) continue;
             key[i] += c * step[i];
             left[i] -= c;
             // t_max after c more sums: list entry c, or one sum past the exit crossing.
-            t_max[i] = left[i] == 0 ? kInfinity
-                                    : (c < avail[i] ? seq[i][c] : seq[i][c - 1] + t_delta[i]);
+            t_max[i] =
+                left[i] == 0 ? kInfinity : (c < avail[i] ? seq[i][c] : seq[i][c - 1] + t_delta[i]);
         }
         return true;
     }
