@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -47,7 +48,11 @@ namespace {
 // never prune a point whose computed distance would have made the k nearest.
 constexpr float kBoundSlack = 1e-5f;
 constexpr float kCellSlack = 1e-4f;  // in cells
-constexpr float kPointsPerCell = 48;
+// Points a cell were they spread evenly. On the goal case (bench_occupancy's BM_GoalDetect/1,
+// callgrind, instructions per detect): 256 gives 1,934 M, 1,024 1,976 M; before the radix sort
+// 128 gave 2,025 M and 256 1,980 M; the old 48, before the nearest-first rings too, 2,222 M.
+// Big cells pay: a cell is searched from the query's range by binary search.
+constexpr float kPointsPerCell = 256;
 
 // The squared distance as nanoflann's L2_Simple_Adaptor sums it (query minus point, by axis).
 float distance_sq(const Eigen::Vector3f& q, const Eigen::Vector3f& p) {
@@ -146,6 +151,26 @@ void whiten_all(std::span<const Eigen::Vector3f> points,
     }
 }
 
+// 0 .. n - 1 ordered by all[i].x(), stable: a least-significant-digit radix sort (three passes
+// of 11 bits) on the float's bits mapped to an unsigned order.
+std::vector<std::uint32_t> order_by_range(const std::vector<Eigen::Vector3f>& all) {
+    const std::size_t n = all.size();
+    std::vector<std::uint32_t> key(n), order(n), next(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const auto bits = std::bit_cast<std::uint32_t>(all[i].x());
+        key[i] = bits ^ ((bits >> 31) ? 0xFFFFFFFFu : 0x80000000u);  // negatives reversed
+        order[i] = static_cast<std::uint32_t>(i);
+    }
+    for (int shift = 0; shift < 32; shift += 11) {
+        std::array<std::uint32_t, 2049> start{};
+        for (std::size_t i = 0; i < n; ++i) ++start[((key[i] >> shift) & 2047u) + 1];
+        for (std::size_t b = 0; b < 2048; ++b) start[b + 1] += start[b];
+        for (const std::uint32_t i : order) next[start[(key[i] >> shift) & 2047u]++] = i;
+        order.swap(next);
+    }
+    return order;
+}
+
 }  // namespace
 
 SphericalIndex::SphericalIndex(std::span<const Eigen::Vector3f> points,
@@ -156,18 +181,16 @@ SphericalIndex::SphericalIndex(std::span<const Eigen::Vector3f> points,
     std::vector<Eigen::Vector3f> all;
     std::vector<std::uint32_t> ids;
     whiten_all(points, sensor, noise, static_cast<float>(seam_margin_rad), threads, all, ids);
-    build(all, ids, threads);
+    build(all, ids);
 }
 
 SphericalIndex::SphericalIndex(const std::vector<Eigen::Vector3f>& whitened,
-                               const std::vector<std::uint32_t>& ids,
-                               int threads) {
-    build(whitened, ids, threads);
+                               const std::vector<std::uint32_t>& ids) {
+    build(whitened, ids);
 }
 
 void SphericalIndex::build(const std::vector<Eigen::Vector3f>& all,
-                           const std::vector<std::uint32_t>& ids,
-                           int threads) {
+                           const std::vector<std::uint32_t>& ids) {
     const std::size_t n = all.size();
     if (n == 0) return;
     // The grid: about kPointsPerCell points a cell were they spread evenly (a cell is searched
@@ -200,7 +223,10 @@ void SphericalIndex::build(const std::vector<Eigen::Vector3f>& all,
         return static_cast<std::size_t>(ie) * static_cast<std::size_t>(g.nu) +
                static_cast<std::size_t>(iu);
     };
-    // Counting sort by cell, then each cell by range (ties by id).
+    // By range (a stable radix sort), then a stable counting sort by cell: each cell's points
+    // come out sorted by range. Ties in range may come in any order: the k nearest are ordered
+    // by (distance, id), not by where a point sits in its cell.
+    const std::vector<std::uint32_t> by_range = order_by_range(all);
     g.start.assign(cells + 1, 0);
     std::vector<std::uint32_t> cell_index(n);
     for (std::size_t i = 0; i < n; ++i) {
@@ -209,19 +235,7 @@ void SphericalIndex::build(const std::vector<Eigen::Vector3f>& all,
     }
     for (std::size_t c = 0; c < cells; ++c) g.start[c + 1] += g.start[c];
     std::vector<std::uint32_t> order(n), fill(g.start.begin(), g.start.end() - 1);
-    for (std::size_t i = 0; i < n; ++i)
-        order[fill[cell_index[i]]++] = static_cast<std::uint32_t>(i);
-    parallel_for_chunks(
-        cells, threads,
-        [&](std::size_t begin, std::size_t end) {
-            for (std::size_t c = begin; c < end; ++c)
-                std::sort(order.begin() + g.start[c], order.begin() + g.start[c + 1],
-                          [&](std::uint32_t a, std::uint32_t b) {
-                              return all[a].x() != all[b].x() ? all[a].x() < all[b].x()
-                                                              : ids[a] < ids[b];
-                          });
-        },
-        4096);
+    for (const std::uint32_t i : by_range) order[fill[cell_index[i]]++] = i;
     whitened_.resize(n);
     ranges_.resize(n);
     ids_.resize(n);
@@ -549,7 +563,7 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     std::vector<std::uint32_t> ids;
     compact(main, copy, count, kept, ids);
     local.indexed = static_cast<std::size_t>(n - std::count(count.begin(), count.end(), 0));
-    const SphericalIndex index(kept, ids, threads);
+    const SphericalIndex index(kept, ids);
 
     // 3. Each query against the culled index, where its k nearest provably are the full set's.
     // The others keep their k-th distance found (infinite with fewer than k).
@@ -623,7 +637,7 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     compact(main, copy, count_second, kept, ids);
     local.indexed_second =
         static_cast<std::size_t>(n - std::count(count_second.begin(), count_second.end(), 0));
-    const SphericalIndex more(kept, ids, threads);
+    const SphericalIndex more(kept, ids);
     parallel_for_chunks(
         nq, threads,
         [&](std::size_t begin, std::size_t end) {

@@ -82,8 +82,7 @@ class SphericalIndex {
                    int threads);
     // Points already whitened (seam copies included), with their ids.
     SphericalIndex(const std::vector<Eigen::Vector3f>& whitened,
-                   const std::vector<std::uint32_t>& ids,
-                   int threads);
+                   const std::vector<std::uint32_t>& ids);
     std::size_t size() const { return whitened_.size(); }
     // The indexed points (with the seam duplicates), in the index's own order.
     const Eigen::Vector3f& whitened(std::size_t i) const { return whitened_[i]; }
@@ -101,9 +100,7 @@ class SphericalIndex {
         std::int32_t nu = 0, ne = 0;
         std::vector<std::uint32_t> start;  // first point of each cell, then one past the last
     };
-    void build(const std::vector<Eigen::Vector3f>& all,
-               const std::vector<std::uint32_t>& ids,
-               int threads);
+    void build(const std::vector<Eigen::Vector3f>& all, const std::vector<std::uint32_t>& ids);
     float cell_gap_sq(std::int32_t iu, std::int32_t ie, const Eigen::Vector3f& query) const;
     void search_cell(std::size_t cell,
                      float gap_sq,
