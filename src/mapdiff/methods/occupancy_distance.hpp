@@ -134,8 +134,8 @@ std::vector<float> distances(const SphericalIndex& set,
                              const DistanceConfig& config,
                              int threads);
 
-// What culled_distances did: the set points indexed, and the queries it had to score against
-// the full index because a left-out point might have been among their k nearest.
+// What culled_distances did: the set points indexed, and the queries the culled index alone
+// could not decide (a left-out point might have been among their k nearest).
 struct CullStats {
     std::size_t set_points = 0;
     std::size_t indexed = 0;         // set points in the culled index
