@@ -6,8 +6,9 @@
 // Build (the expensive step, once per reference): voxel-grid simplification (voxel_size_m, 0.02 m
 // as in the paper; at most max_points points kept, an even stride through the voxel centroids, so
 // a million-point map costs what the paper's 80k do), then split-EM (gmm_split_em.hpp: EM of
-// gmm_em.hpp, cost of gmm_cost.hpp, split of gmm_split.hpp). Detect: p_diff per scan point
-// (gmm_detect.hpp), changed above `threshold`.
+// gmm_em.hpp, cost of gmm_cost.hpp, split of gmm_split.hpp), over all points at once or, with
+// tile_size_m > 0, per column (gmm_tiles.hpp). Detect: p_diff per scan point (gmm_detect.hpp,
+// through the index the model keeps), changed above `threshold`.
 //
 // Reference side, by swapping roles as the paper's conclusion proposes: the scan is modelled the
 // same way and every reference point is scored against the scan's mixture. Only reference points
