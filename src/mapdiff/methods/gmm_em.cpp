@@ -49,24 +49,28 @@ void expect_chunk(std::span<const Eigen::Vector3d> points,
     out.moments.assign(k, Moments{});
     out.log_likelihood = 0;
     std::vector<double> l(k);
+    std::vector<std::uint32_t> kept;  // the components not pruned at this point
+    kept.reserve(k);
     std::size_t guess = 0;
     for (std::size_t t = begin; t < end; ++t) {
         const Eigen::Vector3d& x = points[t];
         // Components pruned by the bound have posteriors below 1e-12: not summed anyway.
         const std::size_t best_i =
-            log_weighted_densities(prepared, x, guess, -kNegligibleLog, l.data());
+            log_weighted_densities(prepared, x, guess, -kNegligibleLog, l.data(), kept);
         guess = best_i;  // consecutive points are usually neighbours
         const double best = l[best_i];
         // log-sum-exp about the largest term: that term is exp(0) = 1, so the sum is >= 1. l
-        // then holds exp(l_i - best), which divided by the sum is the posterior (eq. 4).
+        // then holds exp(l_i - best), which divided by the sum is the posterior (eq. 4). Pruned
+        // components would add exactly 0 (their l is below best - 27.6), so only `kept` is
+        // summed, in index order as over all.
         double sum = 0;
-        for (std::size_t i = 0; i < k; ++i) {
+        for (const std::uint32_t i : kept) {
             l[i] = l[i] - best > kNegligibleLog ? std::exp(l[i] - best) : 0.0;
             sum += l[i];
         }
         out.log_likelihood += best + std::log(sum);
         const double negligible = kNegligible * sum;
-        for (std::size_t i = 0; i < k; ++i)
+        for (const std::uint32_t i : kept)
             if (l[i] > negligible) add_point(out.moments[i], l[i] / sum, x - prepared[i].mean);
         out.moments[best_i].hard += 1;
         owner[t] = static_cast<std::uint32_t>(best_i);

@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <numbers>
 
@@ -42,13 +43,18 @@ std::size_t log_weighted_densities(const std::vector<Prepared>& prepared,
                                    const Eigen::Vector3d& x,
                                    std::size_t guess,
                                    double margin,
-                                   double* l) {
+                                   double* l,
+                                   std::vector<std::uint32_t>& kept) {
     const std::size_t k = prepared.size();
     std::size_t best_i = guess < k ? guess : 0;
+    const std::size_t first = best_i;
     double best = log_weighted_density(prepared[best_i], x);
+    const double first_l = best;
+    kept.clear();
     for (std::size_t i = 0; i < k; ++i) {
-        if (i == best_i) {
-            l[i] = best;
+        if (i == first) {
+            l[i] = first_l;
+            kept.push_back(static_cast<std::uint32_t>(i));
             continue;
         }
         if (log_weighted_density_bound(prepared[i], x) < best - margin) {
@@ -56,6 +62,7 @@ std::size_t log_weighted_densities(const std::vector<Prepared>& prepared,
             continue;
         }
         l[i] = log_weighted_density(prepared[i], x);
+        kept.push_back(static_cast<std::uint32_t>(i));
         if (l[i] > best) {
             best = l[i];
             best_i = i;

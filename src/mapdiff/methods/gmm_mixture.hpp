@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <vector>
 
@@ -52,12 +53,14 @@ inline double log_weighted_density(const Prepared& p, const Eigen::Vector3d& x) 
 // log(pi_i phi(x | theta_i)) for every component into `l`, except those that the bound shows to
 // be more than `margin` nats below the largest (set to -inf): their posterior is below
 // exp(-margin). `guess` is evaluated first (a neighbouring point's best component), so the bound
-// prunes from the start. Returns the index of the largest.
+// prunes from the start. Returns the index of the largest; `kept` lists, in increasing order, the
+// components not pruned (the others' l need not be read).
 std::size_t log_weighted_densities(const std::vector<Prepared>& prepared,
                                    const Eigen::Vector3d& x,
                                    std::size_t guess,
                                    double margin,
-                                   double* l);
+                                   double* l,
+                                   std::vector<std::uint32_t>& kept);
 
 // The sample mean and covariance of the finite points (the split-EM's first component), the
 // covariance divided by n (maximum likelihood, as the M-step) and regularised.
