@@ -163,6 +163,23 @@ std::uint32_t traverse_segment(const Eigen::Vector3f& a,
     return visited;
 }
 
+// One block of the block walks below: the block w is in, crossed unseen when need(block_key) is
+// false, else its voxels visited in order until the walk leaves it (only the axis stepped along
+// can). Returns the walk's count when it ended in this block (stopped by visit, or at b), 0 when
+// it goes on into the next block (a count is at least 1).
+template <int Bits, class Need, class Visit>
+std::uint32_t walk_block(SegmentWalk& w, std::uint32_t total, Need& need, Visit& visit) {
+    const std::int32_t block[3] = {w.key[0] >> Bits, w.key[1] >> Bits, w.key[2] >> Bits};
+    if (!need(VoxelKey{block[0], block[1], block[2]}))
+        return w.template cross_block<Bits>() ? 0 : total;
+    while (true) {
+        if (!visit(w.voxel())) return total - static_cast<std::uint32_t>(w.steps_left());
+        if (w.steps_left() == 0) return total;
+        const int axis = w.advance();
+        if ((w.key[axis] >> Bits) != block[axis]) return 0;
+    }
+}
+
 // The walk of traverse_segment over blocks of 2^Bits voxels a side. need(block_key) -> bool is
 // asked once per block the segment enters (block_key = voxel key >> Bits): true visits that
 // block's voxels as traverse_segment does, in order (visit(const VoxelKey&) -> bool, false
@@ -176,20 +193,8 @@ std::uint32_t traverse_segment_blocks(const Eigen::Vector3f& a,
                                       Visit&& visit) {
     SegmentWalk w(a, b, inv_voxel_size);
     const auto total = static_cast<std::uint32_t>(w.steps_left()) + 1;
-    while (true) {
-        const std::int32_t block[3] = {w.key[0] >> Bits, w.key[1] >> Bits, w.key[2] >> Bits};
-        if (!need(VoxelKey{block[0], block[1], block[2]})) {
-            if (!w.template cross_block<Bits>()) return total;
-            continue;
-        }
-        // Voxel by voxel until the walk leaves the block (only the axis stepped along can).
-        while (true) {
-            if (!visit(w.voxel())) return total - static_cast<std::uint32_t>(w.steps_left());
-            if (w.steps_left() == 0) return total;
-            const int axis = w.advance();
-            if ((w.key[axis] >> Bits) != block[axis]) break;
-        }
-    }
+    while (true)
+        if (const std::uint32_t done = walk_block<Bits>(w, total, need, visit)) return done;
 }
 
 // traverse_segment_blocks with a second, coarser level: cells of 2^CoarseBits voxels a side
@@ -217,19 +222,8 @@ std::uint32_t traverse_segment_two_level(const Eigen::Vector3f& a,
             if (!w.template cross_block<CoarseBits>()) return total;
             continue;
         }
-        // Block by block until the walk leaves the cell.
-        do {
-            const std::int32_t block[3] = {w.key[0] >> Bits, w.key[1] >> Bits, w.key[2] >> Bits};
-            if (!need(VoxelKey{block[0], block[1], block[2]})) {
-                if (!w.template cross_block<Bits>()) return total;
-                continue;
-            }
-            while (true) {
-                if (!visit(w.voxel())) return total - static_cast<std::uint32_t>(w.steps_left());
-                if (w.steps_left() == 0) return total;
-                const int axis = w.advance();
-                if ((w.key[axis] >> Bits) != block[axis]) break;
-            }
+        do {  // block by block until the walk leaves the cell
+            if (const std::uint32_t done = walk_block<Bits>(w, total, need, visit)) return done;
         } while (cell_of() == cell);
     }
 }
