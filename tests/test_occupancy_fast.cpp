@@ -82,6 +82,23 @@ VoxelMap<std::uint8_t> numbering(const OccupancyMap& map) {
     return occ;
 }
 
+// cast_visibility on one and two threads against the plain walk; `want` is the plain walk's.
+void expect_plain_walk(const OccupancyMap& map,
+                       const VoxelMap<std::uint8_t>& occ,
+                       const std::vector<Eigen::Vector3f>& points,
+                       const Eigen::Vector3f& sensor,
+                       double max_range,
+                       int trial,
+                       Visibility& want) {
+    want = plain_visibility(map, occ, points, sensor, max_range);
+    for (const int threads : {1, 2}) {
+        const Visibility got = cast_visibility(map, occ, points, {}, sensor, max_range, threads);
+        ASSERT_EQ(got.voxels_walked, want.voxels_walked);
+        ASSERT_EQ(got.point_observed, want.point_observed);
+        ASSERT_EQ(got.voxel_crossed, want.voxel_crossed) << "trial " << trial;
+    }
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -298,14 +315,9 @@ TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnRandomMaps) {
             points.push_back(
                 random_point(rng, 45.0f * static_cast<float>(res), static_cast<float>(res)));
         for (const double max_range : {0.0, 2.0}) {
-            const Visibility want = plain_visibility(map, occ, points, sensor, max_range);
-            for (const int threads : {1, 2}) {
-                const Visibility got =
-                    cast_visibility(map, occ, points, {}, sensor, max_range, threads);
-                ASSERT_EQ(got.voxels_walked, want.voxels_walked);
-                ASSERT_EQ(got.point_observed, want.point_observed);
-                ASSERT_EQ(got.voxel_crossed, want.voxel_crossed) << "trial " << trial;
-            }
+            Visibility want;
+            ASSERT_NO_FATAL_FAILURE(
+                expect_plain_walk(map, occ, points, sensor, max_range, trial, want));
         }
         // A numbering of only some occupied voxels (not the map's order) goes through its hash.
         VoxelMap<std::uint8_t> some(res);
@@ -348,14 +360,9 @@ TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnSparseMaps) {
             points.push_back(
                 random_point(rng, 110.0f * static_cast<float>(res), static_cast<float>(res)));
         for (const double max_range : {0.0, 7.0}) {
-            const Visibility want = plain_visibility(map, occ, points, sensor, max_range);
-            for (const int threads : {1, 2}) {
-                const Visibility got =
-                    cast_visibility(map, occ, points, {}, sensor, max_range, threads);
-                ASSERT_EQ(got.voxels_walked, want.voxels_walked);
-                ASSERT_EQ(got.point_observed, want.point_observed);
-                ASSERT_EQ(got.voxel_crossed, want.voxel_crossed) << "trial " << trial;
-            }
+            Visibility want;
+            ASSERT_NO_FATAL_FAILURE(
+                expect_plain_walk(map, occ, points, sensor, max_range, trial, want));
             EXPECT_GT(std::count(want.voxel_crossed.begin(), want.voxel_crossed.end(), 1), 50);
         }
     }
