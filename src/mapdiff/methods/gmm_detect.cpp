@@ -171,18 +171,7 @@ float nearest_explaining(const ScoreIndex& ix,
     return nearest;
 }
 
-// As difference_probability_of in float: scores are stored as float, and this runs per point.
-float difference_probability_f(float d2, bool chi_square) {
-    if (!chi_square) return 1 - std::exp(-0.5f * d2);
-    constexpr float sqrt_2_over_pi = 0.797884561f;
-    return std::erf(std::sqrt(0.5f * d2)) - sqrt_2_over_pi * std::sqrt(d2) * std::exp(-0.5f * d2);
-}
-
 }  // namespace
-
-double difference_probability_of(double d2, bool chi_square) {
-    return chi_square ? ndt_sdp::chi_square3_cdf(d2) : 1 - std::exp(-0.5 * d2);
-}
 
 double threshold_d2(double threshold, bool chi_square) {
     if (!chi_square) return -2 * std::log(1 - threshold);
@@ -238,7 +227,10 @@ std::vector<float> difference_probability(const ScoreIndex& ix,
             }
             const float d =
                 nearest_explaining(ix, block, queries[t], reach, log_explains, d2.data(), l.data());
-            p[t] = std::isinf(d) ? 1.0f : difference_probability_f(d, chi2);
+            // Scores are float: p_diff in float (as ndt-sdp's), one libm call per point.
+            p[t] = std::isinf(d) ? 1.0f
+                   : chi2        ? ndt_sdp::chi_square3_cdf_float(d)
+                                 : 1.0f - std::exp(-0.5f * d);
         }
     });
     return p;

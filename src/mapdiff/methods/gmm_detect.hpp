@@ -47,9 +47,6 @@ double threshold_d2(double threshold, bool chi_square);
 // below exp(-8) of one at the threshold.
 double reach_for(double threshold_d2);
 
-// p_diff(d2) as above.
-double difference_probability_of(double d2, bool chi_square);
-
 // The mixture prepared for scoring: its components listed per cell of a grid by where their
 // ellipsoid d2 <= reach_d2 may lie. Built once per mixture and reach (a model keeps one).
 class ScoreIndex;

@@ -100,6 +100,10 @@ double chi_square3_cdf(double x) {
     return chi_square3_cdf_of(x);
 }
 
+float chi_square3_cdf_float(float x) {
+    return chi_square3_cdf_of(x);
+}
+
 std::vector<float> difference_probability(const VoxelMap<NdtCell>& cells,
                                           const std::vector<Eigen::Vector3f>& queries,
                                           int min_points,

@@ -74,5 +74,6 @@ std::vector<float> difference_probability(const VoxelMap<NdtCell>& cells,
                                           int threads);
 // The chi-square CDF with 3 degrees of freedom: erf(sqrt(x/2)) - sqrt(2x/pi) exp(-x/2).
 double chi_square3_cdf(double x);
+float chi_square3_cdf_float(float x);  // the same in float, for per-point scores
 
 }  // namespace mapdiff::ndt_sdp
