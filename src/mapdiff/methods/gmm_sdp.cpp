@@ -17,8 +17,8 @@ const std::vector<Param<Config>>& params() {
         {"voxel_size_m", &Config::voxel_size_m, "m",
          "voxel grid the reference (and, for the reference side, the scan) is simplified to"},
         {"tile_size_m", &Config::tile_size_m, "m",
-         "split-EM (and its MDL choice of components) runs per cube of this size; 0: one "
-         "mixture for everything, as in the paper"},
+         "split-EM (and its MDL choice of components) runs per square column of this side; 0: "
+         "one mixture for everything, as in the paper"},
         {"max_points", &Config::max_points, "points",
          "split-EM uses at most this many of the voxel centroids (an even stride)"},
         {"min_sigma_m", &Config::min_sigma_m, "m",
@@ -144,17 +144,17 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     const std::vector<Eigen::Vector3f> points = preprocess(reference, config);
     auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
     if (!tiled) return tiled.error();
-    gmm::SplitEmResult* fit = &tiled->fit;
+    gmm::SplitEmResult& fit = tiled->fit;
     Model m;
-    m.mixture = std::move(fit->mixture);
+    m.mixture = std::move(fit.mixture);
     m.tiles = tiled->tiles;
     m.origin = reference.origin;
     m.built_with = config;
     m.reference_size = reference.size();
     m.em_points = points.size();
-    m.cost = fit->cost;
-    m.log_likelihood = fit->log_likelihood;
-    m.em_iterations = fit->em_iterations;
+    m.cost = fit.cost;
+    m.log_likelihood = fit.log_likelihood;
+    m.em_iterations = fit.em_iterations;
     m.reference_points = reference.points;
     m.index = gmm::make_score_index(m.mixture, reach_d2(config));
     return m;
