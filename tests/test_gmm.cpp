@@ -155,6 +155,101 @@ TEST(GmmEm, OverlappingComponentsAreRecoveredWithinSamplingError) {
     EXPECT_GE(em.stats.log_likelihood, log_likelihood(d.points, truth, 1));
 }
 
+namespace {
+
+void expect_same_statistics(const Statistics& a, const Statistics& b) {
+    EXPECT_EQ(a.log_likelihood, b.log_likelihood);  // bit for bit
+    EXPECT_EQ(a.owner, b.owner);
+    ASSERT_EQ(a.moments.size(), b.moments.size());
+    for (std::size_t i = 0; i < a.moments.size(); ++i) {
+        const Moments &x = a.moments[i], &y = b.moments[i];
+        EXPECT_EQ(x.r, y.r) << i;
+        EXPECT_EQ(x.s1, y.s1) << i;
+        for (int j = 0; j < 6; ++j) EXPECT_EQ(x.s2[j], y.s2[j]) << i;
+        EXPECT_EQ(x.hard, y.hard) << i;
+        EXPECT_EQ(x.hard_term, y.hard_term) << i;
+    }
+}
+
+}  // namespace
+
+Mixture scattered(std::size_t k, std::uint64_t seed);  // below
+
+// The E-step's array evaluation against the per-component formula (gmm_mixture.hpp).
+TEST(GmmMixture, ArrayEvaluationEqualsEachComponentsDensityBitForBit) {
+    const Mixture m = scattered(61, 5);
+    std::vector<Prepared> prepared;
+    ASSERT_TRUE(prepare(m, prepared));
+    const PreparedArrays arrays = as_arrays(prepared);
+    sim::Rng rng(6);
+    std::vector<double> l(m.size());
+    for (int t = 0; t < 3000; ++t) {
+        const double s = t % 10 == 0 ? 100.0 : 1.0;  // some points far from everything
+        const Eigen::Vector3d x(s * rng.uniform(-1, 7), s * rng.uniform(-1, 5),
+                                s * rng.uniform(-1, 4));
+        const std::size_t best = log_weighted_densities(arrays, x, l.data());
+        std::size_t first_max = 0;
+        for (std::size_t i = 0; i < m.size(); ++i) {
+            ASSERT_EQ(l[i], log_weighted_density(prepared[i], x)) << t << " " << i;
+            if (l[i] > l[first_max]) first_max = i;
+        }
+        EXPECT_EQ(best, first_max);
+    }
+}
+
+// After a split, the E-step that replays the points the halves cannot reach equals the full
+// E-step bit for bit, for every component split, on 1 and 3 threads; with one component per
+// cluster (three clusters far apart) it replays the points of the other two. Its kept terms
+// serve a second replay just as the full E-step's would.
+TEST(GmmEm, ReplayAfterASplitEqualsTheFullEStepBitForBit) {
+    const Drawn d = draw(three(), 20000, 11);
+    std::vector<double> term(d.points.size());
+    for (std::size_t t = 0; t < term.size(); ++t) term[t] = std::sin(0.37 * static_cast<double>(t));
+    Replay keep;
+    keep.keep_terms = true;
+    EmOutcome em = run_em(d.points, {sample_component(as_float(d.points), 0)}, {}, term, 1, keep);
+    ASSERT_TRUE(em.ok);
+    em = run_em(d.points, split_component(em.mixture, 0), {}, term, 1, keep);
+    ASSERT_TRUE(em.ok);
+    ASSERT_EQ(em.mixture.size(), 2u);
+    EmOutcome three_em = run_em(d.points, split_component(em.mixture, 0), {}, term, 1, keep);
+    ASSERT_TRUE(three_em.ok);
+    ASSERT_EQ(three_em.mixture.size(), 3u);
+    for (const EmOutcome* from : {&em, &three_em}) {
+        for (std::size_t i = 0; i < from->mixture.size(); ++i) {
+            const Mixture next = split_component(from->mixture, i);
+            Statistics full, replayed, replayed3;
+            ASSERT_TRUE(expectation(d.points, next, term, 1, full, keep));
+            Replay r = keep;
+            r.previous = &from->stats;
+            r.replaced = i;
+            ASSERT_TRUE(expectation(d.points, next, term, 1, replayed, r));
+            ASSERT_TRUE(expectation(d.points, next, term, 3, replayed3, r));
+            EXPECT_EQ(full.replayed, 0u);
+            // With one component per cluster, a split leaves two clusters' points untouched.
+            if (from == &three_em) {
+                EXPECT_GT(replayed.replayed, d.points.size() / 4) << i;
+            }
+            EXPECT_LT(replayed.replayed, d.points.size()) << i;
+            EXPECT_EQ(replayed3.replayed, replayed.replayed);
+            expect_same_statistics(full, replayed);
+            expect_same_statistics(full, replayed3);
+            // A second split, replayed from the replayed E-step's terms.
+            const Mixture again = split_component(next, next.size() - 1);
+            Statistics full2, replayed2;
+            ASSERT_TRUE(expectation(d.points, again, term, 1, full2));
+            Replay r2;
+            r2.previous = &replayed;
+            r2.replaced = next.size() - 1;
+            ASSERT_TRUE(expectation(d.points, again, term, 1, replayed2, r2));
+            if (from == &three_em) {
+                EXPECT_GT(replayed2.replayed, 0u);
+            }
+            expect_same_statistics(full2, replayed2);
+        }
+    }
+}
+
 TEST(GmmEm, AComponentThatLosesItsPointsIsRemoved) {
     const Mixture truth{{1.0, {0, 0, 0}, Eigen::Matrix3d::Identity()}};
     const Drawn d = draw(truth, 2000, 3);

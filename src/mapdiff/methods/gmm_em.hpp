@@ -43,10 +43,43 @@ struct Moments {
     double hard_term = 0;               // sum of point_term over those points (see expectation())
 };
 
+// What one E-step summed at each point: the components whose term exp(l_i - best) is not 0
+// (they make up eq. 4's denominator), their posteriors, the largest l and the point's eq. 3 term.
+// Kept per chunk of kChunkPoints, so each chunk writes its own.
+struct PointTerms {
+    struct Term {
+        std::uint32_t component;
+        double posterior;  // < 0: in the denominator only (under kNegligible, no moment)
+    };
+    struct Chunk {
+        std::vector<std::uint32_t> begin;  // point j's terms are [begin[j], begin[j + 1])
+        std::vector<Term> terms;
+        std::vector<double> best;            // max_i l_i
+        std::vector<double> log_likelihood;  // best + log sum_i exp(l_i - best)
+    };
+    std::vector<Chunk> chunks;
+};
+
 struct Statistics {
     std::vector<Moments> moments;      // one per component
     double log_likelihood = 0;         // eq. 3 at the mixture the E-step used
     std::vector<std::uint32_t> owner;  // per point, the component of highest posterior
+    PointTerms terms;                  // filled when the E-step was asked to keep them
+    std::size_t replayed = 0;          // points whose terms came from Replay::previous
+};
+
+// Lets an E-step reuse an earlier one (`previous`, over the same points) whose mixture had the
+// same components at every index below previous->moments.size() except `replaced`; the
+// components from that size on are new. A point where neither the replaced component nor a
+// new one can reach eq. 4's denominator (the replaced one was not in it, the density bound of
+// every new one lies more than the E-step's margin below the point's best) has exactly the
+// terms it had, so its sums are replayed, in the same order: the result is the same bit for
+// bit as evaluating every density again. After a split only the points near the split
+// component are evaluated.
+struct Replay {
+    const Statistics* previous = nullptr;
+    std::size_t replaced = 0;
+    bool keep_terms = false;  // fill out.terms (for a later replay)
 };
 
 // One E-step over `points`: posteriors (eq. 4) and their moments. `point_term`, when not empty,
@@ -56,7 +89,8 @@ bool expectation(std::span<const Eigen::Vector3d> points,
                  const Mixture& mixture,
                  std::span<const double> point_term,
                  int threads,
-                 Statistics& out);
+                 Statistics& out,
+                 const Replay& replay = {});
 
 // One M-step (eq. 5) from an E-step's statistics; drops components under min_component_points.
 Mixture maximisation(const Statistics& stats,
@@ -78,12 +112,15 @@ struct EmOutcome {
     bool ok = false;  // false: a covariance broke down or no component kept its points
 };
 
-// EM from `initial` until the log-likelihood gain per point drops below the tolerance.
+// EM from `initial` until the log-likelihood gain per point drops below the tolerance. The
+// first E-step uses `replay` (its `previous` may be null); with replay.keep_terms every E-step
+// keeps its terms, so the outcome's stats can serve a later replay.
 EmOutcome run_em(std::span<const Eigen::Vector3d> points,
                  Mixture initial,
                  const EmSettings& settings,
                  std::span<const double> point_term,
-                 int threads);
+                 int threads,
+                 const Replay& replay = {});
 
 // Eq. 3 alone.
 double log_likelihood(std::span<const Eigen::Vector3d> points, const Mixture& mixture, int threads);

@@ -39,36 +39,45 @@ bool prepare(const Mixture& mixture, std::vector<Prepared>& out) {
     return true;
 }
 
-std::size_t log_weighted_densities(const std::vector<Prepared>& prepared,
-                                   const Eigen::Vector3d& x,
-                                   std::size_t guess,
-                                   double margin,
-                                   double* l,
-                                   std::vector<std::uint32_t>& kept) {
-    const std::size_t k = prepared.size();
-    std::size_t best_i = guess < k ? guess : 0;
-    const std::size_t first = best_i;
-    double best = log_weighted_density(prepared[best_i], x);
-    const double first_l = best;
-    kept.clear();
-    for (std::size_t i = 0; i < k; ++i) {
-        if (i == first) {
-            l[i] = first_l;
-            kept.push_back(static_cast<std::uint32_t>(i));
-            continue;
-        }
-        if (log_weighted_density_bound(prepared[i], x) < best - margin) {
-            l[i] = -std::numeric_limits<double>::infinity();
-            continue;
-        }
-        l[i] = log_weighted_density(prepared[i], x);
-        kept.push_back(static_cast<std::uint32_t>(i));
-        if (l[i] > best) {
-            best = l[i];
-            best_i = i;
-        }
+PreparedArrays as_arrays(const std::vector<Prepared>& prepared) {
+    PreparedArrays a;
+    for (const Prepared& p : prepared) {
+        a.mx.push_back(p.mean.x());
+        a.my.push_back(p.mean.y());
+        a.mz.push_back(p.mean.z());
+        a.w00.push_back(p.w00);
+        a.w10.push_back(p.w10);
+        a.w11.push_back(p.w11);
+        a.w20.push_back(p.w20);
+        a.w21.push_back(p.w21);
+        a.w22.push_back(p.w22);
+        a.log_scale.push_back(p.log_scale);
     }
-    return best_i;
+    return a;
+}
+
+// Also compiled for AVX (chosen at load time where the CPU has it): four doubles per
+// instruction instead of SSE2's two. AVX adds no fused multiply-add, so both versions round
+// every operation the same way and give the same values.
+__attribute__((target_clones("avx", "default"))) std::size_t log_weighted_densities(
+    const PreparedArrays& a, const Eigen::Vector3d& x, double* __restrict l) {
+    const std::size_t k = a.size();
+    const double x0 = x.x(), x1 = x.y(), x2 = x.z();
+    const double *mx = a.mx.data(), *my = a.my.data(), *mz = a.mz.data();
+    const double *w00 = a.w00.data(), *w10 = a.w10.data(), *w11 = a.w11.data();
+    const double *w20 = a.w20.data(), *w21 = a.w21.data(), *w22 = a.w22.data();
+    const double* log_scale = a.log_scale.data();
+    for (std::size_t i = 0; i < k; ++i) {  // mahalanobis_sq and log_weighted_density, inlined
+        const double dx = x0 - mx[i], dy = x1 - my[i], dz = x2 - mz[i];
+        const double y0 = w00[i] * dx;
+        const double y1 = w10[i] * dx + w11[i] * dy;
+        const double y2 = w20[i] * dx + w21[i] * dy + w22[i] * dz;
+        l[i] = log_scale[i] - 0.5 * (y0 * y0 + y1 * y1 + y2 * y2);
+    }
+    std::size_t best = 0;
+    for (std::size_t i = 1; i < k; ++i)
+        if (l[i] > l[best]) best = i;
+    return best;
 }
 
 Eigen::Matrix3d regularise(const Eigen::Matrix3d& covariance, double min_variance_m2) {

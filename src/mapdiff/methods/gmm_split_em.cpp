@@ -55,7 +55,12 @@ EmOutcome split_and_refine(std::span<const Eigen::Vector3d> x,
     next.push_back(local.mixture[1]);
     EmSettings full = settings.em;
     full.max_iterations = settings.full_em_iterations;
-    EmOutcome out = run_em(x, std::move(next), full, terms, threads);
+    // Only the points the halves (or their parent) reach are evaluated in the first E-step.
+    Replay replay;
+    replay.previous = &current.stats;
+    replay.replaced = i;
+    replay.keep_terms = true;
+    EmOutcome out = run_em(x, std::move(next), full, terms, threads, replay);
     out.iterations += local.iterations;
     return out;
 }
@@ -81,8 +86,10 @@ Expected<SplitEmResult> split_em(std::span<const Eigen::Vector3f> points,
         entropy_terms(finite, settings.entropy_neighbours, ctx.threads);
 
     SplitEmResult best;
+    Replay keep;
+    keep.keep_terms = true;  // for the first split's replay
     EmOutcome current = run_em(x, {sample_component(finite, settings.em.min_variance_m2)},
-                               settings.em, terms, ctx.threads);
+                               settings.em, terms, ctx.threads, keep);
     if (!current.ok) return make_error("the points have no finite covariance");
     best.em_iterations = current.iterations;
     best.mixture = current.mixture;
