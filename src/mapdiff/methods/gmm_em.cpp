@@ -90,6 +90,7 @@ void expect_chunk(std::span<const Eigen::Vector3d> points,
     }
     std::vector<double> l(k);
     std::vector<std::uint32_t> kept(k);  // the components in eq. 4's denominator at a point
+    std::vector<std::uint8_t> flag(kept_flag_bytes(k), 0);
     for (std::size_t t = begin; t < end; ++t) {
         const Eigen::Vector3d& x = points[t];
         const std::size_t j = t - begin;
@@ -122,11 +123,8 @@ void expect_chunk(std::span<const Eigen::Vector3d> points,
         // log-sum-exp about the largest term: that term is exp(0) = 1, so the sum is >= 1. l
         // then holds exp(l_i - best), which divided by the sum is the posterior (eq. 4). Terms
         // under exp(-27.6) are taken as 0: `kept` lists the others, in index order.
-        std::size_t n = 0;  // listed without a branch: most components are not kept
-        for (std::uint32_t i = 0; i < k; ++i) {
-            kept[n] = i;
-            n += l[i] - best > kNegligibleLog;
-        }
+        const std::size_t n =
+            indices_above(l.data(), k, best, kNegligibleLog, flag.data(), kept.data());
         double sum = 0;
         for (std::size_t e = 0; e < n; ++e) {
             const std::uint32_t i = kept[e];

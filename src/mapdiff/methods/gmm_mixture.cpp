@@ -2,8 +2,10 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <numbers>
 
@@ -78,6 +80,24 @@ __attribute__((target_clones("avx", "default"))) std::size_t log_weighted_densit
     for (std::size_t i = 1; i < k; ++i)
         if (l[i] > l[best]) best = i;
     return best;
+}
+
+__attribute__((target_clones("avx", "default"))) std::size_t indices_above(
+    const double* __restrict l,
+    std::size_t k,
+    double best,
+    double log_floor,
+    std::uint8_t* __restrict flag,
+    std::uint32_t* __restrict out) {
+    for (std::size_t i = 0; i < k; ++i) flag[i] = l[i] - best > log_floor;
+    std::size_t n = 0;
+    for (std::size_t g = 0; g < k; g += 8) {
+        std::uint64_t word;
+        std::memcpy(&word, flag + g, sizeof word);  // each flag byte is 0 or 1: one bit each
+        for (; word != 0; word &= word - 1)
+            out[n++] = static_cast<std::uint32_t>(g + std::countr_zero(word) / 8);
+    }
+    return n;
 }
 
 Eigen::Matrix3d regularise(const Eigen::Matrix3d& covariance, double min_variance_m2) {
