@@ -21,6 +21,7 @@
 #include "mapdiff/methods/occupancy_distance.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
+#include "mapdiff/methods/occupancy_veil.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
 #include "mapdiff/methods/registry.hpp"
 #include "mapdiff/methods/voxel_traversal.hpp"
@@ -225,30 +226,47 @@ TEST(OccupancyMap, InsertScanMatchesOctomap) {
 
 // A reference of several scans, each cast from its own sensor: the same map as inserting them
 // one by one (checked against OctoMap above), through the library and the registry.
+// Each reference scan is cast from its own sensor; with the veil filter on (the default) its mixed
+// pixels are left out first, as veiled_points finds them.
 TEST(OccupancyMap, BuildFromScansCastsEachFromItsSensor) {
     const std::vector<Eigen::Vector3f> origins{{0.11f, 0.07f, 0.93f}, {2.73f, -1.4f, 1.21f}};
-    OccupancyMap expected(0.075);
+    OccupancyMap plain(0.075), filtered(0.075);
     std::vector<PointCloud> scans;
+    std::size_t left_out = 0;
     for (std::size_t s = 0; s < origins.size(); ++s) {
         PointCloud c;
         c.points = scan_room(origins[s], {-4, -3, -0.5f}, {5, 4, 2.5f}, {1, 1, -0.5f},
                              {1.6f, 1.8f, 0.7f}, 20000, 20 + s);
         c.width = static_cast<std::uint32_t>(c.points.size());
         c.sensor_pose = Eigen::Isometry3d(Eigen::Translation3d(origins[s].cast<double>()));
-        expected.insert_scan(c.points, origins[s], 0.0, 1);
+        plain.insert_scan(c.points, origins[s], 0.0, 1);
+        std::vector<Eigen::Vector3f> kept = c.points;
+        const auto veiled = veiled_points(c.points, std::vector<std::uint8_t>(kept.size(), 1),
+                                          origins[s], VeilConfig{}, 1);
+        for (std::size_t i = 0; i < kept.size(); ++i)
+            if (veiled[i]) kept[i] = Eigen::Vector3f::Constant(NAN), ++left_out;
+        filtered.insert_scan(kept, origins[s], 0.0, 1);
         scans.push_back(std::move(c));
     }
+    EXPECT_GT(left_out, 0u);  // the room's box edges seen at grazing angles
+    auto same_map = [](const OccupancyMap& got, const OccupancyMap& expected) {
+        ASSERT_EQ(got.block_keys().size(), expected.block_keys().size());
+        for (std::size_t i = 0; i < got.blocks().size(); ++i) {
+            ASSERT_TRUE(got.block_keys()[i] == expected.block_keys()[i]);
+            for (int j = 0; j < OccupancyMap::kBlockVoxels; ++j) {
+                const float x = got.blocks()[i].log_odds[j], y = expected.blocks()[i].log_odds[j];
+                ASSERT_TRUE((std::isnan(x) && std::isnan(y)) || x == y);
+            }
+        }
+    };
+    occupancy::Config off;
+    off.veil_filter = false;
+    const auto built_plain = occupancy::build_scans(scans, off, {});
+    ASSERT_TRUE(built_plain.ok()) << built_plain.error().message;
+    same_map(built_plain->map, plain);
     const auto built = occupancy::build_scans(scans, occupancy::Config{}, {});
     ASSERT_TRUE(built.ok()) << built.error().message;
-    const OccupancyMap& got = built->map;
-    ASSERT_EQ(got.block_keys().size(), expected.block_keys().size());
-    for (std::size_t i = 0; i < got.blocks().size(); ++i) {
-        ASSERT_TRUE(got.block_keys()[i] == expected.block_keys()[i]);
-        for (int j = 0; j < OccupancyMap::kBlockVoxels; ++j) {
-            const float x = got.blocks()[i].log_odds[j], y = expected.blocks()[i].log_odds[j];
-            ASSERT_TRUE((std::isnan(x) && std::isnan(y)) || x == y);
-        }
-    }
+    same_map(built->map, filtered);
     auto detector = make_detector("occupancy", {});
     ASSERT_TRUE(detector.ok());
     EXPECT_TRUE((*detector)->builds_from_scans());
@@ -634,24 +652,50 @@ TEST(OccupancyMethod, SimulatedOffice) {
     ASSERT_TRUE(detector.ok());
     auto model = (*detector)->build(reference, {});
     ASSERT_TRUE(model.ok()) << model.error().message;
-    std::size_t tp = 0, fp = 0, fn = 0;
+    // Truth: `change` (new object), `edge` (a mixed pixel: the simulator moved the return between
+    // the two surfaces of an edge, labelled with the one it ended nearer to).
+    std::size_t tp = 0, fp = 0, fn = 0, fn_solid = 0;
+    std::size_t mixed_candidates = 0, mixed_veiled = 0, solid_candidates = 0, solid_veiled = 0;
     for (const sim::SimulatedScan& s : sim->scans) {
         auto result = detect_with_model(**detector, **model, 0, s.cloud, s.estimated_pose, {});
         ASSERT_TRUE(result.ok()) << result.error().message;
         const auto truth = s.cloud.field("change")->as<std::uint8_t>();
+        ASSERT_NE(s.cloud.field("edge"), nullptr);
+        const auto edge = s.cloud.field("edge")->as<std::uint8_t>();
+        const auto veiled_field =
+            std::find_if(result->scan_fields.begin(), result->scan_fields.end(),
+                         [](const Field& f) { return f.name == "veiled"; });
+        ASSERT_NE(veiled_field, result->scan_fields.end());
+        const auto veiled = veiled_field->as<std::uint8_t>();
         for (std::size_t i = 0; i < s.cloud.size(); ++i) {
             tp += truth[i] && result->scan_change[i];
             fp += !truth[i] && result->scan_change[i];
             fn += truth[i] && !result->scan_change[i];
+            fn_solid += truth[i] && !edge[i] && !result->scan_change[i];
+            const bool candidate = result->scan_score[i] > 16.0f;
+            (edge[i] ? mixed_candidates : solid_candidates) += candidate;
+            (edge[i] ? mixed_veiled : solid_veiled) += candidate && veiled[i];
         }
     }
     const double precision = static_cast<double>(tp) / (tp + fp);
     const double recall = static_cast<double>(tp) / (tp + fn);
-    std::printf("office, new scan points: precision %.3f recall %.3f (tp %zu fp %zu fn %zu)\n",
-                precision, recall, tp, fp, fn);
-    // Measured with the defaults: precision 0.977, recall 0.625 (per point, members of dynamic
-    // clusters; before clustering 0.948 and 0.642; the misses are mostly object parts in space
-    // the reference never observed).
-    EXPECT_GE(precision, 0.9);
-    EXPECT_GE(recall, 0.6);
+    const double solid_recall = static_cast<double>(tp) / (tp + fn_solid);
+    std::printf(
+        "office, new scan points: precision %.3f recall %.3f, of points not mixed %.3f "
+        "(tp %zu fp %zu fn %zu)\n",
+        precision, recall, solid_recall, tp, fp, fn);
+    std::printf("office, candidates veiled: mixed pixels %zu of %zu, others %zu of %zu\n",
+                mixed_veiled, mixed_candidates, solid_veiled, solid_candidates);
+    // Measured with the defaults, seeds 1 / 2 / 3: precision 1.000 / 1.000 / 1.000, recall 0.569 /
+    // 0.600 / 0.537, over the points that are not mixed pixels 0.636 / 0.664 / 0.607 (seed 1
+    // without the veil filter: precision 0.977, recall 0.625; the filter takes out the objects'
+    // own mixed pixels, which the truth counts as object). The misses are mostly object parts in
+    // space the reference never observed.
+    EXPECT_GE(precision, 0.95);
+    EXPECT_GE(recall, 0.5);
+    EXPECT_GE(solid_recall, 0.58);
+    // The veil filter against the simulator's mixed-pixel truth: seeds 1 / 2 / 3 set aside 91 /
+    // 93 / 87 % of the mixed pixels among the candidates and 0.7 / 0.6 / 0.4 % of the others.
+    EXPECT_GE(static_cast<double>(mixed_veiled), 0.8 * static_cast<double>(mixed_candidates));
+    EXPECT_LE(static_cast<double>(solid_veiled), 0.03 * static_cast<double>(solid_candidates));
 }

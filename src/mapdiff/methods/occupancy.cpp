@@ -10,6 +10,7 @@
 #include "mapdiff/methods/occupancy_clusters.hpp"
 #include "mapdiff/methods/occupancy_distance.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
+#include "mapdiff/methods/occupancy_veil.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
 
 namespace mapdiff::occupancy {
@@ -72,6 +73,14 @@ const std::vector<Param<Config>>& params() {
         {"ground_sensor_height_m", &Config::ground_sensor_height_m, "m",
          "sensor height above the ground (0: estimated from the scan)"},
         {"removed", &Config::removed, "", "also report occupied map voxels that disappeared"},
+        {"veil_filter", &Config::veil_filter, "",
+         "mixed pixels: leave reference scans' out of the map, do not report scan ones as new"},
+        {"veil_neighbour_deg", &Config::veil_neighbour_deg, "deg",
+         "veil filter: rays this close are neighbours"},
+        {"veil_angle_deg", &Config::veil_angle_deg, "deg",
+         "veil filter: a neighbour within this angle of the nearer point's ray veils"},
+        {"veil_neighbours", &Config::veil_neighbours, "rays",
+         "veil filter: the nearest rays (by angle) that judge a point"},
         {"clusters", &Config::clusters, "",
          "cluster the candidates (HDBSCAN) and keep only those of dynamic clusters"},
         {"min_cluster_size", &Config::min_cluster_size, "points",
@@ -106,6 +115,12 @@ std::string validate(const Config& c) {
     if (c.min_samples < 0) return "min_samples must be >= 0";
     if (auto rule = parse_rule(c.classifier); !rule) return rule.error().message;
     if (!(c.classify_threshold >= 0)) return "classify_threshold must be >= 0";
+    if (!(c.veil_neighbour_deg > 0 && c.veil_neighbour_deg <= 10))
+        return "veil_neighbour_deg must be in (0, 10]";
+    if (!(c.veil_angle_deg > 0 && c.veil_angle_deg < 90))
+        return "veil_angle_deg must be in (0, 90)";
+    if (c.veil_neighbours < 2 || c.veil_neighbours > 64)
+        return "veil_neighbours must be in [2, 64]";
     return {};
 }
 
@@ -122,6 +137,27 @@ Eigen::Vector3f sensor_position(const PointCloud& cloud) {
 }
 
 namespace {
+// A reference scan's points with its mixed pixels (occupancy_veil.hpp) taken out: they would
+// mark voxels in free space occupied, which the scans' beams then cross (false disappearing
+// voxels) and new objects' points then lie near (missed appearing ones).
+std::vector<Eigen::Vector3f> without_veiled(std::span<const Eigen::Vector3f> points,
+                                            const Eigen::Vector3f& sensor,
+                                            const Config& c,
+                                            int threads) {
+    std::vector<Eigen::Vector3f> kept(points.begin(), points.end());
+    if (!c.veil_filter) return kept;
+    VeilConfig v;
+    v.neighbour_deg = c.veil_neighbour_deg;
+    v.min_angle_deg = c.veil_angle_deg;
+    v.neighbours = c.veil_neighbours;
+    const std::vector<std::uint8_t> all(points.size(), 1);
+    const std::vector<std::uint8_t> veiled = veiled_points(points, all, sensor, v, threads);
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (std::size_t i = 0; i < kept.size(); ++i)
+        if (veiled[i]) kept[i] = Eigen::Vector3f::Constant(nan);
+    return kept;
+}
+
 // The last step of every build: number the occupied voxels (a map with none is an error) and
 // load the forest the classifier needs.
 Expected<Model> indexed(Model m, const Config& c) {
@@ -158,7 +194,14 @@ Expected<Model> build(const PointCloud& reference, const Config& c, const RunCon
             given ? Eigen::Vector3f((*given - reference.origin).cast<float>())
                   : sensor_position(reference);
         m.map = OccupancyMap(c.resolution_m);
-        m.map.insert_scan(reference.points, sensor, c.max_range_m, ctx.threads);
+        // A cloud with its own sensor pose is one scan, whose mixed pixels can be told from
+        // its rays; a cloud placed at a given origin may be a merged map, whose rays are not
+        // the sensor's.
+        if (given)
+            m.map.insert_scan(reference.points, sensor, c.max_range_m, ctx.threads);
+        else
+            m.map.insert_scan(without_veiled(reference.points, sensor, c, ctx.threads), sensor,
+                              c.max_range_m, ctx.threads);
     }
     return indexed(std::move(m), c);
 }
@@ -175,7 +218,9 @@ Expected<Model> build_scans(std::span<const PointCloud> scans,
         if (scans[k].origin != scans.front().origin)
             return make_error("reference scan " + std::to_string(k) +
                               " has another origin than scan 0");
-        m.map.insert_scan(scans[k].points, sensor_position(scans[k]), c.max_range_m, ctx.threads);
+        const Eigen::Vector3f sensor = sensor_position(scans[k]);
+        m.map.insert_scan(without_veiled(scans[k].points, sensor, c, ctx.threads), sensor,
+                          c.max_range_m, ctx.threads);
         ctx.report("occupancy: reference scans", double(k + 1) / double(scans.size()));
     }
     return indexed(std::move(m), c);
@@ -287,9 +332,24 @@ Expected<ChangeResult> detect(const Model& model,
         culled_distances(near, scan.points, candidate, sensor, dist, seam, ctx.threads);
     result.scan_change.resize(n);
     for (std::size_t i = 0; i < n; ++i) result.scan_change[i] = result.scan_score[i] > threshold;
+    result.timings.push_back({"appearing", appear_clock.ms()});
+
+    // Mixed pixels: only the candidates are tested, the score stays their D^2.
+    Stopwatch veil_clock;
+    std::vector<std::uint8_t> veiled(n, 0);
+    if (c.veil_filter) {
+        VeilConfig v;
+        v.neighbour_deg = c.veil_neighbour_deg;
+        v.min_angle_deg = c.veil_angle_deg;
+        v.neighbours = c.veil_neighbours;
+        veiled = veiled_points(scan.points, result.scan_change, sensor, v, ctx.threads);
+        for (std::size_t i = 0; i < n; ++i)
+            if (veiled[i]) result.scan_change[i] = 0;
+    }
+    result.scan_fields.push_back(byte_field("veiled", veiled));
+    result.timings.push_back({"veil", veil_clock.ms()});
     result.scan_fields.push_back(byte_field("observed", vis.point_observed));
     if (c.ground) result.scan_fields.push_back(byte_field("ground", ground));
-    result.timings.push_back({"appearing", appear_clock.ms()});
     if (!c.removed) return finish(model, scan.points, sensor, c, ctx, std::move(result));
 
     // Disappearing: crossed occupied voxels against every scan point.

@@ -354,6 +354,8 @@ PointCloud scan_from(const RayCaster& caster,
     std::vector<Eigen::Vector3f> points(count, Eigen::Vector3f::Constant(kNaN));
     std::vector<std::int32_t> ids(count, -1);
     std::vector<std::uint8_t> ground(count, 0);
+    std::vector<std::uint8_t> edge(count, 0);
+    const bool has_edges = n.edge_jump_m > 0 && n.edge_probability > 0;
     const bool windowed = sensor.organized && n.noise_window_px > 1;
     const std::vector<double> unit_noise =
         windowed ? window_noise(sensor.width, sensor.height, n.noise_window_px, seed)
@@ -397,6 +399,7 @@ PointCloud scan_from(const RayCaster& caster,
             points[i] = static_cast<float>(range) * d;
             ids[i] = id;
             ground[i] = on_ground ? 1 : 0;
+            edge[i] = at_edge ? 1 : 0;
         }
     });
     PointCloud cloud;
@@ -409,6 +412,10 @@ PointCloud scan_from(const RayCaster& caster,
         if (caster.has_ground()) {
             Field& g = cloud.add_field("ground", ScalarType::UInt8);
             std::copy(ground.begin(), ground.end(), g.as<std::uint8_t>().begin());
+        }
+        if (has_edges) {
+            Field& e = cloud.add_field("edge", ScalarType::UInt8);
+            std::copy(edge.begin(), edge.end(), e.as<std::uint8_t>().begin());
         }
         return cloud;
     }
@@ -424,6 +431,10 @@ PointCloud scan_from(const RayCaster& caster,
     if (caster.has_ground()) {
         auto g = cloud.add_field("ground", ScalarType::UInt8).as<std::uint8_t>();
         for (std::size_t k = 0; k < kept.size(); ++k) g[k] = ground[kept[k]];
+    }
+    if (has_edges) {
+        auto e = cloud.add_field("edge", ScalarType::UInt8).as<std::uint8_t>();
+        for (std::size_t k = 0; k < kept.size(); ++k) e[k] = edge[kept[k]];
     }
     return cloud;
 }

@@ -168,7 +168,9 @@ Sensor make_stereo_camera(const StereoCameraConfig& config);
 // ---- scanning ---------------------------------------------------------------------------------
 // One scan from `pose` (sensor -> world). Points in the sensor frame with an int32 `object_id`
 // field (-1 where nothing came back) and, when the scene has ground bodies, a uint8 `ground`
-// field (1 on a ground body's surface seen from above, see Hit::ground). Organized sensors keep
+// field (1 on a ground body's surface seen from above, see Hit::ground), and where the sensor has
+// edge effects a uint8 `edge` field (1 where one moved the return: a mixed or fattened pixel,
+// the truth for mixed-pixel filters). Organized sensors keep
 // every ray (NaN for no return); the others keep returns only, in ray order.
 PointCloud simulate_scan(const RayCaster& caster,
                          const Sensor& sensor,

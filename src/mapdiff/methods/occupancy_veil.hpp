@@ -1,0 +1,43 @@
+#pragma once
+// Veiling (mixed-pixel) points: a laser beam that straddles the edge of a near surface and the
+// surface behind it returns a range in between (Hebert and Krotkov 1992; Tuley et al. 2005 call
+// these "veiling effects"), a point floating in space both sensors saw as free. Such points look
+// like new objects to the appearing side of the occupancy pipeline: on the simulated plant
+// (UTM-30LX, mixed pixels at 20 % of its edges) 98 % of the static candidates with D^2 above the
+// threshold are of this kind.
+//
+// The test follows ROS laser_filters' ScanShadowsFilter, made independent of scan order. A
+// point's neighbours are the eight rays nearest its own in angle (a pixel's in a grid), among
+// those within neighbour_deg; farther ones would judge too coarsely. Two neighbours veil when the
+// line between them is within min_angle_deg of the nearer one's ray, and support each other
+// otherwise. A point is veiled when some neighbour veils it and fewer than two support it. A point
+// on a surface has neighbours on the same surface, whose lines to it run along the surface, so it
+// is kept unless the surface is seen at more than 90 - min_angle_deg degrees of incidence (ranges
+// there are unreliable anyway); a point on a thin rail keeps its neighbours along the rail. Two
+// supporters, not one, because the mixed pixels along one edge have ranges spread over the gap and
+// one of them now and then lands within the angle of another, hardly ever of two. A point no
+// neighbour veils is kept. Neighbours are found in a grid over unit ray directions, so the test
+// needs no organised cloud and has no trouble at the poles of a tilting or sweeping scanner.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace mapdiff::occupancy {
+
+struct VeilConfig {
+    double neighbour_deg = 1.0;   // rays this close are neighbours (several sensor steps)
+    double min_angle_deg = 20.0;  // ScanShadowsFilter's min_angle (occupancy.hpp: why 20)
+    int neighbours = 8;           // nearest rays judged
+};
+
+// 1 for each point i with test[i] set that is veiled by its neighbours among all `points`
+// (non-finite points are never neighbours); 0 elsewhere. `sensor` is where the rays start.
+std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
+                                        std::span<const std::uint8_t> test,
+                                        const Eigen::Vector3f& sensor,
+                                        const VeilConfig& config,
+                                        int threads);
+
+}  // namespace mapdiff::occupancy
