@@ -140,7 +140,11 @@ TEST_F(Sequence, NdtClassVotesAcrossScans) {
 TEST_F(Sequence, OccupancyConfirmsTheCubeWhenSeenOftenEnough) {
     const std::string occ = args("occupancy") +
                             " --set reference_origin='1.5 1.5 1' --set ground=false"
-                            " --set sigma_azimuth_deg=0.25 --set sigma_elevation_deg=0.25";
+                            " --set sigma_azimuth_deg=0.25 --set sigma_elevation_deg=0.25"
+                            // The cube's faces are sampled whole, its far side behind its near
+                            // side on the same rays, which no sensor returns: the veil filter
+                            // would take the far side for mixed pixels.
+                            " --set veil_filter=false";
     const test::CliRun r = test::run_cli(occ + " --n-overlap 2", dir_);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     EXPECT_EQ(r.out.find("scan 0:"), std::string::npos) << r.out;

@@ -14,6 +14,7 @@
 #include <set>
 #include <tuple>
 
+#include "mapdiff/core/veil.hpp"
 #include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/io/octomap_io.hpp"
 #include "mapdiff/methods/ground.hpp"
@@ -21,7 +22,6 @@
 #include "mapdiff/methods/occupancy_distance.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
-#include "mapdiff/methods/occupancy_veil.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
 #include "mapdiff/methods/registry.hpp"
 #include "mapdiff/methods/voxel_traversal.hpp"

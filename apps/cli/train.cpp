@@ -291,7 +291,7 @@ void print_timings(const std::vector<Sortie>& runs) {
             all[stage].insert(all[stage].end(), ms.begin(), ms.end());
     std::printf("\nper-stage time, ms per scan (test sorties):\n%-16s %10s %10s\n", "stage",
                 "median", "mean");
-    const std::vector<std::string> order{"ground",       "raycast",    "appearing",
+    const std::vector<std::string> order{"ground",       "raycast",    "appearing",     "veil",
                                          "disappearing", "clustering", "classification"};
     double sum_median = 0;
     for (const std::string& stage : order) {

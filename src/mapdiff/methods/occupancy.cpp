@@ -6,11 +6,11 @@
 #include <optional>
 #include <sstream>
 
+#include "mapdiff/core/veil.hpp"
 #include "mapdiff/methods/ground.hpp"
 #include "mapdiff/methods/occupancy_clusters.hpp"
 #include "mapdiff/methods/occupancy_distance.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
-#include "mapdiff/methods/occupancy_veil.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
 
 namespace mapdiff::occupancy {
@@ -137,7 +137,7 @@ Eigen::Vector3f sensor_position(const PointCloud& cloud) {
 }
 
 namespace {
-// A reference scan's points with its mixed pixels (occupancy_veil.hpp) taken out: they would
+// A reference scan's points with its mixed pixels (core/veil.hpp) taken out: they would
 // mark voxels in free space occupied, which the scans' beams then cross (false disappearing
 // voxels) and new objects' points then lie near (missed appearing ones).
 std::vector<Eigen::Vector3f> without_veiled(std::span<const Eigen::Vector3f> points,

@@ -8,13 +8,13 @@
 //   reference map   occupancy_map.hpp: an OctoMap file's leaves (io/octomap_io.hpp), or built
 //                   from the reference cloud by ray casting from its sensor pose (PCD VIEWPOINT,
 //                   PLY viewpoint), at resolution_m, with OctoMap's log-odds updates; mixed
-//                   pixels (occupancy_veil.hpp) of a scan with its sensor pose are left out.
+//                   pixels (core/veil.hpp) of a scan with its sensor pose are left out.
 //   ground          ground.hpp (Himmelsbach et al. 2010), switchable (`ground`).
 //   raycast         occupancy_visibility.hpp: the occupied map voxels the beams crossed, and the
 //                   scan points lying in space the reference observed.
 //   appearing       occupancy_distance.hpp: D^2 (equation 1, Algorithm 2) from each observed,
 //                   non-ground scan point to the nearest occupied map voxel centres; candidates
-//                   that are mixed pixels (occupancy_veil.hpp) are set aside (`veiled` field).
+//                   that are mixed pixels (core/veil.hpp) are set aside (`veiled` field).
 //   disappearing    D^2 from each crossed occupied voxel centre to the nearest scan points.
 //   clustering      occupancy_clusters.hpp: the candidates (D^2 > threshold) of each direction
 //                   grouped by HDBSCAN, with per-cluster features (occupancy_features.hpp).
@@ -68,7 +68,7 @@ struct Config {
     double ground_max_distance_m = 0.1;
     double ground_sensor_height_m = 0.0;  // 0: estimated from the scan
     bool removed = true;
-    // Mixed pixels (occupancy_veil.hpp): those of reference scans (each with its sensor pose)
+    // Mixed pixels (core/veil.hpp): those of reference scans (each with its sensor pose)
     // are left out of the map, and appearing candidates that are mixed pixels are not changes.
     // Neighbours within 1 deg, a few steps of the LiDARs mapdiff simulates (UTM-30LX 0.25 deg,
     // HDL-64E 0.09 deg azimuth and 0.4 deg rings). 20 deg rather than ScanShadowsFilter's usual

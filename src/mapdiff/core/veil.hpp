@@ -1,10 +1,10 @@
 #pragma once
 // Veiling (mixed-pixel) points: a laser beam that straddles the edge of a near surface and the
-// surface behind it returns a range in between (Hebert and Krotkov 1992; Tuley et al. 2005 call
-// these "veiling effects"), a point floating in space both sensors saw as free. Such points look
-// like new objects to the appearing side of the occupancy pipeline: on the simulated plant
-// (UTM-30LX, mixed pixels at 20 % of its edges) 98 % of the static candidates with D^2 above the
-// threshold are of this kind.
+// surface behind it returns a range in between (Hebert and Krotkov 1992; Tuley, Vandapel and
+// Hebert 2005 call these "veil" points), a point floating in free space. Change detection takes
+// them for new objects, and in a reference map they fill free space: on the simulated plant
+// (UTM-30LX, mixed pixels at 20 % of its edges) 92 % of the occupancy method's appearing
+// candidates were such points (by the simulator's `edge` truth).
 //
 // The test follows ROS laser_filters' ScanShadowsFilter, made independent of scan order. A
 // point's neighbours are the eight rays nearest its own in angle (a pixel's in a grid), among
@@ -24,7 +24,7 @@
 #include <span>
 #include <vector>
 
-namespace mapdiff::occupancy {
+namespace mapdiff {
 
 struct VeilConfig {
     double neighbour_deg = 1.0;   // rays this close are neighbours (several sensor steps)
@@ -40,4 +40,4 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
                                         const VeilConfig& config,
                                         int threads);
 
-}  // namespace mapdiff::occupancy
+}  // namespace mapdiff

@@ -1,4 +1,4 @@
-// The veil (mixed-pixel) test of occupancy_veil.hpp: against a brute-force pass over all pairs on
+// The veil (mixed-pixel) test of core/veil.hpp: against a brute-force pass over all pairs on
 // random clouds, and on a hand-built edge whose mixed pixels are known by construction.
 
 #include <gtest/gtest.h>
@@ -8,9 +8,9 @@
 #include <numbers>
 #include <random>
 
-#include "mapdiff/methods/occupancy_veil.hpp"
+#include "mapdiff/core/veil.hpp"
 
-using namespace mapdiff::occupancy;
+using namespace mapdiff;
 
 namespace {
 

@@ -1,4 +1,4 @@
-#include "mapdiff/methods/occupancy_veil.hpp"
+#include "mapdiff/core/veil.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -8,7 +8,7 @@
 #include "mapdiff/core/point_cloud.hpp"
 #include "mapdiff/core/voxel.hpp"
 
-namespace mapdiff::occupancy {
+namespace mapdiff {
 
 namespace {
 
@@ -114,4 +114,4 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
     return out;
 }
 
-}  // namespace mapdiff::occupancy
+}  // namespace mapdiff
