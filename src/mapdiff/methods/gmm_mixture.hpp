@@ -52,9 +52,9 @@ inline double log_weighted_density(const Prepared& p, const Eigen::Vector3d& x) 
 
 // The prepared components as one array per parameter, so that one loop without branches
 // evaluates every component at a point and the compiler vectorises it. On the office reference
-// (23 components on average over a build) that is three times faster than pruning each
-// component by its bound first: the bound kept half of them, and its branches cost more than
-// the densities it saved.
+// (23 components at a point on average over a build) that takes about a third of the
+// instructions of pruning each component by its bound first (callgrind, docs/benchmarks.md):
+// the bound kept half of them, and its branches cost more than the densities it saved.
 struct PreparedArrays {
     std::vector<double> mx, my, mz, w00, w10, w11, w20, w21, w22, log_scale;
     std::size_t size() const { return log_scale.size(); }
