@@ -94,6 +94,24 @@ std::vector<Eigen::Vector3f> fine_sample(const std::vector<Eigen::Vector3f>& poi
     return voxel_downsample(picked, 0.01).points;
 }
 
+// ICP's levels: the voxel levels, then (fine_points > 0) the fine sample of the scan's own
+// points in place of the finest voxel level, which it makes redundant; covariances from the
+// full-resolution neighbourhoods.
+std::vector<ScanLevel> icp_scan_levels(const PointCloud& scan,
+                                       const std::vector<ScanLevel>& voxel_levels,
+                                       const AlignConfig& cfg,
+                                       int threads) {
+    const auto neighbourhood = neighbourhood_cloud(scan, cfg.covariance_voxel_m);
+    std::vector<ScanLevel> out = voxel_levels;
+    if (cfg.fine_points > 0) {
+        if (out.size() > 1) out.pop_back();
+        out.push_back({fine_sample(neighbourhood, static_cast<std::size_t>(cfg.fine_points)),
+                       cfg.voxel_size_m, {}, cfg.fine_correspondence_m, cfg.fine_kernel_scale_m});
+    }
+    add_covariances(out, neighbourhood, cfg.normal_neighbours, threads);
+    return out;
+}
+
 std::vector<NdtLevel> ndt_levels(const PointCloud& ref, const AlignConfig& cfg, int threads) {
     std::vector<NdtLevel> out;
     for (int l = 0; l < cfg.levels; ++l)
@@ -194,20 +212,14 @@ Expected<AlignResult> align(const PreparedReference& reference,
     const Eigen::Isometry3d from_scan = translation(scan.origin);
     Eigen::Isometry3d pose = to_local * initial * from_scan;
 
-    auto levels = scan_levels(scan, cfg.voxel_size_m, cfg.levels);
-    if (method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp")) {
-        const auto neighbourhood = neighbourhood_cloud(scan, cfg.covariance_voxel_m);
-        if (cfg.fine_points > 0)
-            levels.push_back({fine_sample(neighbourhood, static_cast<std::size_t>(cfg.fine_points)),
-                              cfg.voxel_size_m,
-                              {},
-                              cfg.fine_correspondence_m,
-                              cfg.fine_kernel_scale_m});
-        add_covariances(levels, neighbourhood, cfg.normal_neighbours, threads);
-    }
-    // The fitness and the degeneracy test use the finest voxel level (not the fine sample), so
-    // their figures mean the same with and without it.
-    const ScanLevel& voxel_finest = levels[static_cast<std::size_t>(cfg.levels - 1)];
+    const bool by_icp =
+        method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp");
+    // The voxel levels; the fitness and the degeneracy test use the finest, with or without ICP's
+    // fine level, so their figures keep their meaning.
+    const auto levels = scan_levels(scan, cfg.voxel_size_m, cfg.levels);
+    const ScanLevel& voxel_finest = levels.back();
+    const auto icp_levels = by_icp ? icp_scan_levels(scan, levels, cfg, threads)
+                                   : std::vector<ScanLevel>{};
     const auto ndt_scan = [&] {
         std::vector<ScanLevel> out;
         for (int l = 0; l < cfg.levels; ++l) {
@@ -219,10 +231,8 @@ Expected<AlignResult> align(const PreparedReference& reference,
     };
 
     const auto ndt_pts = method == Method::Icp ? std::vector<ScanLevel>{} : ndt_scan();
-    const bool by_icp =
-        method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp");
     const auto refine = [&](const Eigen::Isometry3d& from, const Constraint* remap) {
-        return by_icp ? icp_refine(target, levels, from, cfg, threads, remap)
+        return by_icp ? icp_refine(target, icp_levels, from, cfg, threads, remap)
                       : ndt_refine(ndt, ndt_pts, from, cfg, threads, remap);
     };
 
