@@ -63,12 +63,19 @@ Eigen::Isometry3d translation(const Eigen::Vector3d& t) {
     return T;
 }
 
+ScanLevel voxel_level(const PointCloud& scan, double voxel_m) {
+    ScanLevel level;
+    level.points = voxel_downsample(scan, voxel_m).points;
+    level.voxel_m = voxel_m;
+    return level;
+}
+
 // Scan levels, coarsest first: voxel v * 2^(levels-1-l), at least `min_voxel` for NDT.
 std::vector<ScanLevel> scan_levels(const PointCloud& scan, double base_voxel, int levels) {
     std::vector<ScanLevel> out;
     for (int l = 0; l < levels; ++l) {
         const double v = base_voxel * std::pow(2.0, levels - 1 - l);
-        out.push_back({voxel_downsample(scan, v).points, v, {}});
+        out.push_back(voxel_level(scan, v));
     }
     return out;
 }
@@ -105,8 +112,13 @@ std::vector<ScanLevel> icp_scan_levels(const PointCloud& scan,
     std::vector<ScanLevel> out = voxel_levels;
     if (cfg.fine_points > 0) {
         if (out.size() > 1) out.pop_back();
-        out.push_back({fine_sample(neighbourhood, static_cast<std::size_t>(cfg.fine_points)),
-                       cfg.voxel_size_m, {}, cfg.fine_correspondence_m, cfg.fine_kernel_scale_m});
+        ScanLevel fine;
+        fine.points = fine_sample(neighbourhood, static_cast<std::size_t>(cfg.fine_points));
+        fine.voxel_m = cfg.voxel_size_m;
+        fine.gate_m = cfg.fine_correspondence_m;
+        fine.kernel_m = cfg.fine_kernel_scale_m;
+        fine.residual_gate_m = cfg.fine_residual_gate_m;
+        out.push_back(std::move(fine));
     }
     add_covariances(out, neighbourhood, cfg.normal_neighbours, threads);
     return out;
@@ -218,14 +230,14 @@ Expected<AlignResult> align(const PreparedReference& reference,
     // fine level, so their figures keep their meaning.
     const auto levels = scan_levels(scan, cfg.voxel_size_m, cfg.levels);
     const ScanLevel& voxel_finest = levels.back();
-    const auto icp_levels = by_icp ? icp_scan_levels(scan, levels, cfg, threads)
-                                   : std::vector<ScanLevel>{};
+    const auto icp_levels =
+        by_icp ? icp_scan_levels(scan, levels, cfg, threads) : std::vector<ScanLevel>{};
     const auto ndt_scan = [&] {
         std::vector<ScanLevel> out;
         for (int l = 0; l < cfg.levels; ++l) {
             const double res = cfg.ndt_resolution_m * std::pow(2.0, cfg.levels - 1 - l);
             const double v = std::max(cfg.voxel_size_m, res / 4.0);
-            out.push_back({voxel_downsample(scan, v).points, v, {}});
+            out.push_back(voxel_level(scan, v));
         }
         return out;
     };

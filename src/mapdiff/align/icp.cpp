@@ -68,6 +68,8 @@ IterationOutcome linearise(const IcpTarget& target,
                 const Eigen::Vector3d d = x - target.points[k].cast<double>();
                 // Mahalanobis distance in metres: ~ the point-to-plane distance.
                 const double m2 = d.dot(M * d) * kPlaneEps * (Cp.isZero() ? 1.0 : 2.0);
+                if (level.residual_gate_m > 0 && m2 > level.residual_gate_m * level.residual_gate_m)
+                    continue;
                 const double w = geman_mcclure_weight(std::sqrt(m2), c);
                 Eigen::Matrix<double, 3, 6> J;  // d (x - q) / d (omega, v)
                 J.leftCols<3>() << 0, x.z(), -x.y(), -x.z(), 0, x.x(), x.y(), -x.x(), 0;
@@ -146,9 +148,10 @@ void add_covariances(std::vector<ScanLevel>& levels,
                      int neighbours,
                      int threads) {
     const KdTree tree(neighbourhood, 16, threads);
-    for (auto& level : levels)
+    for (auto& level : levels) {
         level.covariances =
             plane_covariances(level.points, neighbourhood, tree, neighbours, threads);
+    }
 }
 
 Estimate icp_refine(const IcpTarget& target,

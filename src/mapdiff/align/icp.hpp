@@ -49,6 +49,9 @@ struct ScanLevel {
     std::vector<Eigen::Matrix3f> covariances;
     double gate_m = 0.0;    // ICP: a fixed gate for this level; 0: adaptive (icp_refine)
     double kernel_m = 0.0;  // ICP: a fixed kernel scale with gate_m
+    // ICP: when set, a pair whose residual (the Mahalanobis distance in metres, about the
+    // point-to-plane distance) exceeds this is dropped, so that the kernel may be wide.
+    double residual_gate_m = 0.0;
 };
 
 // Every level's covariances from neighbours in `neighbourhood`.

@@ -22,6 +22,8 @@ const std::vector<Param<AlignConfig>>& align_params() {
          "scan points of the last, full-resolution ICP level (0: none)"},
         {"fine_correspondence_m", &C::fine_correspondence_m, "m", "its gate"},
         {"fine_kernel_scale_m", &C::fine_kernel_scale_m, "m", "its Geman-McClure scale"},
+        {"fine_residual_gate_m", &C::fine_residual_gate_m, "m",
+         "its pairs need a point-to-plane residual below this (0: any)"},
         {"ndt_resolution_m", &C::ndt_resolution_m, "m", "finest NDT cell"},
         {"ndt_outlier_ratio", &C::ndt_outlier_ratio, "", "uniform share of the NDT mixture"},
         {"pf_particles", &C::pf_particles, "", "particle count"},
