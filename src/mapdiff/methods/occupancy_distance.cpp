@@ -90,21 +90,6 @@ bool before(const SphericalNeighbor& a, const SphericalNeighbor& b) {
     return a.distance_sq < b.distance_sq || (a.distance_sq == b.distance_sq && a.id < b.id);
 }
 
-// Keeps the k smallest in that order, closest first (insertion into a short sorted list).
-inline void offer(std::vector<SphericalNeighbor>& out, std::size_t k, SphericalNeighbor c) {
-    if (out.size() == k) {
-        if (!before(c, out.back())) return;
-        out.pop_back();
-    }
-    out.push_back(c);
-    for (std::size_t j = out.size() - 1; j > 0 && before(out[j], out[j - 1]); --j)
-        std::swap(out[j], out[j - 1]);
-}
-
-float worst(const std::vector<SphericalNeighbor>& out, std::size_t k) {
-    return out.size() < k ? std::numeric_limits<float>::infinity() : out.back().distance_sq;
-}
-
 // A pruning bound (a squared distance no point beyond it can beat) excludes only what lies
 // strictly farther than the k-th found: a point at exactly that distance may still win on its id.
 bool beyond(float bound_sq, float worst_sq) {
@@ -259,34 +244,57 @@ float SphericalIndex::cell_gap_sq(std::int32_t iu,
     return gu * gu + ge * ge;
 }
 
+// The k nearest found so far, closest first, kept in the caller's vector sized k once: no
+// allocation and no size bookkeeping in the search loops. `offer` is the free function's
+// insertion, with the k-th distance (infinite until k are found) cached for the pruning tests.
+struct SphericalIndex::Nearest {
+    Nearest(std::vector<SphericalNeighbor>& out, std::size_t k) : out(out), k(k) {
+        out.resize(k);
+        data = out.data();
+    }
+    float worst() const { return worst_sq; }
+    void offer(SphericalNeighbor c) {
+        if (n == k) {
+            if (!before(c, data[k - 1])) return;
+            --n;
+        }
+        std::size_t j = n;
+        for (; j > 0 && before(c, data[j - 1]); --j) data[j] = data[j - 1];
+        data[j] = c;
+        if (++n == k) worst_sq = data[k - 1].distance_sq;
+    }
+    void finish() { out.resize(n); }
+
+    std::vector<SphericalNeighbor>& out;
+    std::size_t k;
+    SphericalNeighbor* data = nullptr;
+    std::size_t n = 0;
+    float worst_sq = std::numeric_limits<float>::infinity();
+};
+
 void SphericalIndex::search_cell(std::size_t c,
                                  float gap_sq,
                                  const Eigen::Vector3f& q,
-                                 std::size_t k,
-                                 std::vector<SphericalNeighbor>& out) const {
+                                 Nearest& best) const {
     const std::uint32_t begin = grid_.start[c], end = grid_.start[c + 1];
     if (begin == end) return;
-    float bound = worst(out, k);
+    float bound = best.worst();
     if (beyond(gap_sq, bound)) return;
     // From the query's range outwards, while the range difference alone cannot exceed the k-th.
     const float* r = ranges_.data();
-    const auto mid = static_cast<std::uint32_t>(std::lower_bound(r + begin, r + end, q.x()) - r);
-    for (std::uint32_t i = mid; i < end; ++i) {
+    auto outside = [&](std::uint32_t i) {
         const float dr = r[i] - q.x();
-        if (beyond(dr * dr + gap_sq, bound)) break;
-        const float d = distance_sq(q, whitened_[i]);
-        if (d > bound) continue;  // cannot make the k nearest, whatever its id
-        offer(out, k, {i, ids_[i], d});
-        bound = worst(out, k);
-    }
-    for (std::uint32_t i = mid; i-- > begin;) {
-        const float dr = q.x() - r[i];
-        if (beyond(dr * dr + gap_sq, bound)) break;
-        const float d = distance_sq(q, whitened_[i]);
-        if (d > bound) continue;
-        offer(out, k, {i, ids_[i], d});
-        bound = worst(out, k);
-    }
+        return beyond(dr * dr + gap_sq, bound);
+    };
+    auto take = [&](std::uint32_t i, float d) {
+        if (d > bound) return;  // cannot make the k nearest, whatever its id
+        best.offer({i, ids_[i], d});
+        bound = best.worst();
+    };
+    const auto mid = static_cast<std::uint32_t>(std::lower_bound(r + begin, r + end, q.x()) - r);
+    for (std::uint32_t i = mid; i < end && !outside(i); ++i) take(i, distance_sq(q, whitened_[i]));
+    for (std::uint32_t i = mid; i > begin && !outside(i - 1); --i)
+        take(i - 1, distance_sq(q, whitened_[i - 1]));
 }
 
 void SphericalIndex::knn(const Eigen::Vector3f& q,
@@ -295,6 +303,7 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
     out.clear();
     if (whitened_.empty() || k == 0) return;
     k = std::min(k, whitened_.size());
+    Nearest best(out, k);
     const Grid& g = grid_;
     // The query's cell (possibly outside the grid) and its distance to that cell's sides.
     const float fu = std::clamp((q.y() - g.lo_u) * g.inv_cell, -1e7f, 1e7f);
@@ -314,7 +323,7 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
         if (ring > 0) {
             // Every cell of this ring and beyond is at least this far from the query.
             const float bound = (static_cast<float>(ring - 1) + inner) * g.cell;
-            if (beyond(bound * bound, worst(out, k))) break;
+            if (beyond(bound * bound, best.worst())) break;
         }
         std::size_t count = 0;
         const bool sorted = ring <= kSortedRings;
@@ -326,7 +335,7 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
             if (sorted)
                 cells[count++] = {gap_sq, c};
             else
-                search_cell(c, gap_sq, q, k, out);
+                search_cell(c, gap_sq, q, best);
         };
         const std::int32_t u_lo = std::max(qu - ring, 0), u_hi = std::min(qu + ring, g.nu - 1);
         const std::int32_t e_lo = std::max(qe - ring, 0), e_hi = std::min(qe + ring, g.ne - 1);
@@ -344,10 +353,11 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
             for (std::size_t b = a; b > 0 && cells[b].first < cells[b - 1].first; --b)
                 std::swap(cells[b], cells[b - 1]);
         for (std::size_t a = 0; a < count; ++a) {
-            if (beyond(cells[a].first, worst(out, k))) break;  // the rest are farther still
-            search_cell(cells[a].second, cells[a].first, q, k, out);
+            if (beyond(cells[a].first, best.worst())) break;  // the rest are farther still
+            search_cell(cells[a].second, cells[a].first, q, best);
         }
     }
+    best.finish();
 }
 
 namespace {

@@ -102,11 +102,11 @@ class SphericalIndex {
     };
     void build(const std::vector<Eigen::Vector3f>& all, const std::vector<std::uint32_t>& ids);
     float cell_gap_sq(std::int32_t iu, std::int32_t ie, const Eigen::Vector3f& query) const;
+    struct Nearest;  // the k nearest found so far
     void search_cell(std::size_t cell,
                      float gap_sq,
                      const Eigen::Vector3f& query,
-                     std::size_t k,
-                     std::vector<SphericalNeighbor>& out) const;
+                     Nearest& best) const;
 
     std::vector<Eigen::Vector3f> whitened_;  // with the seam duplicates, by cell, then range
     std::vector<float> ranges_;              // whitened_[i].x(), for the searches by range
