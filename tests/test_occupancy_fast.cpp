@@ -11,6 +11,7 @@
 #include <limits>
 #include <map>
 #include <numbers>
+#include <numeric>
 #include <random>
 #include <tuple>
 
@@ -443,6 +444,25 @@ TEST(SphericalIndexFast, KnnMatchesBruteForce) {
                     ASSERT_EQ(got[j].id, all[j].second) << "trial " << trial << " k " << k;
                     ASSERT_EQ(got[j].id, index.id(got[j].index));
                     ASSERT_EQ(got[j].distance_sq, l2(w, index.whitened(got[j].index)));
+                }
+                // A bound on the k-th distance changes nothing: the tightest (the k-th itself,
+                // which the duplicates tie) and the largest distance of k distinct random points
+                // (what distances() passes: the previous query's neighbours).
+                if (got.size() < k) continue;
+                std::vector<std::size_t> pick(index.size());
+                std::iota(pick.begin(), pick.end(), std::size_t{0});
+                std::shuffle(pick.begin(), pick.end(), rng);
+                float loose = 0.0f;
+                for (std::size_t j = 0; j < k; ++j)
+                    loose = std::max(loose, l2(w, index.whitened(pick[j])));
+                for (const float hint : {all[k - 1].first, loose}) {
+                    std::vector<SphericalNeighbor> hinted;
+                    index.knn(w, k, hinted, hint);
+                    ASSERT_EQ(hinted.size(), got.size());
+                    for (std::size_t j = 0; j < got.size(); ++j) {
+                        ASSERT_EQ(hinted[j].id, got[j].id) << "trial " << trial << " k " << k;
+                        ASSERT_EQ(hinted[j].distance_sq, got[j].distance_sq);
+                    }
                 }
             }
         }

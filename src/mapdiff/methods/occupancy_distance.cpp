@@ -10,6 +10,7 @@
 #include "mapdiff/core/parallel.hpp"
 #include "mapdiff/core/point_cloud.hpp"
 #include "mapdiff/core/voxel.hpp"
+#include "mapdiff/methods/occupancy_knn.hpp"
 
 namespace mapdiff::occupancy {
 
@@ -44,25 +45,16 @@ float corrected_distance_sq(const Eigen::Vector3f& diff,
 
 namespace {
 
-// Relative and absolute slack on the search's lower bounds, so that float rounding in a bound can
-// never prune a point whose computed distance would have made the k nearest.
-constexpr float kBoundSlack = 1e-5f;
+using knn::before;
+using knn::beyond;
+using knn::distance_sq;
+
 constexpr float kCellSlack = 1e-4f;  // in cells
 // Points a cell were they spread evenly. On the goal case (bench_occupancy's BM_GoalDetect/1,
 // callgrind, instructions per detect): 256 gives 1,934 M, 1,024 1,976 M; before the radix sort
 // 128 gave 2,025 M and 256 1,980 M; the old 48, before the nearest-first rings too, 2,222 M.
 // Big cells pay: a cell is searched from the query's range by binary search.
 constexpr float kPointsPerCell = 256;
-
-// The squared distance as nanoflann's L2_Simple_Adaptor sums it (query minus point, by axis).
-float distance_sq(const Eigen::Vector3f& q, const Eigen::Vector3f& p) {
-    float result = 0.0f;
-    for (int i = 0; i < 3; ++i) {
-        const float diff = q[i] - p[i];
-        result += diff * diff;
-    }
-    return result;
-}
 
 // The whitened point of spherical s (main) and, within `margin` of the azimuth seam, its copy
 // shifted by -+2 pi (copy); returns how many (1 or 2).
@@ -82,18 +74,6 @@ int whiten_with_copy(const Eigen::Vector3f& s,
         return 2;
     }
     return 1;
-}
-
-// The order of the k nearest: by distance, equal distances by id, so that the k nearest of a set
-// do not depend on how it is indexed (a culled index and the full one agree).
-bool before(const SphericalNeighbor& a, const SphericalNeighbor& b) {
-    return a.distance_sq < b.distance_sq || (a.distance_sq == b.distance_sq && a.id < b.id);
-}
-
-// A pruning bound (a squared distance no point beyond it can beat) excludes only what lies
-// strictly farther than the k-th found: a point at exactly that distance may still win on its id.
-bool beyond(float bound_sq, float worst_sq) {
-    return bound_sq * (1 - kBoundSlack) > worst_sq;
 }
 
 // Whitened points of `points`, each followed by its shifted copy when it lies within `margin`
@@ -244,38 +224,10 @@ float SphericalIndex::cell_gap_sq(std::int32_t iu,
     return gu * gu + ge * ge;
 }
 
-// The k nearest found so far, closest first, kept in the caller's vector sized k once: no
-// allocation and no size bookkeeping in the search loops. `offer` is the free function's
-// insertion, with the k-th distance (infinite until k are found) cached for the pruning tests.
-struct SphericalIndex::Nearest {
-    Nearest(std::vector<SphericalNeighbor>& out, std::size_t k) : out(out), k(k) {
-        out.resize(k);
-        data = out.data();
-    }
-    float worst() const { return worst_sq; }
-    void offer(SphericalNeighbor c) {
-        if (n == k) {
-            if (!before(c, data[k - 1])) return;
-            --n;
-        }
-        std::size_t j = n;
-        for (; j > 0 && before(c, data[j - 1]); --j) data[j] = data[j - 1];
-        data[j] = c;
-        if (++n == k) worst_sq = data[k - 1].distance_sq;
-    }
-    void finish() { out.resize(n); }
-
-    std::vector<SphericalNeighbor>& out;
-    std::size_t k;
-    SphericalNeighbor* data = nullptr;
-    std::size_t n = 0;
-    float worst_sq = std::numeric_limits<float>::infinity();
-};
-
 void SphericalIndex::search_cell(std::size_t c,
                                  float gap_sq,
                                  const Eigen::Vector3f& q,
-                                 Nearest& best) const {
+                                 knn::Nearest& best) const {
     const std::uint32_t begin = grid_.start[c], end = grid_.start[c + 1];
     if (begin == end) return;
     float bound = best.worst();
@@ -299,11 +251,12 @@ void SphericalIndex::search_cell(std::size_t c,
 
 void SphericalIndex::knn(const Eigen::Vector3f& q,
                          std::size_t k,
-                         std::vector<SphericalNeighbor>& out) const {
+                         std::vector<SphericalNeighbor>& out,
+                         float hint_sq) const {
     out.clear();
     if (whitened_.empty() || k == 0) return;
     k = std::min(k, whitened_.size());
-    Nearest best(out, k);
+    knn::Nearest best(out, k, hint_sq);
     const Grid& g = grid_;
     // The query's cell (possibly outside the grid) and its distance to that cell's sides.
     const float fu = std::clamp((q.y() - g.lo_u) * g.inv_cell, -1e7f, 1e7f);
@@ -362,6 +315,21 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
 
 namespace {
 
+// A bound on the k-th squared distance of the whitened query w for SphericalIndex::knn, from the
+// previous query's k neighbours (k distinct points of the set; infinity with fewer). Queries come
+// in an order where neighbours are close (map voxels by key, scan points by beam), so it is
+// usually tight, and the search prunes with it from its first cell.
+float hint_from(const SphericalIndex& set,
+                const std::vector<SphericalNeighbor>& previous,
+                std::size_t k,
+                const Eigen::Vector3f& w) {
+    if (previous.size() != k) return std::numeric_limits<float>::infinity();
+    float hint_sq = 0.0f;
+    for (const SphericalNeighbor& nb : previous)
+        hint_sq = std::max(hint_sq, distance_sq(w, set.whitened(nb.index)));
+    return hint_sq;
+}
+
 // D^2 of a query (spherical s, whitened w) from its k nearest: the smallest corrected distance.
 float score_of(const SphericalIndex& set,
                const std::vector<SphericalNeighbor>& neighbours,
@@ -398,7 +366,7 @@ std::vector<float> distances(const SphericalIndex& set,
                 if (!observed.empty() && !observed[i]) continue;  // Algorithm 1: no change
                 const Eigen::Vector3f s = to_spherical(queries[i], sensor);
                 const Eigen::Vector3f w = whiten(s, config.noise);
-                set.knn(w, k, neighbours);
+                set.knn(w, k, neighbours, hint_from(set, neighbours, k, w));
                 out[i] = score_of(set, neighbours, s, w, config);
             }
         },
@@ -587,7 +555,7 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
             neighbours.reserve(k + 1);
             for (std::size_t i = begin; i < end; ++i) {
                 if (!use[i]) continue;
-                index.knn(qw[i], k, neighbours);
+                index.knn(qw[i], k, neighbours, hint_from(index, neighbours, k, qw[i]));
                 const float g = box.clearance(qw[i]);
                 // Points left out are at least g^2 (1 - 1e-6) away, float rounding included.
                 if (neighbours.size() == k && neighbours.back().distance_sq < g * g * 0.9999f) {

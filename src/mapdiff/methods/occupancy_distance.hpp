@@ -38,10 +38,15 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
 namespace mapdiff::occupancy {
+
+namespace knn {
+class Nearest;
+}
 
 struct SphericalNoise {
     double sigma_range_m = 0.05;
@@ -89,9 +94,13 @@ class SphericalIndex {
     std::uint32_t id(std::size_t i) const { return ids_[i]; }
     // The min(k, size()) points nearest to the whitened query, closest first (by distance, then
     // id), into `out` (reused: a loop of queries allocates nothing).
+    // hint_sq, when given, must be at least the k-th smallest squared distance (e.g. the largest
+    // of k indexed points' distances to the query): the search then prunes with it from the
+    // start; the result is the same.
     void knn(const Eigen::Vector3f& query,
              std::size_t k,
-             std::vector<SphericalNeighbor>& out) const;
+             std::vector<SphericalNeighbor>& out,
+             float hint_sq = std::numeric_limits<float>::infinity()) const;
 
   private:
     // Cells of `cell` whitened units over (azimuth arc, elevation), u fastest.
@@ -102,11 +111,10 @@ class SphericalIndex {
     };
     void build(const std::vector<Eigen::Vector3f>& all, const std::vector<std::uint32_t>& ids);
     float cell_gap_sq(std::int32_t iu, std::int32_t ie, const Eigen::Vector3f& query) const;
-    struct Nearest;  // the k nearest found so far
     void search_cell(std::size_t cell,
                      float gap_sq,
                      const Eigen::Vector3f& query,
-                     Nearest& best) const;
+                     knn::Nearest& best) const;
 
     std::vector<Eigen::Vector3f> whitened_;  // with the seam duplicates, by cell, then range
     std::vector<float> ranges_;              // whitened_[i].x(), for the searches by range
