@@ -86,10 +86,72 @@ struct SegmentWalk {
     // Each axis's crossings inside the block are summed once into a sorted list (the float sums
     // advance() makes); the other axes' crossings before the exit are counted by binary search
     // in their lists, so a block of 2^bits voxels costs about 2^bits additions per axis.
+    //
+    // The exit axis is guessed first from approximate exit times (one multiply per axis): only
+    // its crossings are summed in full, the others' only until they pass its exit, one sum past
+    // the crossings taken (about a third of the sums). The same float sums give the same t, and a
+    // linear count over a non-decreasing list equals the binary search's, so the result is the
+    // sorted lists' exactly; should another axis reach its exit first (the guess was wrong), the
+    // walk falls back to the sorted lists.
     template <int Bits>
     bool cross_block() {
         constexpr std::int32_t kSide = 1 << Bits;
         if (!finite) return step_out_of_block<Bits>();
+        std::int32_t n[3];
+        float guess[3];
+        bool exits = false, overflow = false;
+        for (int i = 0; i < 3; ++i) {
+            const std::int32_t local = key[i] & (kSide - 1);
+            n[i] = step[i] > 0 ? kSide - local : local + 1;
+            guess[i] = kInfinity;
+            if (left[i] < n[i]) continue;  // the segment ends before axis i leaves the block
+            exits = true;
+            guess[i] = t_max[i] + static_cast<float>(n[i] - 1) * t_delta[i];
+            overflow = overflow || !std::isfinite(guess[i]);
+        }
+        if (!exits) return false;  // b lies inside the block
+        if (overflow) return cross_block_sorted<Bits>();
+        const int e =
+            guess[0] < guess[1] ? (guess[0] < guess[2] ? 0 : 2) : (guess[1] < guess[2] ? 1 : 2);
+        // Axis e's exit crossing, by the walk's own sums.
+        float t_exit = t_max[e];
+        for (std::int32_t m = 1; m < n[e]; ++m) t_exit += t_delta[e];
+        if (!std::isfinite(t_exit)) return cross_block_sorted<Bits>();
+        // The other axes' crossings that sort before it (t smaller, or equal and i > e).
+        std::int32_t count[3];
+        float next[3];
+        for (int i = 0; i < 3; ++i) {
+            if (i == e) continue;
+            const std::int32_t avail = std::min(n[i], left[i]);
+            std::int32_t c = 0;
+            float t = t_max[i];
+            while (c < avail && (t < t_exit || (t == t_exit && i > e))) {
+                ++c;
+                t += t_delta[i];
+            }
+            if (c == n[i]) return cross_block_sorted<Bits>();  // axis i leaves first
+            count[i] = c;
+            next[i] = t;
+        }
+        count[e] = n[e];
+        next[e] = t_exit + t_delta[e];
+        for (int i = 0; i < 3; ++i) {
+            if (count[i] == 0) continue;
+            key[i] += count[i] * step[i];
+            left[i] -= count[i];
+            t_max[i] = left[i] == 0 ? kInfinity : next[i];
+        }
+        return true;
+    }
+
+  private:
+    static constexpr float kInfinity = std::numeric_limits<float>::infinity();
+
+    // cross_block by sorted lists: each axis's crossings inside the block summed once, the
+    // others' before the exit counted by binary search.
+    template <int Bits>
+    bool cross_block_sorted() {
+        constexpr std::int32_t kSide = 1 << Bits;
         // seq[i][m]: the t of axis i's (m + 1)-th crossing from here, for m < avail[i];
         // n[i]: the steps along i that leave the block; exit[i]: the t of the last of them.
         float seq[3][kSide];
@@ -130,9 +192,6 @@ struct SegmentWalk {
         }
         return true;
     }
-
-  private:
-    static constexpr float kInfinity = std::numeric_limits<float>::infinity();
 
     template <int Bits>
     bool step_out_of_block() {
