@@ -211,9 +211,9 @@ void SphericalIndex::build(const std::vector<Eigen::Vector3f>& all,
     }
 }
 
-float SphericalIndex::cell_gap_sq(std::int32_t iu,
-                                  std::int32_t ie,
-                                  const Eigen::Vector3f& q) const {
+inline float SphericalIndex::cell_gap_sq(std::int32_t iu,
+                                         std::int32_t ie,
+                                         const Eigen::Vector3f& q) const {
     // The query's distance to the cell in (u, e), less the slack.
     const Grid& g = grid_;
     const float slack = kCellSlack * g.cell;
