@@ -34,7 +34,10 @@
 // by whitened range. k-NN searches rings of cells outwards from the query's cell, each cell from
 // the query's range outwards, until nothing nearer than the k-th found can be left; it returns
 // the k smallest squared distances, computed as a kd-tree (nanoflann's L2) computes them, so the
-// neighbours are those a kd-tree finds (tests/test_occupancy_fast.cpp).
+// neighbours are those a kd-tree finds (tests/test_occupancy_fast.cpp). A search may start from
+// an upper bound on the k-th distance: the queries come in an order where neighbours are close
+// (map voxels by key, scan points by beam), so the largest distance of the previous query's k
+// neighbours bounds the next one's tightly, and cells and range windows are cut by it at once.
 
 #include <Eigen/Core>
 #include <cstdint>
