@@ -125,9 +125,10 @@ struct SegmentWalk {
             const std::int32_t avail = std::min(n[i], left[i]);
             std::int32_t c = 0;
             float t = t_max[i];
-            while (c < avail && (t < t_exit || (t == t_exit && i > e))) {
-                ++c;
-                t += t_delta[i];
+            if (i > e) {
+                for (; c < avail && t <= t_exit; ++c) t += t_delta[i];
+            } else {
+                for (; c < avail && t < t_exit; ++c) t += t_delta[i];
             }
             if (c == n[i]) return cross_block_sorted<Bits>();  // axis i leaves first
             count[i] = c;
