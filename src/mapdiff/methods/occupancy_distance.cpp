@@ -10,6 +10,7 @@
 #include "mapdiff/core/parallel.hpp"
 #include "mapdiff/core/point_cloud.hpp"
 #include "mapdiff/core/voxel.hpp"
+#include "mapdiff/methods/occupancy_knn.hpp"
 
 namespace mapdiff::occupancy {
 
@@ -44,25 +45,16 @@ float corrected_distance_sq(const Eigen::Vector3f& diff,
 
 namespace {
 
-// Relative and absolute slack on the search's lower bounds, so that float rounding in a bound can
-// never prune a point whose computed distance would have made the k nearest.
-constexpr float kBoundSlack = 1e-5f;
+using knn::before;
+using knn::beyond;
+using knn::distance_sq;
+
 constexpr float kCellSlack = 1e-4f;  // in cells
 // Points a cell were they spread evenly. On the goal case (bench_occupancy's BM_GoalDetect/1,
 // callgrind, instructions per detect): 256 gives 1,934 M, 1,024 1,976 M; before the radix sort
 // 128 gave 2,025 M and 256 1,980 M; the old 48, before the nearest-first rings too, 2,222 M.
 // Big cells pay: a cell is searched from the query's range by binary search.
 constexpr float kPointsPerCell = 256;
-
-// The squared distance as nanoflann's L2_Simple_Adaptor sums it (query minus point, by axis).
-float distance_sq(const Eigen::Vector3f& q, const Eigen::Vector3f& p) {
-    float result = 0.0f;
-    for (int i = 0; i < 3; ++i) {
-        const float diff = q[i] - p[i];
-        result += diff * diff;
-    }
-    return result;
-}
 
 // The whitened point of spherical s (main) and, within `margin` of the azimuth seam, its copy
 // shifted by -+2 pi (copy); returns how many (1 or 2).
@@ -82,33 +74,6 @@ int whiten_with_copy(const Eigen::Vector3f& s,
         return 2;
     }
     return 1;
-}
-
-// The order of the k nearest: by distance, equal distances by id, so that the k nearest of a set
-// do not depend on how it is indexed (a culled index and the full one agree).
-bool before(const SphericalNeighbor& a, const SphericalNeighbor& b) {
-    return a.distance_sq < b.distance_sq || (a.distance_sq == b.distance_sq && a.id < b.id);
-}
-
-// Keeps the k smallest in that order, closest first (insertion into a short sorted list).
-inline void offer(std::vector<SphericalNeighbor>& out, std::size_t k, SphericalNeighbor c) {
-    if (out.size() == k) {
-        if (!before(c, out.back())) return;
-        out.pop_back();
-    }
-    out.push_back(c);
-    for (std::size_t j = out.size() - 1; j > 0 && before(out[j], out[j - 1]); --j)
-        std::swap(out[j], out[j - 1]);
-}
-
-float worst(const std::vector<SphericalNeighbor>& out, std::size_t k) {
-    return out.size() < k ? std::numeric_limits<float>::infinity() : out.back().distance_sq;
-}
-
-// A pruning bound (a squared distance no point beyond it can beat) excludes only what lies
-// strictly farther than the k-th found: a point at exactly that distance may still win on its id.
-bool beyond(float bound_sq, float worst_sq) {
-    return bound_sq * (1 - kBoundSlack) > worst_sq;
 }
 
 // Whitened points of `points`, each followed by its shifted copy when it lies within `margin`
@@ -246,9 +211,9 @@ void SphericalIndex::build(const std::vector<Eigen::Vector3f>& all,
     }
 }
 
-float SphericalIndex::cell_gap_sq(std::int32_t iu,
-                                  std::int32_t ie,
-                                  const Eigen::Vector3f& q) const {
+inline float SphericalIndex::cell_gap_sq(std::int32_t iu,
+                                         std::int32_t ie,
+                                         const Eigen::Vector3f& q) const {
     // The query's distance to the cell in (u, e), less the slack.
     const Grid& g = grid_;
     const float slack = kCellSlack * g.cell;
@@ -262,39 +227,36 @@ float SphericalIndex::cell_gap_sq(std::int32_t iu,
 void SphericalIndex::search_cell(std::size_t c,
                                  float gap_sq,
                                  const Eigen::Vector3f& q,
-                                 std::size_t k,
-                                 std::vector<SphericalNeighbor>& out) const {
+                                 knn::Nearest& best) const {
     const std::uint32_t begin = grid_.start[c], end = grid_.start[c + 1];
     if (begin == end) return;
-    float bound = worst(out, k);
+    float bound = best.worst();
     if (beyond(gap_sq, bound)) return;
     // From the query's range outwards, while the range difference alone cannot exceed the k-th.
     const float* r = ranges_.data();
-    const auto mid = static_cast<std::uint32_t>(std::lower_bound(r + begin, r + end, q.x()) - r);
-    for (std::uint32_t i = mid; i < end; ++i) {
+    auto outside = [&](std::uint32_t i) {
         const float dr = r[i] - q.x();
-        if (beyond(dr * dr + gap_sq, bound)) break;
-        const float d = distance_sq(q, whitened_[i]);
-        if (d > bound) continue;  // cannot make the k nearest, whatever its id
-        offer(out, k, {i, ids_[i], d});
-        bound = worst(out, k);
-    }
-    for (std::uint32_t i = mid; i-- > begin;) {
-        const float dr = q.x() - r[i];
-        if (beyond(dr * dr + gap_sq, bound)) break;
-        const float d = distance_sq(q, whitened_[i]);
-        if (d > bound) continue;
-        offer(out, k, {i, ids_[i], d});
-        bound = worst(out, k);
-    }
+        return beyond(dr * dr + gap_sq, bound);
+    };
+    auto take = [&](std::uint32_t i, float d) {
+        if (d > bound) return;  // cannot make the k nearest, whatever its id
+        best.offer({i, ids_[i], d});
+        bound = best.worst();
+    };
+    const auto mid = static_cast<std::uint32_t>(std::lower_bound(r + begin, r + end, q.x()) - r);
+    for (std::uint32_t i = mid; i < end && !outside(i); ++i) take(i, distance_sq(q, whitened_[i]));
+    for (std::uint32_t i = mid; i > begin && !outside(i - 1); --i)
+        take(i - 1, distance_sq(q, whitened_[i - 1]));
 }
 
 void SphericalIndex::knn(const Eigen::Vector3f& q,
                          std::size_t k,
-                         std::vector<SphericalNeighbor>& out) const {
+                         std::vector<SphericalNeighbor>& out,
+                         float hint_sq) const {
     out.clear();
     if (whitened_.empty() || k == 0) return;
     k = std::min(k, whitened_.size());
+    knn::Nearest best(out, k, hint_sq);
     const Grid& g = grid_;
     // The query's cell (possibly outside the grid) and its distance to that cell's sides.
     const float fu = std::clamp((q.y() - g.lo_u) * g.inv_cell, -1e7f, 1e7f);
@@ -314,7 +276,7 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
         if (ring > 0) {
             // Every cell of this ring and beyond is at least this far from the query.
             const float bound = (static_cast<float>(ring - 1) + inner) * g.cell;
-            if (beyond(bound * bound, worst(out, k))) break;
+            if (beyond(bound * bound, best.worst())) break;
         }
         std::size_t count = 0;
         const bool sorted = ring <= kSortedRings;
@@ -326,7 +288,7 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
             if (sorted)
                 cells[count++] = {gap_sq, c};
             else
-                search_cell(c, gap_sq, q, k, out);
+                search_cell(c, gap_sq, q, best);
         };
         const std::int32_t u_lo = std::max(qu - ring, 0), u_hi = std::min(qu + ring, g.nu - 1);
         const std::int32_t e_lo = std::max(qe - ring, 0), e_hi = std::min(qe + ring, g.ne - 1);
@@ -344,13 +306,29 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
             for (std::size_t b = a; b > 0 && cells[b].first < cells[b - 1].first; --b)
                 std::swap(cells[b], cells[b - 1]);
         for (std::size_t a = 0; a < count; ++a) {
-            if (beyond(cells[a].first, worst(out, k))) break;  // the rest are farther still
-            search_cell(cells[a].second, cells[a].first, q, k, out);
+            if (beyond(cells[a].first, best.worst())) break;  // the rest are farther still
+            search_cell(cells[a].second, cells[a].first, q, best);
         }
     }
+    best.finish();
 }
 
 namespace {
+
+// A bound on the k-th squared distance of the whitened query w for SphericalIndex::knn, from the
+// previous query's k neighbours (k distinct points of the set; infinity with fewer). Queries come
+// in an order where neighbours are close (map voxels by key, scan points by beam), so it is
+// usually tight, and the search prunes with it from its first cell.
+float hint_from(const SphericalIndex& set,
+                const std::vector<SphericalNeighbor>& previous,
+                std::size_t k,
+                const Eigen::Vector3f& w) {
+    if (previous.size() != k) return std::numeric_limits<float>::infinity();
+    float hint_sq = 0.0f;
+    for (const SphericalNeighbor& nb : previous)
+        hint_sq = std::max(hint_sq, distance_sq(w, set.whitened(nb.index)));
+    return hint_sq;
+}
 
 // D^2 of a query (spherical s, whitened w) from its k nearest: the smallest corrected distance.
 float score_of(const SphericalIndex& set,
@@ -388,7 +366,7 @@ std::vector<float> distances(const SphericalIndex& set,
                 if (!observed.empty() && !observed[i]) continue;  // Algorithm 1: no change
                 const Eigen::Vector3f s = to_spherical(queries[i], sensor);
                 const Eigen::Vector3f w = whiten(s, config.noise);
-                set.knn(w, k, neighbours);
+                set.knn(w, k, neighbours, hint_from(set, neighbours, k, w));
                 out[i] = score_of(set, neighbours, s, w, config);
             }
         },
@@ -577,7 +555,7 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
             neighbours.reserve(k + 1);
             for (std::size_t i = begin; i < end; ++i) {
                 if (!use[i]) continue;
-                index.knn(qw[i], k, neighbours);
+                index.knn(qw[i], k, neighbours, hint_from(index, neighbours, k, qw[i]));
                 const float g = box.clearance(qw[i]);
                 // Points left out are at least g^2 (1 - 1e-6) away, float rounding included.
                 if (neighbours.size() == k && neighbours.back().distance_sq < g * g * 0.9999f) {

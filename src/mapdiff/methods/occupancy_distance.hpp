@@ -34,14 +34,22 @@
 // by whitened range. k-NN searches rings of cells outwards from the query's cell, each cell from
 // the query's range outwards, until nothing nearer than the k-th found can be left; it returns
 // the k smallest squared distances, computed as a kd-tree (nanoflann's L2) computes them, so the
-// neighbours are those a kd-tree finds (tests/test_occupancy_fast.cpp).
+// neighbours are those a kd-tree finds (tests/test_occupancy_fast.cpp). A search may start from
+// an upper bound on the k-th distance: the queries come in an order where neighbours are close
+// (map voxels by key, scan points by beam), so the largest distance of the previous query's k
+// neighbours bounds the next one's tightly, and cells and range windows are cut by it at once.
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
 namespace mapdiff::occupancy {
+
+namespace knn {
+class Nearest;
+}
 
 struct SphericalNoise {
     double sigma_range_m = 0.05;
@@ -89,9 +97,13 @@ class SphericalIndex {
     std::uint32_t id(std::size_t i) const { return ids_[i]; }
     // The min(k, size()) points nearest to the whitened query, closest first (by distance, then
     // id), into `out` (reused: a loop of queries allocates nothing).
+    // hint_sq, when given, must be at least the k-th smallest squared distance (e.g. the largest
+    // of k indexed points' distances to the query): the search then prunes with it from the
+    // start; the result is the same.
     void knn(const Eigen::Vector3f& query,
              std::size_t k,
-             std::vector<SphericalNeighbor>& out) const;
+             std::vector<SphericalNeighbor>& out,
+             float hint_sq = std::numeric_limits<float>::infinity()) const;
 
   private:
     // Cells of `cell` whitened units over (azimuth arc, elevation), u fastest.
@@ -105,8 +117,7 @@ class SphericalIndex {
     void search_cell(std::size_t cell,
                      float gap_sq,
                      const Eigen::Vector3f& query,
-                     std::size_t k,
-                     std::vector<SphericalNeighbor>& out) const;
+                     knn::Nearest& best) const;
 
     std::vector<Eigen::Vector3f> whitened_;  // with the seam duplicates, by cell, then range
     std::vector<float> ranges_;              // whitened_[i].x(), for the searches by range
