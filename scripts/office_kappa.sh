@@ -3,6 +3,7 @@
 # directions (docs/reproduction.md, Office): "new" scores the scan side of each scan against the
 # reference (true poses); "gone" swaps roles (the scan, moved to the world frame, as the
 # reference; the reference as the scan) and scores the reference side among its observed points.
+# Both runs are told where each cloud was scanned from (reference_origin, --scan-pose).
 # Each argument is one configuration, comma-separated key=value parameters of gmm-sdp. Usage:
 #   scripts/office_kappa.sh BUILD_DIR CONFIG... (e.g. build tile_size_m=0 tile_size_m=2)
 set -euo pipefail
@@ -41,6 +42,19 @@ def world(scan, pose_line, out):
             "property float y\nproperty float z\nproperty uchar change\nend_header\n" % len(o))
     open(out, 'wb').write(head.encode() + o.tobytes())
 
+def local(cloud, pose_line, out):
+    s, v = read_ply(cloud), [float(x) for x in pose_line.split()]
+    t, (qx, qy, qz, qw) = np.array(v[1:4]), v[4:8]
+    R = np.array([[1-2*(qy*qy+qz*qz), 2*(qx*qy-qz*qw), 2*(qx*qz+qy*qw)],
+                  [2*(qx*qy+qz*qw), 1-2*(qx*qx+qz*qz), 2*(qy*qz-qx*qw)],
+                  [2*(qx*qz-qy*qw), 2*(qy*qz+qx*qw), 1-2*(qx*qx+qy*qy)]])
+    p = (np.stack([s['x'], s['y'], s['z']], 1).astype(float) - t) @ R
+    o = np.zeros(len(s), dtype=[('x', '<f4'), ('y', '<f4'), ('z', '<f4')])
+    o['x'], o['y'], o['z'] = p[:, 0], p[:, 1], p[:, 2]
+    head = ("ply\nformat binary_little_endian 1.0\nelement vertex %d\nproperty float x\n"
+            "property float y\nproperty float z\nend_header\n" % len(o))
+    open(out, 'wb').write(head.encode() + o.tobytes())
+
 def kappa(prediction, truth):
     p, t = read_ply(prediction), read_ply(truth)
     v = (p['observed'] == 1) & np.isfinite(p['x'])
@@ -49,7 +63,7 @@ def kappa(prediction, truth):
     pe = a.mean() * b.mean() + (1 - a.mean()) * (1 - b.mean())
     print('%.2f' % ((po - pe) / (1 - pe) if pe < 1 else 0.0))
 
-{'world': world, 'kappa': kappa}[sys.argv[1]](*sys.argv[2:])
+{'world': world, 'local': local, 'kappa': kappa}[sys.argv[1]](*sys.argv[2:])
 PY
 to_world() { "$py" "$work/office_tools.py" world "$@"; }
 observed_kappa() { "$py" "$work/office_tools.py" kappa "$@"; }
@@ -60,6 +74,8 @@ for s in 1 2 3; do
   for k in 0 1 2; do
     [[ -f $d/world_$k.ply ]] || to_world "$d/scans/00000$k.ply" "$(sed -n $((k + 1))p "$d/poses_true.txt")" "$d/world_$k.ply"
   done
+  # The reference in its station's frame, so that the swapped run knows where it was scanned from.
+  [[ -f $d/reference_local.ply ]] || "$py" "$work/office_tools.py" local "$d/reference.ply" "$(sed -n 1p "$d/stations.txt")" "$d/reference_local.ply"
 done
 for cfg in "$@"; do
   sets=()
@@ -69,13 +85,17 @@ for cfg in "$@"; do
     d=$work/seed$s
     for k in 0 1 2; do
       pose="$(sed -n $((k + 1))p "$d/poses_true.txt" | cut -d' ' -f2-8)"
+      station="$(sed -n 1p "$d/stations.txt" | cut -d' ' -f2-8)"
+      # Where each reference was scanned from (the veil filter needs the rays).
       "$mapdiff" detect --method gmm-sdp --reference "$d/reference.ply" --scan "$d/scans/00000$k.ply" \
-        --scan-pose "$pose" --threads 1 --set removed=false "${sets[@]}" --output "$work/new.ply" 2>/dev/null
+        --scan-pose "$pose" --threads 1 --set removed=false "${sets[@]}" \
+        --set "reference_origin=$(echo "$station" | cut -d' ' -f1-3)" --output "$work/new.ply" 2>/dev/null
       kappa=$("$mapdiff" eval --prediction "$work/new.ply" --truth "$d/scans/00000$k.ply" |
         "$py" -c 'import json,sys; print("%.2f" % json.load(sys.stdin)["kappa"])')
       new="$new $kappa"
-      "$mapdiff" detect --method gmm-sdp --reference "$d/world_$k.ply" --scan "$d/reference.ply" \
-        --threads 1 "${sets[@]}" --output "$work/swapped.ply" --removed "$work/gone.ply" 2>/dev/null
+      "$mapdiff" detect --method gmm-sdp --reference "$d/world_$k.ply" --scan "$d/reference_local.ply" \
+        --scan-pose "$station" --threads 1 "${sets[@]}" --set "reference_origin=$(echo "$pose" | cut -d' ' -f1-3)" \
+        --output "$work/swapped.ply" --removed "$work/gone.ply" 2>/dev/null
       gone="$gone $(observed_kappa "$work/gone.ply" "$d/world_$k.ply")"
     done
     new="$new |" gone="$gone |"

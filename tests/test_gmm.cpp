@@ -17,6 +17,7 @@
 #include <numbers>
 
 #include "mapdiff/core/transform.hpp"
+#include "mapdiff/core/veil.hpp"
 #include "mapdiff/eval/metrics.hpp"
 #include "mapdiff/methods/gmm_cost.hpp"
 #include "mapdiff/methods/gmm_detect.hpp"
@@ -657,10 +658,11 @@ std::vector<std::uint8_t> finite_mask(const PointCloud& cloud) {
 // The simulated office of the paper (person, box, cylinder, one per scan). Scans are put in the
 // world frame with their true poses: this measures the method, not the localisation. The bars
 // are the goal, kappa 0.8, for the person (the paper's weakest case, 0.34) on both
-// seeds, and 0.6 for the cylinder. The box, on the floor beside the meeting table, is missed
-// (kappa about 0 on every seed: light, wide components over the floor, the furniture and the
-// table edge's mixed pixels explain it), which docs/reproduction.md reports; here it is only
-// checked not to be flagged wholesale wrong.
+// seeds, and 0.6 for the cylinder. The clouds carry no sensor pose here, so the veil filter has no
+// rays and stays off: the box, on the floor beside the meeting table, is then missed (kappa about
+// 0 on every seed: light, wide components over the floor, the furniture and the table edge's
+// mixed pixels explain it) and only checked not to be flagged wholesale wrong; the next test
+// gives the sensors.
 TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
     for (std::uint64_t seed : {1u, 2u}) {
         auto sim = sim::simulate_scenario("office", seed, {}, {});
@@ -697,4 +699,46 @@ TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
         for (std::size_t i = 0; i < valid.size(); ++i) valid[i] &= r->reference_observed[i];
         EXPECT_GT(kappa_of(r->reference_change, sim::change_labels(person), valid), 0.8);
     }
+}
+
+// With each cloud's sensor known (the reference's station, each scan's pose), the reference's
+// mixed pixels are left out of the fit and the scan's are not new: the box is found. Measured,
+// seed 1: box kappa 0.74 (about 0 without), person 0.91, cylinder 0.84 (three seeds in
+// docs/reproduction.md). The model's flags are veiled_points' on the reference.
+TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
+    auto sim = sim::simulate_scenario("office", 1, {}, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    PointCloud reference = sim->reference;
+    reference.sensor_pose = sim->stations.front();
+    gmm_sdp::Config config;
+    config.removed = false;
+    auto model = gmm_sdp::build(reference, config, {});
+    ASSERT_TRUE(model.ok()) << model.error().message;
+    VeilConfig v;
+    v.min_angle_deg = config.veil_angle_deg;
+    const auto expected =
+        veiled_points(reference.points, std::vector<std::uint8_t>(reference.size(), 1),
+                      sensor_position(reference), v, 1);
+    EXPECT_EQ(model->reference_veiled, expected);
+    EXPECT_GT(std::count(expected.begin(), expected.end(), 1), 1000);
+    std::vector<double> kappa;
+    for (const sim::SimulatedScan& s : sim->scans) {
+        PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+        scan.sensor_pose = s.true_pose;
+        auto r = gmm_sdp::detect(*model, scan, config, {});
+        ASSERT_TRUE(r.ok());
+        kappa.push_back(kappa_of(r->scan_change, sim::change_labels(scan), finite_mask(scan)));
+    }
+    EXPECT_GT(kappa[0], 0.8) << "person";
+    EXPECT_GT(kappa[1], 0.6) << "box";
+    EXPECT_GT(kappa[2], 0.7) << "cylinder";
+    // The same reference placed with reference_origin instead of its sensor pose.
+    PointCloud placed = sim->reference;
+    gmm_sdp::Config given = config;
+    const Eigen::Vector3d station = sim->stations.front().translation();
+    given.reference_origin = std::to_string(station.x()) + " " + std::to_string(station.y()) + " " +
+                             std::to_string(station.z());
+    auto same = gmm_sdp::build(placed, given, {});
+    ASSERT_TRUE(same.ok()) << same.error().message;
+    EXPECT_EQ(same->reference_veiled, expected);
 }

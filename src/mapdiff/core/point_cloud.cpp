@@ -1,6 +1,7 @@
 #include "mapdiff/core/point_cloud.hpp"
 
 #include <cmath>
+#include <sstream>
 
 namespace mapdiff {
 
@@ -128,6 +129,22 @@ void Field::set(std::size_t i, double value) {
             store<double>(p, value);
             break;
     }
+}
+
+std::optional<Eigen::Vector3d> parse_position(const std::string& text) {
+    std::istringstream in(text);
+    Eigen::Vector3d v;
+    if (!(in >> v.x() >> v.y() >> v.z())) return std::nullopt;
+    std::string rest;
+    if (in >> rest || !v.allFinite()) return std::nullopt;
+    return v;
+}
+
+Eigen::Vector3f sensor_position(const PointCloud& cloud) {
+    const Eigen::Vector3d world = cloud.sensor_pose
+                                      ? Eigen::Vector3d(cloud.sensor_pose->translation())
+                                      : Eigen::Vector3d::Zero();
+    return (world - cloud.origin).cast<float>();
 }
 
 Field* PointCloud::field(std::string_view name) {

@@ -131,6 +131,12 @@ struct PointCloud {
 
 bool is_finite(const Eigen::Vector3f& p);
 std::size_t count_nonfinite(const PointCloud& cloud);
+// The sensor position of a cloud in its own coordinates (relative to its origin): the sensor
+// pose's translation, or the frame origin when it has none.
+Eigen::Vector3f sensor_position(const PointCloud& cloud);
+// A position written "x y z" (three finite numbers, nothing else), as methods take a sensor
+// origin in their parameters; nullopt otherwise.
+std::optional<Eigen::Vector3d> parse_position(const std::string& text);
 // Empty when consistent; otherwise names the first inconsistency (field size, organized shape).
 std::string check_consistency(const PointCloud& cloud);
 

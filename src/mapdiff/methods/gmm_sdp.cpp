@@ -1,9 +1,13 @@
 #include "mapdiff/methods/gmm_sdp.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
+#include <span>
 
 #include "mapdiff/core/downsample.hpp"
+#include "mapdiff/core/veil.hpp"
 #include "mapdiff/core/voxel_counts.hpp"
 #include "mapdiff/methods/gmm_detect.hpp"
 #include "mapdiff/methods/gmm_model_file.hpp"
@@ -40,6 +44,12 @@ const std::vector<Param<Config>>& params() {
          "also report reference points that disappeared (models the scan too)"},
         {"observed_radius_m", &Config::observed_radius_m, "m",
          "reference points within about this distance of scan points count as observed"},
+        {"veil_filter", &Config::veil_filter, "",
+         "mixed pixels: fit a one-scan reference without its own, report neither side's"},
+        {"veil_angle_deg", &Config::veil_angle_deg, "deg",
+         "veil filter: a neighbour within this angle of the nearer point's ray veils"},
+        {"reference_origin", &Config::reference_origin, "m",
+         "'x y z': where a one-scan reference without a sensor pose was taken (world)"},
     };
     return table;
 }
@@ -62,6 +72,10 @@ std::string validate(const Config& c) {
     if (c.probability != "chi2" && c.probability != "paper")
         return "probability must be chi2 or paper";
     if (!(c.observed_radius_m > 0)) return "observed_radius_m must be > 0";
+    if (!(c.veil_angle_deg > 0 && c.veil_angle_deg < 90))
+        return "veil_angle_deg must be in (0, 90)";
+    if (!c.reference_origin.empty() && !parse_position(c.reference_origin))
+        return "reference_origin must be three numbers 'x y z'";
     return {};
 }
 
@@ -130,6 +144,38 @@ std::shared_ptr<const gmm::ScoreIndex> index_for(const Model& m, const Config& c
     return gmm::make_score_index(m.mixture, reach_d2(c));
 }
 
+// The mixed pixels of a one-sensor cloud among `test` (all points when empty).
+std::vector<std::uint8_t> veiled_of(const PointCloud& cloud,
+                                    const Eigen::Vector3f& sensor,
+                                    const Config& c,
+                                    int threads,
+                                    std::span<const std::uint8_t> test = {}) {
+    VeilConfig v;
+    v.min_angle_deg = c.veil_angle_deg;
+    const std::vector<std::uint8_t> all(test.empty() ? cloud.size() : 0, 1);
+    return veiled_points(cloud.points, test.empty() ? std::span<const std::uint8_t>(all) : test,
+                         sensor, v, threads);
+}
+
+// Where a reference that is one scan was taken, in its coordinates; none for a merged map.
+std::optional<Eigen::Vector3f> reference_sensor(const PointCloud& reference, const Config& c) {
+    if (auto given = parse_position(c.reference_origin))
+        return Eigen::Vector3f((*given - reference.origin).cast<float>());
+    if (reference.sensor_pose) return sensor_position(reference);
+    return std::nullopt;
+}
+
+// The cloud with the flagged points made NaN, which the voxel grid skips.
+PointCloud without(const PointCloud& cloud, const std::vector<std::uint8_t>& flagged) {
+    PointCloud kept;
+    kept.origin = cloud.origin;
+    kept.points = cloud.points;
+    for (std::size_t i = 0; i < flagged.size(); ++i)
+        if (flagged[i]) kept.points[i] = Eigen::Vector3f::Constant(NAN);
+    kept.width = static_cast<std::uint32_t>(kept.points.size());
+    return kept;
+}
+
 gmm::ScoreSettings score_settings(const Config& c, int threads) {
     gmm::ScoreSettings s;
     s.explain_probability = c.explain_probability;
@@ -141,7 +187,11 @@ gmm::ScoreSettings score_settings(const Config& c, int threads) {
 }  // namespace
 
 Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx) {
-    const std::vector<Eigen::Vector3f> points = preprocess(reference, config);
+    std::vector<std::uint8_t> veiled;
+    if (const auto sensor = reference_sensor(reference, config); config.veil_filter && sensor)
+        veiled = veiled_of(reference, *sensor, config, ctx.threads);
+    const std::vector<Eigen::Vector3f> points =
+        preprocess(veiled.empty() ? reference : without(reference, veiled), config);
     auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
     if (!tiled) return tiled.error();
     gmm::SplitEmResult& fit = tiled->fit;
@@ -156,6 +206,7 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     m.log_likelihood = fit.log_likelihood;
     m.em_iterations = fit.em_iterations;
     m.reference_points = reference.points;
+    m.reference_veiled = std::move(veiled);
     m.index = gmm::make_score_index(m.mixture, reach_d2(config));
     return m;
 }
@@ -173,13 +224,31 @@ Expected<ChangeResult> detect(const Model& model,
     for (std::size_t i = 0; i < scan.size(); ++i)
         result.scan_change[i] = result.scan_score[i] > threshold;  // false for NaN
     result.timings.push_back({"appeared", appear_clock.ms()});
+    // A scan with its sensor pose (`detect --scan-pose` sets it) is one sensor's: its mixed
+    // pixels among the changes are not new; the score stays p_diff. Without one, its rays are
+    // not known (a merged cloud, or one given in the reference frame) and it is left alone.
+    const bool veil = config.veil_filter && scan.sensor_pose.has_value();
+    const Eigen::Vector3f sensor = sensor_position(scan);
+    if (veil) {
+        Stopwatch veil_clock;
+        const std::vector<std::uint8_t> veiled =
+            veiled_of(scan, sensor, config, ctx.threads, result.scan_change);
+        for (std::size_t i = 0; i < scan.size(); ++i)
+            if (veiled[i]) result.scan_change[i] = 0;
+        Field f("veiled", ScalarType::UInt8, scan.size());
+        std::copy(veiled.begin(), veiled.end(), f.as<std::uint8_t>().begin());
+        result.scan_fields.push_back(std::move(f));
+        result.timings.push_back({"veil", veil_clock.ms()});
+    }
     // A model from a file has no reference points to score.
     if (!config.removed || model.reference_points.empty()) return result;
 
     // Roles swapped: the scan's mixture explains the reference points.
     Stopwatch scan_model_clock;
     Config scan_config = model.built_with;
-    const std::vector<Eigen::Vector3f> scan_points = preprocess(scan, scan_config);
+    const std::vector<Eigen::Vector3f> scan_points =
+        veil ? preprocess(without(scan, veiled_of(scan, sensor, config, ctx.threads)), scan_config)
+             : preprocess(scan, scan_config);
     auto scan_fit =
         gmm::split_em_tiled(scan_points, split_settings(scan_config), scan_config.tile_size_m, ctx);
     if (!scan_fit) return scan_fit.error();
@@ -202,7 +271,8 @@ Expected<ChangeResult> detect(const Model& model,
         const bool observed = seen.contains(seen.key_of(x));
         result.reference_observed[i] = observed;
         result.reference_score[i] = observed ? p[i] : 0.0f;
-        result.reference_change[i] = observed && p[i] > threshold;
+        const bool mixed = !model.reference_veiled.empty() && model.reference_veiled[i];
+        result.reference_change[i] = observed && p[i] > threshold && !mixed;
     }
     result.timings.push_back({"removed", removed_clock.ms()});
     return result;

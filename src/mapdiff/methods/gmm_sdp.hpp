@@ -48,6 +48,14 @@ struct Config {
     double threshold = 0.999;          // p_diff above this is a change (paper: 0.9)
     bool removed = true;
     double observed_radius_m = 0.5;
+    // Mixed pixels (core/veil.hpp; not in the paper): a reference that is one scan (its sensor
+    // pose, or reference_origin) is fitted without its mixed pixels, which fill free space with
+    // light, wide components that explain new objects there (the office's box behind the table
+    // edge); the scan's mixed pixels are not new, nor are the reference's gone. The angle is
+    // occupancy's (chosen on the plant). A model file does not record these.
+    bool veil_filter = true;
+    double veil_angle_deg = 20.0;
+    std::string reference_origin;  // "x y z" (world, m): where a one-scan reference was taken
 };
 
 struct Model {
@@ -61,6 +69,8 @@ struct Model {
     int em_iterations = 0;
     // The reference's points, for the reference side; empty in a model loaded from a file.
     std::vector<Eigen::Vector3f> reference_points;
+    // 1 on the reference's mixed pixels; empty when the reference's sensor is not known.
+    std::vector<std::uint8_t> reference_veiled;
     // The mixture indexed for scoring at the reach of the threshold it was built or loaded
     // with; detect builds another for a different threshold.
     std::shared_ptr<const gmm::ScoreIndex> index;

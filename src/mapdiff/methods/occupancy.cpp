@@ -19,15 +19,6 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-std::optional<Eigen::Vector3d> parse_origin(const std::string& text) {
-    std::istringstream in(text);
-    Eigen::Vector3d v;
-    if (!(in >> v.x() >> v.y() >> v.z())) return std::nullopt;
-    std::string rest;
-    if (in >> rest || !v.allFinite()) return std::nullopt;
-    return v;
-}
-
 SphericalNoise noise_of(const Config& c) {
     return {c.sigma_range_m, c.sigma_azimuth_deg * kDeg, c.sigma_elevation_deg * kDeg};
 }
@@ -109,7 +100,7 @@ std::string validate(const Config& c) {
     if (!(c.ground_max_slope >= 0) || !(c.ground_max_distance_m >= 0) ||
         !(c.ground_sensor_height_m >= 0))
         return "ground_max_slope, ground_max_distance_m and ground_sensor_height_m must be >= 0";
-    if (!c.reference_origin.empty() && !parse_origin(c.reference_origin))
+    if (!c.reference_origin.empty() && !parse_position(c.reference_origin))
         return "reference_origin must be three numbers 'x y z'";
     if (c.min_cluster_size < 2) return "min_cluster_size must be >= 2";
     if (c.min_samples < 0) return "min_samples must be >= 0";
@@ -127,13 +118,6 @@ std::string validate(const Config& c) {
 std::filesystem::path forest_model_path(const Config& c) {
     if (!c.forest_model.empty()) return c.forest_model;
     return MAPDIFF_DEFAULT_FOREST_MODEL;
-}
-
-Eigen::Vector3f sensor_position(const PointCloud& cloud) {
-    const Eigen::Vector3d world = cloud.sensor_pose
-                                      ? Eigen::Vector3d(cloud.sensor_pose->translation())
-                                      : Eigen::Vector3d::Zero();
-    return (world - cloud.origin).cast<float>();
 }
 
 namespace {
@@ -184,7 +168,7 @@ Expected<Model> build(const PointCloud& reference, const Config& c, const RunCon
         m.map = std::move(map).value();
         m.from_octomap = true;
     } else {
-        const auto given = parse_origin(c.reference_origin);
+        const auto given = parse_position(c.reference_origin);
         if (!reference.sensor_pose && !given)
             return make_error(
                 "the occupancy method needs where the reference was scanned from: give an "

@@ -117,8 +117,4 @@ Expected<ChangeResult> detect(const Model& model,
                               const Config& config,
                               const RunContext& ctx);
 
-// The sensor position of a cloud in its own coordinates (relative to its origin): the sensor
-// pose's translation, or the frame origin when it has none.
-Eigen::Vector3f sensor_position(const PointCloud& cloud);
-
 }  // namespace mapdiff::occupancy
