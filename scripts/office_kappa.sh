@@ -29,31 +29,34 @@ def read_ply(path):
             elif l == 'end_header': break
         return np.frombuffer(f.read(), dtype=np.dtype(props), count=n)
 
-def world(scan, pose_line, out):
-    s, v = read_ply(scan), [float(x) for x in pose_line.split()]
+def pose(line):
+    v = [float(x) for x in line.split()]
     t, (qx, qy, qz, qw) = np.array(v[1:4]), v[4:8]
     R = np.array([[1-2*(qy*qy+qz*qz), 2*(qx*qy-qz*qw), 2*(qx*qz+qy*qw)],
                   [2*(qx*qy+qz*qw), 1-2*(qx*qx+qz*qz), 2*(qy*qz-qx*qw)],
                   [2*(qx*qz-qy*qw), 2*(qy*qz+qx*qw), 1-2*(qx*qx+qy*qy)]])
-    w = np.stack([s['x'], s['y'], s['z']], 1).astype(float) @ R.T + t
-    o = np.zeros(len(s), dtype=[('x', '<f4'), ('y', '<f4'), ('z', '<f4'), ('change', 'u1')])
-    o['x'], o['y'], o['z'], o['change'] = w[:, 0], w[:, 1], w[:, 2], s['change']
-    head = ("ply\nformat binary_little_endian 1.0\nelement vertex %d\nproperty float x\n"
-            "property float y\nproperty float z\nproperty uchar change\nend_header\n" % len(o))
+    return R, t
+
+def write_ply(out, xyz, change=None):
+    cols = [('x', '<f4'), ('y', '<f4'), ('z', '<f4')] + ([('change', 'u1')] if change is not None else [])
+    o = np.zeros(len(xyz), dtype=cols)
+    o['x'], o['y'], o['z'] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    if change is not None: o['change'] = change
+    head = ("ply\nformat binary_little_endian 1.0\nelement vertex %d\n" % len(o) +
+            "".join("property %s %s\n" % ('float' if t == '<f4' else 'uchar', n) for n, t in cols) +
+            "end_header\n")
     open(out, 'wb').write(head.encode() + o.tobytes())
 
+def xyz(s):
+    return np.stack([s['x'], s['y'], s['z']], 1).astype(float)
+
+def world(scan, pose_line, out):
+    s, (R, t) = read_ply(scan), pose(pose_line)
+    write_ply(out, xyz(s) @ R.T + t, s['change'])
+
 def local(cloud, pose_line, out):
-    s, v = read_ply(cloud), [float(x) for x in pose_line.split()]
-    t, (qx, qy, qz, qw) = np.array(v[1:4]), v[4:8]
-    R = np.array([[1-2*(qy*qy+qz*qz), 2*(qx*qy-qz*qw), 2*(qx*qz+qy*qw)],
-                  [2*(qx*qy+qz*qw), 1-2*(qx*qx+qz*qz), 2*(qy*qz-qx*qw)],
-                  [2*(qx*qz-qy*qw), 2*(qy*qz+qx*qw), 1-2*(qx*qx+qy*qy)]])
-    p = (np.stack([s['x'], s['y'], s['z']], 1).astype(float) - t) @ R
-    o = np.zeros(len(s), dtype=[('x', '<f4'), ('y', '<f4'), ('z', '<f4')])
-    o['x'], o['y'], o['z'] = p[:, 0], p[:, 1], p[:, 2]
-    head = ("ply\nformat binary_little_endian 1.0\nelement vertex %d\nproperty float x\n"
-            "property float y\nproperty float z\nend_header\n" % len(o))
-    open(out, 'wb').write(head.encode() + o.tobytes())
+    s, (R, t) = read_ply(cloud), pose(pose_line)
+    write_ply(out, (xyz(s) - t) @ R)
 
 def kappa(prediction, truth):
     p, t = read_ply(prediction), read_ply(truth)

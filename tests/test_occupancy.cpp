@@ -88,6 +88,18 @@ std::vector<Eigen::Vector3f> scan_room(const Eigen::Vector3f& origin,
     return out;
 }
 
+// The same blocks in the same order, every log-odds equal (both NaN: unobserved).
+void expect_same_map(const OccupancyMap& got, const OccupancyMap& expected) {
+    ASSERT_EQ(got.block_keys().size(), expected.block_keys().size());
+    for (std::size_t i = 0; i < got.blocks().size(); ++i) {
+        ASSERT_TRUE(got.block_keys()[i] == expected.block_keys()[i]);
+        for (int j = 0; j < OccupancyMap::kBlockVoxels; ++j) {
+            const float x = got.blocks()[i].log_odds[j], y = expected.blocks()[i].log_odds[j];
+            ASSERT_TRUE((std::isnan(x) && std::isnan(y)) || x == y);
+        }
+    }
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -249,24 +261,14 @@ TEST(OccupancyMap, BuildFromScansCastsEachFromItsSensor) {
         scans.push_back(std::move(c));
     }
     EXPECT_GT(left_out, 0u);  // the room's box edges seen at grazing angles
-    auto same_map = [](const OccupancyMap& got, const OccupancyMap& expected) {
-        ASSERT_EQ(got.block_keys().size(), expected.block_keys().size());
-        for (std::size_t i = 0; i < got.blocks().size(); ++i) {
-            ASSERT_TRUE(got.block_keys()[i] == expected.block_keys()[i]);
-            for (int j = 0; j < OccupancyMap::kBlockVoxels; ++j) {
-                const float x = got.blocks()[i].log_odds[j], y = expected.blocks()[i].log_odds[j];
-                ASSERT_TRUE((std::isnan(x) && std::isnan(y)) || x == y);
-            }
-        }
-    };
     occupancy::Config off;
     off.veil_filter = false;
     const auto built_plain = occupancy::build_scans(scans, off, {});
     ASSERT_TRUE(built_plain.ok()) << built_plain.error().message;
-    same_map(built_plain->map, plain);
+    expect_same_map(built_plain->map, plain);
     const auto built = occupancy::build_scans(scans, occupancy::Config{}, {});
     ASSERT_TRUE(built.ok()) << built.error().message;
-    same_map(built->map, filtered);
+    expect_same_map(built->map, filtered);
     auto detector = make_detector("occupancy", {});
     ASSERT_TRUE(detector.ok());
     EXPECT_TRUE((*detector)->builds_from_scans());
@@ -288,14 +290,7 @@ TEST(OccupancyMap, ThreadCountDoesNotChangeTheMap) {
     OccupancyMap a(0.075), b(0.075);
     a.insert_scan(pts, o, 0.0, 1);
     b.insert_scan(pts, o, 0.0, 4);
-    ASSERT_EQ(a.block_keys().size(), b.block_keys().size());
-    for (std::size_t i = 0; i < a.blocks().size(); ++i) {
-        ASSERT_TRUE(a.block_keys()[i] == b.block_keys()[i]);
-        for (int j = 0; j < OccupancyMap::kBlockVoxels; ++j) {
-            const float x = a.blocks()[i].log_odds[j], y = b.blocks()[i].log_odds[j];
-            ASSERT_TRUE((std::isnan(x) && std::isnan(y)) || x == y);
-        }
-    }
+    expect_same_map(a, b);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -84,6 +84,7 @@ TEST(Veil, MatchesBruteForceOnRandomClouds) {
             const auto fast = veiled_points(points, all, sensor, c, 1 + trial % 2);
             const auto slow = brute_force(points, sensor, c);
             ASSERT_EQ(fast, slow) << "trial " << trial << " neighbour " << c.neighbour_deg;
+            EXPECT_EQ(veiled_points(points, sensor, c, 1), fast);  // every point tested
             std::size_t flagged = 0;
             for (auto v : slow) flagged += v;
             EXPECT_GT(flagged, 0u);  // the test means something

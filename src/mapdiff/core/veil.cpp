@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "mapdiff/core/parallel.hpp"
@@ -112,6 +113,23 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
         }
     });
     return out;
+}
+
+std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
+                                        const Eigen::Vector3f& sensor,
+                                        const VeilConfig& config,
+                                        int threads) {
+    const std::vector<std::uint8_t> all(points.size(), 1);
+    return veiled_points(points, all, sensor, config, threads);
+}
+
+std::vector<Eigen::Vector3f> without_flagged(std::span<const Eigen::Vector3f> points,
+                                             std::span<const std::uint8_t> flagged) {
+    std::vector<Eigen::Vector3f> kept(points.begin(), points.end());
+    for (std::size_t i = 0; i < flagged.size(); ++i)
+        if (flagged[i])
+            kept[i] = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
+    return kept;
 }
 
 }  // namespace mapdiff

@@ -39,5 +39,14 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
                                         const Eigen::Vector3f& sensor,
                                         const VeilConfig& config,
                                         int threads);
+// The same with every point tested.
+std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
+                                        const Eigen::Vector3f& sensor,
+                                        const VeilConfig& config,
+                                        int threads);
+
+// A copy of `points` with the flagged ones made NaN, which every consumer of points skips.
+std::vector<Eigen::Vector3f> without_flagged(std::span<const Eigen::Vector3f> points,
+                                             std::span<const std::uint8_t> flagged);
 
 }  // namespace mapdiff

@@ -144,17 +144,10 @@ std::shared_ptr<const gmm::ScoreIndex> index_for(const Model& m, const Config& c
     return gmm::make_score_index(m.mixture, reach_d2(c));
 }
 
-// The mixed pixels of a one-sensor cloud among `test` (all points when empty).
-std::vector<std::uint8_t> veiled_of(const PointCloud& cloud,
-                                    const Eigen::Vector3f& sensor,
-                                    const Config& c,
-                                    int threads,
-                                    std::span<const std::uint8_t> test = {}) {
+VeilConfig veil_config(const Config& c) {
     VeilConfig v;
     v.min_angle_deg = c.veil_angle_deg;
-    const std::vector<std::uint8_t> all(test.empty() ? cloud.size() : 0, 1);
-    return veiled_points(cloud.points, test.empty() ? std::span<const std::uint8_t>(all) : test,
-                         sensor, v, threads);
+    return v;
 }
 
 // Where a reference that is one scan was taken, in its coordinates; none for a merged map.
@@ -165,15 +158,17 @@ std::optional<Eigen::Vector3f> reference_sensor(const PointCloud& reference, con
     return std::nullopt;
 }
 
-// The cloud with the flagged points made NaN, which the voxel grid skips.
-PointCloud without(const PointCloud& cloud, const std::vector<std::uint8_t>& flagged) {
+// preprocess() of the cloud without its flagged points (none flagged: an empty list), which
+// become NaN, and the voxel grid skips those.
+std::vector<Eigen::Vector3f> preprocess_without(const PointCloud& cloud,
+                                                std::span<const std::uint8_t> flagged,
+                                                const Config& c) {
+    if (flagged.empty()) return preprocess(cloud, c);
     PointCloud kept;
     kept.origin = cloud.origin;
-    kept.points = cloud.points;
-    for (std::size_t i = 0; i < flagged.size(); ++i)
-        if (flagged[i]) kept.points[i] = Eigen::Vector3f::Constant(NAN);
+    kept.points = without_flagged(cloud.points, flagged);
     kept.width = static_cast<std::uint32_t>(kept.points.size());
-    return kept;
+    return preprocess(kept, c);
 }
 
 gmm::ScoreSettings score_settings(const Config& c, int threads) {
@@ -189,9 +184,8 @@ gmm::ScoreSettings score_settings(const Config& c, int threads) {
 Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx) {
     std::vector<std::uint8_t> veiled;
     if (const auto sensor = reference_sensor(reference, config); config.veil_filter && sensor)
-        veiled = veiled_of(reference, *sensor, config, ctx.threads);
-    const std::vector<Eigen::Vector3f> points =
-        preprocess(veiled.empty() ? reference : without(reference, veiled), config);
+        veiled = veiled_points(reference.points, *sensor, veil_config(config), ctx.threads);
+    const std::vector<Eigen::Vector3f> points = preprocess_without(reference, veiled, config);
     auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
     if (!tiled) return tiled.error();
     gmm::SplitEmResult& fit = tiled->fit;
@@ -227,28 +221,35 @@ Expected<ChangeResult> detect(const Model& model,
     // A scan with its sensor pose (`detect --scan-pose` sets it) is one sensor's: its mixed
     // pixels among the changes are not new; the score stays p_diff. Without one, its rays are
     // not known (a merged cloud, or one given in the reference frame) and it is left alone.
+    // A model from a file has no reference points to score.
+    const bool removed_side = config.removed && !model.reference_points.empty();
     const bool veil = config.veil_filter && scan.sensor_pose.has_value();
-    const Eigen::Vector3f sensor = sensor_position(scan);
+    // The removed side leaves every mixed pixel out of the scan's mixture, so then all points
+    // are tested at once; a point's flag does not depend on which others are tested.
+    std::vector<std::uint8_t> scan_veiled;
     if (veil) {
         Stopwatch veil_clock;
-        const std::vector<std::uint8_t> veiled =
-            veiled_of(scan, sensor, config, ctx.threads, result.scan_change);
-        for (std::size_t i = 0; i < scan.size(); ++i)
-            if (veiled[i]) result.scan_change[i] = 0;
+        const VeilConfig v = veil_config(config);
+        const Eigen::Vector3f sensor = sensor_position(scan);
+        scan_veiled = removed_side
+                          ? veiled_points(scan.points, sensor, v, ctx.threads)
+                          : veiled_points(scan.points, result.scan_change, sensor, v, ctx.threads);
         Field f("veiled", ScalarType::UInt8, scan.size());
-        std::copy(veiled.begin(), veiled.end(), f.as<std::uint8_t>().begin());
+        auto flags = f.as<std::uint8_t>();
+        for (std::size_t i = 0; i < scan.size(); ++i) {
+            flags[i] = scan_veiled[i] && result.scan_change[i];
+            if (flags[i]) result.scan_change[i] = 0;
+        }
         result.scan_fields.push_back(std::move(f));
         result.timings.push_back({"veil", veil_clock.ms()});
     }
-    // A model from a file has no reference points to score.
-    if (!config.removed || model.reference_points.empty()) return result;
+    if (!removed_side) return result;
 
     // Roles swapped: the scan's mixture explains the reference points.
     Stopwatch scan_model_clock;
     Config scan_config = model.built_with;
     const std::vector<Eigen::Vector3f> scan_points =
-        veil ? preprocess(without(scan, veiled_of(scan, sensor, config, ctx.threads)), scan_config)
-             : preprocess(scan, scan_config);
+        preprocess_without(scan, scan_veiled, scan_config);
     auto scan_fit =
         gmm::split_em_tiled(scan_points, split_settings(scan_config), scan_config.tile_size_m, ctx);
     if (!scan_fit) return scan_fit.error();

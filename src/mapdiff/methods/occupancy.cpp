@@ -121,6 +121,14 @@ std::filesystem::path forest_model_path(const Config& c) {
 }
 
 namespace {
+VeilConfig veil_config(const Config& c) {
+    VeilConfig v;
+    v.neighbour_deg = c.veil_neighbour_deg;
+    v.min_angle_deg = c.veil_angle_deg;
+    v.neighbours = c.veil_neighbours;
+    return v;
+}
+
 // A reference scan's points with its mixed pixels (core/veil.hpp) taken out: they would
 // mark voxels in free space occupied, which the scans' beams then cross (false disappearing
 // voxels) and new objects' points then lie near (missed appearing ones).
@@ -128,18 +136,8 @@ std::vector<Eigen::Vector3f> without_veiled(std::span<const Eigen::Vector3f> poi
                                             const Eigen::Vector3f& sensor,
                                             const Config& c,
                                             int threads) {
-    std::vector<Eigen::Vector3f> kept(points.begin(), points.end());
-    if (!c.veil_filter) return kept;
-    VeilConfig v;
-    v.neighbour_deg = c.veil_neighbour_deg;
-    v.min_angle_deg = c.veil_angle_deg;
-    v.neighbours = c.veil_neighbours;
-    const std::vector<std::uint8_t> all(points.size(), 1);
-    const std::vector<std::uint8_t> veiled = veiled_points(points, all, sensor, v, threads);
-    const float nan = std::numeric_limits<float>::quiet_NaN();
-    for (std::size_t i = 0; i < kept.size(); ++i)
-        if (veiled[i]) kept[i] = Eigen::Vector3f::Constant(nan);
-    return kept;
+    if (!c.veil_filter) return {points.begin(), points.end()};
+    return without_flagged(points, veiled_points(points, sensor, veil_config(c), threads));
 }
 
 // The last step of every build: number the occupied voxels (a map with none is an error) and
@@ -322,11 +320,8 @@ Expected<ChangeResult> detect(const Model& model,
     Stopwatch veil_clock;
     std::vector<std::uint8_t> veiled(n, 0);
     if (c.veil_filter) {
-        VeilConfig v;
-        v.neighbour_deg = c.veil_neighbour_deg;
-        v.min_angle_deg = c.veil_angle_deg;
-        v.neighbours = c.veil_neighbours;
-        veiled = veiled_points(scan.points, result.scan_change, sensor, v, ctx.threads);
+        veiled =
+            veiled_points(scan.points, result.scan_change, sensor, veil_config(c), ctx.threads);
         for (std::size_t i = 0; i < n; ++i)
             if (veiled[i]) result.scan_change[i] = 0;
     }
