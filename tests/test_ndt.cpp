@@ -248,7 +248,8 @@ TEST(NdtClass, ClassifiesSyntheticShapes) {
 TEST(NdtClass, SheetNormalsMatchWithinSixtyDegrees) {
     using S = ndt_class::Shape;
     ndt_class::Config cfg;      // Nt = 0.5: |cos| >= 0.5 matches
-    cfg.sheet_thickness_m = 0;  // the paper's test (the thickness rule is tested below)
+    cfg.sheet_thickness_m = 0;  // the paper's tests (the thickness and partial-view rules are
+    cfg.sheet_tolerance_m = 0;  // tested below)
     const auto cell_of = [](const Eigen::Vector3f& n) {
         const auto pts = shape_points(S::Sheet, n, 5);
         return ndt::voxelise(cloud_of(pts), 0.4, 6, 0.01).cells.cells()[0];
@@ -321,6 +322,72 @@ TEST(NdtClass, ThickSheetOnAThinMapSheetIsAChange) {
     EXPECT_EQ(ndt_class::dissimilarity(thick, S::Sheet, thick_map, S::Sheet, cfg), 0.0f);
     cfg.sheet_thickness_m = 0;  // the paper's test: the normals agree, so they match
     EXPECT_EQ(ndt_class::dissimilarity(thick, S::Sheet, thin, S::Sheet, cfg), 0.0f);
+}
+
+TEST(NdtClass, PartialViewOfASphereIsContainedInIt) {
+    // The map voxel is a filled 0.3 m cube (a sphere: a step or clutter). A scan that sees one
+    // slice of it (a sheet through its middle, a line along one edge direction) spreads no more
+    // than the cube in any direction: contained, so it matches. A line along the cube's
+    // diagonal, 0.3 sqrt(3) long, spreads 0.52 / sqrt(12) = 15 cm along it, the cube only
+    // 8.7 cm: a change. So is the whole cube against a map cube half its size (4.3 cm).
+    using S = ndt_class::Shape;
+    const auto cell_of = [](const std::vector<Eigen::Vector3f>& pts) {
+        return ndt::voxelise(cloud_of(pts), 0.4, 6, 0.01).cells.cells()[0];
+    };
+    ndt_class::Config cfg;  // sheet_tolerance_m 0.02
+    const NdtCell cube = cell_of(shape_points(S::Sphere, {0, 0, 1}, 11));
+    const NdtCell slice = cell_of(shape_points(S::Sheet, {0, 0, 1}, 12));
+    const NdtCell edge = cell_of(shape_points(S::Line, {1, 0, 0}, 13));
+    std::vector<Eigen::Vector3f> diagonal = shape_points(S::Line, {1, 1, 1}, 14);
+    for (auto& p : diagonal)
+        p = Eigen::Vector3f(0.2f, 0.2f, 0.2f) +
+            (p - Eigen::Vector3f(0.2f, 0.2f, 0.2f)) * std::sqrt(3.0f);
+    const Eigen::Vector3f c(0.2f, 0.2f, 0.2f);
+    std::vector<Eigen::Vector3f> small = shape_points(S::Sphere, {0, 0, 1}, 15);
+    for (auto& p : small) p = c + 0.5f * (p - c);
+    ASSERT_EQ(ndt_class::classify(cube, 6, cfg), S::Sphere);
+    EXPECT_TRUE(ndt_class::contained_in(slice, cube, 0.02));
+    EXPECT_EQ(ndt_class::dissimilarity(slice, S::Sheet, cube, S::Sphere, cfg), 0.0f);
+    EXPECT_EQ(ndt_class::dissimilarity(edge, S::Line, cube, S::Sphere, cfg), 0.0f);
+    EXPECT_FALSE(ndt_class::contained_in(cell_of(diagonal), cube, 0.02));
+    EXPECT_EQ(ndt_class::dissimilarity(cell_of(diagonal), S::Line, cube, S::Sphere, cfg), 1.0f);
+    EXPECT_FALSE(ndt_class::contained_in(cube, cell_of(small), 0.02));
+    EXPECT_TRUE(ndt_class::contained_in(cell_of(small), cube, 0.02));
+    cfg.sheet_tolerance_m = 0;  // the paper's test: classes must agree
+    EXPECT_EQ(ndt_class::dissimilarity(slice, S::Sheet, cube, S::Sphere, cfg), 1.0f);
+}
+
+TEST(NdtClass, RangeNoiseAlongTheRayIsDiscounted) {
+    // A floor strip (a line along x in the plane z = 0.2) whose points carry 3 cm of range noise
+    // along a ray that meets the floor at 30 degrees (so 1.5 cm along the normal), on top of
+    // 2 cm of real spread along z: the spread along the normal is hypot(2, 1.5) = 2.5 cm, above
+    // the 2 cm tolerance. With the noise vector sigma d given, (sigma d . n)^2 = 1.5^2 is
+    // discounted and the strip lies within the tolerance again (2.0 cm); the same vector across
+    // the ray (sigma d . n = 0) changes nothing.
+    using S = ndt_class::Shape;
+    const Eigen::Vector3d d(std::cos(M_PI / 6), 0, -std::sin(M_PI / 6));  // 30 deg below x
+    std::mt19937 rng(21);
+    std::uniform_real_distribution<float> u(-0.15f, 0.15f);
+    std::normal_distribution<float> along(0.0f, 0.03f), z(0.0f, 0.0199f);
+    std::vector<Eigen::Vector3f> pts(4000);
+    for (auto& p : pts)
+        p = Eigen::Vector3f(0.2f + u(rng), 0.2f, 0.2f + z(rng)) + along(rng) * d.cast<float>();
+    const NdtCell strip = ndt::voxelise(cloud_of(pts), 0.4, 6, 0.01).cells.cells()[0];
+    const NdtCell floor =
+        ndt::voxelise(cloud_of(shape_points(S::Sheet, {0, 0, 1}, 5)), 0.4, 6, 0.01)
+            .cells.cells()[0];
+    const Eigen::Vector3d n = floor.eigenvectors.col(0);
+    EXPECT_NEAR(ndt_class::spread_along(strip, n), std::hypot(0.02, 0.015), 0.002);
+    EXPECT_NEAR(ndt_class::spread_along(strip, n, 0.03 * d), 0.02, 0.002);
+    ndt_class::Config cfg;
+    const S shape = ndt_class::classify(strip, 6, cfg);
+    ASSERT_NE(shape, S::Sheet);
+    EXPECT_EQ(ndt_class::dissimilarity(strip, shape, floor, S::Sheet, cfg), 1.0f);
+    cfg.sheet_tolerance_m = 0.021;  // the 2.0 cm left, with a margin for the sampling
+    EXPECT_EQ(ndt_class::dissimilarity(strip, shape, floor, S::Sheet, cfg, 0.03 * d), 0.0f);
+    EXPECT_EQ(
+        ndt_class::dissimilarity(strip, shape, floor, S::Sheet, cfg, Eigen::Vector3d(0, 0.03, 0)),
+        1.0f);
 }
 
 TEST(NdtClass, OverlapMatchesASheetAcrossAVoxelFace) {
@@ -587,7 +654,9 @@ INSTANTIATE_TEST_SUITE_P(Methods,
 // and point order, so the flags must not move; the moments now subtract the anchor in double
 // (exact) where the old code rounded the difference to float (up to 7e-8 relative in a
 // covariance), which moves scores in their last float bits only, hence the tolerance on sums.
-// Re-record only for an intended change of a method's output.
+// Re-record only for an intended change of a method's output. ndt-class re-recorded for its
+// containment rule (partial views of map spheres and lines): scan side 945 -> 719 and 813 -> 725
+// changed points, the reference side unchanged (that rule does not apply there).
 namespace {
 
 std::uint64_t fnv1a(const void* data, std::size_t bytes, std::uint64_t h = 1469598103934665603ull) {
@@ -623,8 +692,8 @@ TEST(NdtCells, MethodOutputsUnchangedByTheVoxelisation) {
         OutputDigest d;
     };
     const Expect expected[] = {
-        {"ndt-class", 1, {945, 1032, 0x29dedde56e3760a3ull, 945, 1032}},
-        {"ndt-class", 2, {813, 956, 0xb843e548b1a410c1ull, 813, 956}},
+        {"ndt-class", 1, {719, 1032, 0x0360ccc679429c59ull, 719, 1032}},
+        {"ndt-class", 2, {725, 956, 0x8dce3fbc8f5015bdull, 725, 956}},
         {"ndt-sdp", 1, {602, 675, 0x44a3b10076080f26ull, 38551.980736471713, 7837.2233472317457}},
         {"ndt-sdp", 2, {599, 683, 0x988cfb9631212db2ull, 38791.904173344374, 7879.9512843824923}},
         {"ndt-l2", 1, {1145, 1391, 0x893b416b4f7800f8ull, 4076.0760831760708, 4367.8755866936408}},

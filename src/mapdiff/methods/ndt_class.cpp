@@ -1,7 +1,9 @@
 #include "mapdiff/methods/ndt_class.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 namespace mapdiff::ndt_class {
 
@@ -24,6 +26,10 @@ const std::vector<Param<Config>>& params() {
          "a scan sheet whose spread along the map sheet's normal exceeds the map sheet's "
          "thickness by more than this is a change (a small object on it; 0: off, the paper's "
          "test)"},
+        {"range_sigma_per_m2", &Config::range_sigma_per_m2, "1/m",
+         "the scan's range noise, sigma = this * range^2 (a stereo camera: disparity sigma / "
+         "(focal px * baseline m)); the partial-view and thick-sheet tests discount it along the "
+         "ray (0: none)"},
         {"overlap", &Config::overlap, "", "match against the 27 overlapping map voxels"},
         {"voting", &Config::voting, "", "vote over a scan sequence (mapdiff sequence)"},
         {"vote_sigma_m", &Config::vote_sigma_m, "m", "sigma of the Gaussian vote weights"},
@@ -47,6 +53,7 @@ std::string validate(const Config& c) {
         return "direction_threshold must be in [0, 1]";
     if (!(c.sheet_tolerance_m >= 0)) return "sheet_tolerance_m must be >= 0";
     if (!(c.sheet_thickness_m >= 0)) return "sheet_thickness_m must be >= 0";
+    if (!(c.range_sigma_per_m2 >= 0)) return "range_sigma_per_m2 must be >= 0";
     if (!(c.vote_sigma_m > 0)) return "vote_sigma_m must be > 0";
     if (!(c.vote_threshold > 0)) return "vote_threshold must be > 0";
     return {};
@@ -70,23 +77,52 @@ Shape classify(const NdtCell& cell, int min_points, const Config& c) {
     return Shape::Sphere;
 }
 
-double spread_along(const NdtCell& cell, const Eigen::Vector3d& n) {
+double spread_along(const NdtCell& cell, const Eigen::Vector3d& n, const Eigen::Vector3d& noise) {
     // n^T Sigma n from the eigen decomposition: sum_i l_i (v_i . n)^2.
     const Eigen::Vector3d proj = cell.eigenvectors.transpose() * n;
-    return std::sqrt(std::max(0.0, cell.eigenvalues.dot(proj.cwiseProduct(proj))));
+    const double along_ray = noise.dot(n);
+    return std::sqrt(
+        std::max(0.0, cell.eigenvalues.dot(proj.cwiseProduct(proj)) - along_ray * along_ray));
 }
 
 double thickness(const NdtCell& cell) {
     return std::sqrt(std::max(0.0, cell.eigenvalues(0)));
 }
 
-float dissimilarity(const NdtCell& a, Shape sa, const NdtCell& b, Shape sb, const Config& c) {
-    if (sa != sb && sb == Shape::Sheet && sa != Shape::Empty && c.sheet_tolerance_m > 0 &&
-        spread_along(a, b.eigenvectors.col(0)) <= c.sheet_tolerance_m)
-        return 0.0f;
+bool contained_in(const NdtCell& a,
+                  const NdtCell& b,
+                  double tolerance_m,
+                  const Eigen::Vector3d& noise) {
+    // In standard deviations, sqrt(u^T Sigma_a u) <= sqrt(u^T Sigma_b u) + tolerance, along the
+    // principal directions of the excess Sigma_a - Sigma_b (the worst one among them): a
+    // tolerance on variances would be outgrown by the sampling error of a full voxel's extent.
+    const Eigen::Matrix3d excess = a.covariance - noise * noise.transpose() - b.covariance;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+    eig.computeDirect(excess, Eigen::ComputeEigenvectors);
+    for (int i = 0; i < 3; ++i) {
+        const Eigen::Vector3d u = eig.eigenvectors().col(i);
+        if (spread_along(a, u, noise) > spread_along(b, u) + tolerance_m) return false;
+    }
+    return true;
+}
+
+float dissimilarity(const NdtCell& a,
+                    Shape sa,
+                    const NdtCell& b,
+                    Shape sb,
+                    const Config& c,
+                    const Eigen::Vector3d& noise,
+                    bool containment) {
+    if (sa != sb && sa != Shape::Empty && sb != Shape::Empty && c.sheet_tolerance_m > 0) {
+        // A partial view: of a sheet, lying flat in its plane; of a sphere or line, inside it.
+        if (sb == Shape::Sheet
+                ? spread_along(a, b.eigenvectors.col(0), noise) <= c.sheet_tolerance_m
+                : containment && contained_in(a, b, c.sheet_tolerance_m, noise))
+            return 0.0f;
+    }
     if (sa != sb) return 1.0f;
     if (sa == Shape::Sheet && c.sheet_thickness_m > 0 &&
-        spread_along(a, b.eigenvectors.col(0)) > thickness(b) + c.sheet_thickness_m)
+        spread_along(a, b.eigenvectors.col(0), noise) > thickness(b) + c.sheet_thickness_m)
         return 1.0f;
     if (sa == Shape::Sheet || sa == Shape::Line) {
         const int col = sa == Shape::Sheet ? 0 : 2;  // normal (l1) or direction (l3), eqs. 4-5
@@ -105,16 +141,29 @@ float best_match(const Model& model,
                  Shape shape,
                  const VoxelKey& centre,
                  bool overlap,
-                 const Config& c) {
+                 const Config& c,
+                 const Eigen::Vector3d& noise,
+                 bool containment) {
     static const NdtCell empty;
     float best = 1.0f;
     const std::size_t n = overlap ? 27 : 1;
     for (std::size_t i = 0; i < n && best > 0.0f; ++i) {
         const NdtCell* m = model.cells.find(centre + neighbourhood27()[i]);
         const NdtCell& mc = m ? *m : empty;
-        best = std::min(best, dissimilarity(cell, shape, mc, classify(mc, model.min_points, c), c));
+        best = std::min(best, dissimilarity(cell, shape, mc, classify(mc, model.min_points, c), c,
+                                            noise, containment));
     }
     return best;
+}
+
+// The range-noise vector sigma(r) d of a scan cell seen from `sensor` (zero without a model).
+Eigen::Vector3d range_noise(const NdtCell& cell,
+                            const std::optional<Eigen::Vector3d>& sensor,
+                            double sigma_per_m2) {
+    if (!sensor || sigma_per_m2 <= 0) return Eigen::Vector3d::Zero();
+    const Eigen::Vector3d ray = cell.mean - *sensor;
+    const double r = ray.norm();
+    return r > 0 ? Eigen::Vector3d(sigma_per_m2 * r * ray) : Eigen::Vector3d::Zero();
 }
 
 }  // namespace
@@ -129,12 +178,15 @@ Expected<VoxelChanges> compare(const Model& model, const PointCloud& scan, const
     out.scan_changed.assign(cells.size(), 0);
     out.scan_score.assign(cells.size(), 0.0f);
     std::vector<Shape> scan_shape(cells.size());
+    std::optional<Eigen::Vector3d> sensor;
+    if (scan.sensor_pose) sensor = sensor_position(scan).cast<double>();
     for (std::size_t v = 0; v < cells.size(); ++v) {
         const NdtCell& cell = cells.cells()[v];
         scan_shape[v] = classify(cell, model.min_points, c);
         if (scan_shape[v] == Shape::Empty) continue;  // too few points: not judged
-        out.scan_score[v] = best_match(model, cell, scan_shape[v],
-                                       ndt::map_key(model, cells.keys()[v]), overlap, c);
+        out.scan_score[v] =
+            best_match(model, cell, scan_shape[v], ndt::map_key(model, cells.keys()[v]), overlap, c,
+                       range_noise(cell, sensor, c.range_sigma_per_m2), true);
         out.scan_changed[v] = out.scan_score[v] > 0.0f;
     }
     if (!c.removed) return out;
@@ -151,8 +203,18 @@ Expected<VoxelChanges> compare(const Model& model, const PointCloud& scan, const
         const std::int64_t v = cells.index_of(base);
         if (v >= 0 && scan_shape[v] == Shape::Empty) continue;  // too few scan points
         out.map_observed[m] = 1;
-        out.map_gone[m] = v < 0 || (dissimilarity(cells.cells()[v], scan_shape[v], mc, ms, c) > 0 &&
-                                    out.scan_changed[v]);
+        if (v < 0) {
+            out.map_gone[m] = 1;
+            continue;
+        }
+        // Seeing less than the map voxel held is what a removal looks like, so the containment
+        // rule (a scan cell inside a map sphere or line is a partial view) does not clear it.
+        const NdtCell& sc = cells.cells()[v];
+        const Eigen::Vector3d noise = range_noise(sc, sensor, c.range_sigma_per_m2);
+        out.map_gone[m] =
+            dissimilarity(sc, scan_shape[v], mc, ms, c, noise, false) > 0 &&
+            (out.scan_changed[v] || best_match(model, sc, scan_shape[v], ndt::map_key(model, base),
+                                               overlap, c, noise, false) > 0.0f);
     }
     return out;
 }

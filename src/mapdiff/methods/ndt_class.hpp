@@ -34,6 +34,20 @@
 //    noise: on the real Kinect pair a fixed 0.02 m bound flagged 8.2 %, the relative one 0.9 %
 //    (as without the rule). On the simulated hall comparing the scan's own thickness
 //    sqrt(l1_scan) instead found 15 of 20 10 cm cubes, the spread 18 (docs/reproduction.md).
+//    Partial views of spheres and lines (our addition, with sheet_tolerance_m): a map voxel
+//    holding a step (a kerb: road, kerb face and sidewalk) or clutter is a sphere or a line,
+//    and a scan that sees only part of it has another class. Such a scan cell matches the map
+//    sphere or line when it lies within the map cell, to the tolerance: its standard deviation
+//    along u is at most the map's plus sheet_tolerance_m (a part of a point set spreads no more
+//    than the whole), for u each principal direction of Sigma_scan - Sigma_map. A new object
+//    beside a step adds spread the map lacks.
+//    Range noise (our addition, range_sigma_per_m2; 0: none): a scan point's range error
+//    (sigma = k r^2 for a stereo or structured-light camera, k = sigma_disparity / (f b)) adds
+//    (k r^2)^2 (d . u)^2 to the scan cell's variance along u, d the unit ray from the sensor to the
+//    cell's mean, r its range. The partial-view, containment and thick-sheet tests discount that
+//    part of the spread, so that a distant partial view is not flagged for its noise alone.
+//    Needs the scan's sensor pose (PointCloud::sensor_pose; mapdiff sequence and bench set it);
+//    without one the term is left out.
 // 2. Overlapping (IV-B). The map is built on eight grids offset by half a voxel (ndt_map.hpp); a
 //    scan voxel is unchanged when any of the up to 27 map voxels whose centres lie within half a
 //    voxel of its centre matches it. Off: only the map voxel on the same grid position.
@@ -49,10 +63,12 @@
 // Reference side ("gone"): a base-grid map voxel with a shape is observed when the scan has points
 // in it or in one of the 26 voxels around it, and gone when the scan's voxel at the same place is
 // empty, or has a shape that matches neither it nor any of the 27 overlapped map voxels around it
-// (so a change that is only quantisation does not count). A scan voxel there with too few points
-// leaves it unjudged. No rays: a map voxel hidden behind a nearer scan surface within one voxel is
-// reported gone. Scan voxels are not overlapped (eight scan grids would cost eight
-// voxelisations per frame), so this side has no tolerance to pose error beyond the voxel itself.
+// (so a change that is only quantisation does not count; the containment rule is left out here,
+// since a scan that sees less than the map voxel held is what a removal looks like). A scan
+// voxel there with too few points leaves it unjudged. No rays: a map voxel hidden behind a nearer
+// scan surface within one voxel is reported gone. Scan voxels are not overlapped (eight scan grids
+// would cost eight voxelisations per frame), so this side has no tolerance to pose error beyond the
+// voxel itself.
 
 #include "mapdiff/core/change_result.hpp"
 #include "mapdiff/core/context.hpp"
@@ -71,6 +87,7 @@ struct Config {
     double direction_threshold = 0.5;  // Vt
     double sheet_tolerance_m = 0.02;   // partial views of a sheet (our addition; 0: off)
     double sheet_thickness_m = 0.02;   // thick scan sheets on map sheets (our addition; 0: off)
+    double range_sigma_per_m2 = 0.0;  // scan range noise sigma = this * r^2 (our addition; 0: none)
     bool overlap = true;
     bool voting = true;  // used by sequences (VoteGrid); one scan has nothing to vote with
     double vote_sigma_m = 0.2;
@@ -95,11 +112,27 @@ Shape classify(const NdtCell& cell, int min_points, const Config& config);
 // a is the scan's cell, b the map's. 0 when a and b match (same class; sheets/lines within the
 // angle; a line or sphere lying flat in a map sheet), else 1 - |cos| for sheets and lines of the
 // same class, and 1 for different classes.
-// sqrt(n^T Sigma n): the cell's standard deviation along the unit vector n.
-double spread_along(const NdtCell& cell, const Eigen::Vector3d& n);
+// `noise` is the scan cell's range-noise vector sigma(r) d (zero: no noise term), whose
+// variance (noise . u)^2 along u the tests of a and b's spreads discount.
+// sqrt(n^T Sigma n): the cell's standard deviation along the unit vector n, less the noise's part.
+double spread_along(const NdtCell& cell,
+                    const Eigen::Vector3d& n,
+                    const Eigen::Vector3d& noise = Eigen::Vector3d::Zero());
 // sqrt(l1): the cell's standard deviation along its thinnest direction.
 double thickness(const NdtCell& cell);
-float dissimilarity(const NdtCell& a, Shape sa, const NdtCell& b, Shape sb, const Config& config);
+// Whether a (less the noise) lies within b to the tolerance: along each principal direction u of
+// Sigma_a - noise noise^T - Sigma_b, spread_along(a, u, noise) <= spread_along(b, u) + tolerance.
+bool contained_in(const NdtCell& a,
+                  const NdtCell& b,
+                  double tolerance_m,
+                  const Eigen::Vector3d& noise = Eigen::Vector3d::Zero());
+float dissimilarity(const NdtCell& a,
+                    Shape sa,
+                    const NdtCell& b,
+                    Shape sb,
+                    const Config& config,
+                    const Eigen::Vector3d& noise = Eigen::Vector3d::Zero(),
+                    bool containment = true);
 
 // Stages 1-2 on one scan, per voxel.
 struct VoxelChanges {
