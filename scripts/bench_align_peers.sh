@@ -76,12 +76,15 @@ cases=(velodyne velodyne_off room)
 cp "$out/poses/velodyne_truth.txt" "$out/poses/truth_velodyne.txt"
 cp "$out/poses/velodyne_truth.txt" "$out/poses/truth_velodyne_off.txt"
 
-# Settings. mapdiff: defaults (0.1 m voxels, 3 levels; NDT 0.5 m finest cells), and the
-# "precise" ICP of tests/test_align.cpp (1 cm voxels, 4 levels, 1 m gate floor and kernel),
-# with the fitness gate kept at the default 0.3 m (3 default voxels; at 1 cm voxels it would be
-# 3 cm, under which only 25 % of the room scan lies and the run would be flagged).
+# Settings. mapdiff: defaults (ICP: 0.4 and 0.2 m voxel levels, then 10,000 of the scan's own
+# points; NDT 0.5 m finest cells), and the "precise" ICP of tests/test_align.cpp (1 cm voxels,
+# 4 levels, 1 m gate floor and kernel, no fine level, covariances from the 1 cm clouds: the
+# setting of the earlier runs, so the room's reference pose is the same), with the fitness gate
+# kept at the default 0.3 m (3 default voxels; at 1 cm voxels it would be 3 cm, under which only
+# 25 % of the room scan lies and the run would be flagged).
 precise=(--set voxel_size_m=0.01 --set levels=4 --set min_correspondence_m=1.0
-         --set kernel_scale_m=1.0 --set inlier_distance_m=0.3)
+         --set kernel_scale_m=1.0 --set inlier_distance_m=0.3 --set fine_points=0
+         --set covariance_voxel_m=0.01)
 # Peers: both clouds VoxelGrid 0.1 m (mapdiff's finest voxel), 1 m correspondence gate, up to
 # 64 iterations, transformation epsilon 1e-6. PCL NDT: PCL's tutorial (resolution 1 m, step 0.1,
 # epsilon 0.01, 35 iterations); on the room with its exact filtering (ApproximateVoxelGrid 0.2 m

@@ -139,8 +139,9 @@ TEST(NdtCell, StatisticsMatchBruteForce) {
         EXPECT_EQ(map1.cells()[c].covariance, map.cells()[c].covariance);
 }
 
-// relative.txt is fast_gicp's full-resolution GICP; downsampling the clouds moves the optimum
-// by about 0.1 degree, so the ICP check runs at 1 cm voxels with a wide gate and weak kernel.
+// relative.txt is fast_gicp's GICP. Voxel centroids move the optimum by about 0.1 degree from
+// it; the default ICP ends on a sample of the scan's own points (fine_points) and reaches issue
+// 7's 2 cm / 0.1 deg, as does the precise setting (1 cm voxels, wide gate and weak kernel).
 TEST(Align, VelodyneMatchesRelativeTxt) {
     const Pair p = velodyne();
     if (!p.ok) GTEST_SKIP() << "fast_gicp-velodyne not found under " << kData;
@@ -149,6 +150,7 @@ TEST(Align, VelodyneMatchesRelativeTxt) {
     precise.levels = 4;
     precise.min_correspondence_m = 1.0;
     precise.kernel_scale_m = 1.0;
+    precise.fine_points = 0;
     const auto icp = run(p, Eigen::Isometry3d::Identity(), align::Method::Icp, precise);
     const auto ndt = run(p, Eigen::Isometry3d::Identity(), align::Method::Ndt);
     const auto fast = run(p, Eigen::Isometry3d::Identity(), align::Method::Icp);
@@ -159,16 +161,17 @@ TEST(Align, VelodyneMatchesRelativeTxt) {
                     r->time_ms, r->message.c_str());
         EXPECT_TRUE(r->converged) << r->message;
     }
-    const PoseError e = pose_error(icp.pose, velodyne_truth());
-    EXPECT_LT(e.translation_m, 0.02);
-    EXPECT_LT(e.rotation_deg, 0.1);
-    // Defaults (0.1 m voxels) and NDT (0.5 m cells): measured 1.95 cm / 0.11 deg and
-    // 2.6 cm / 0.12 deg; checked against the looser 3 cm / 0.2 deg.
-    for (const auto* r : {&ndt, &fast}) {
-        const PoseError f = pose_error(r->pose, velodyne_truth());
-        EXPECT_LT(f.translation_m, 0.03);
-        EXPECT_LT(f.rotation_deg, 0.2);
+    // Measured: defaults 0.77 cm / 0.08-0.09 deg (here / through the CLI), precise 0.57 cm /
+    // 0.055 deg.
+    for (const auto* r : {&icp, &fast}) {
+        const PoseError e = pose_error(r->pose, velodyne_truth());
+        EXPECT_LT(e.translation_m, 0.02);
+        EXPECT_LT(e.rotation_deg, 0.1);
     }
+    // NDT (0.5 m cells): measured 2.6 cm / 0.12 deg; checked against the looser 3 cm / 0.2 deg.
+    const PoseError f = pose_error(ndt.pose, velodyne_truth());
+    EXPECT_LT(f.translation_m, 0.03);
+    EXPECT_LT(f.rotation_deg, 0.2);
 }
 
 TEST(Align, RoomFromPclGuessIcpAndNdtAgree) {

@@ -39,6 +39,9 @@ std::string validate(const AlignConfig& c) {
     if (!(c.min_correspondence_m >= 0) || !(c.kernel_scale_m >= 0))
         return "min_correspondence_m and kernel_scale_m must be >= 0";
     if (c.normal_neighbours < 3) return "normal_neighbours must be >= 3";
+    if (!(c.covariance_voxel_m >= 0)) return "covariance_voxel_m must be >= 0";
+    if (c.fine_points < 0 || !(c.fine_correspondence_m > 0) || !(c.fine_kernel_scale_m > 0))
+        return "fine_points must be >= 0, fine_correspondence_m and fine_kernel_scale_m > 0";
     if (!(c.ndt_resolution_m > 0)) return "ndt_resolution_m must be > 0";
     if (!(c.ndt_outlier_ratio > 0 && c.ndt_outlier_ratio < 1))
         return "ndt_outlier_ratio must be in (0, 1)";
@@ -60,13 +63,64 @@ Eigen::Isometry3d translation(const Eigen::Vector3d& t) {
     return T;
 }
 
+ScanLevel voxel_level(const PointCloud& scan, double voxel_m) {
+    ScanLevel level;
+    level.points = voxel_downsample(scan, voxel_m).points;
+    level.voxel_m = voxel_m;
+    return level;
+}
+
 // Scan levels, coarsest first: voxel v * 2^(levels-1-l), at least `min_voxel` for NDT.
 std::vector<ScanLevel> scan_levels(const PointCloud& scan, double base_voxel, int levels) {
     std::vector<ScanLevel> out;
     for (int l = 0; l < levels; ++l) {
         const double v = base_voxel * std::pow(2.0, levels - 1 - l);
-        out.push_back({voxel_downsample(scan, v).points, v, {}});
+        out.push_back(voxel_level(scan, v));
     }
+    return out;
+}
+
+// The cloud the covariances' neighbours come from: every finite point, or a voxel grid.
+std::vector<Eigen::Vector3f> neighbourhood_cloud(const PointCloud& cloud, double voxel_m) {
+    if (voxel_m > 0) return voxel_downsample(cloud, voxel_m).points;
+    std::vector<Eigen::Vector3f> out;
+    out.reserve(cloud.size());
+    for (const auto& p : cloud.points)
+        if (is_finite(p)) out.push_back(p);
+    return out;
+}
+
+// About n of `points`, evenly strided in their order (which keeps the sensor's density), then
+// one per 1 cm voxel: no-returns stacked at the sensor and duplicated points count once.
+std::vector<Eigen::Vector3f> fine_sample(const std::vector<Eigen::Vector3f>& points,
+                                         std::size_t n) {
+    PointCloud picked;
+    const double step = std::max(1.0, static_cast<double>(points.size()) / static_cast<double>(n));
+    for (double i = 0; i < static_cast<double>(points.size()); i += step)
+        picked.points.push_back(points[static_cast<std::size_t>(i)]);
+    return voxel_downsample(picked, 0.01).points;
+}
+
+// ICP's levels: the voxel levels, then (fine_points > 0) the fine sample of the scan's own
+// points in place of the finest voxel level, which it makes redundant; covariances from the
+// full-resolution neighbourhoods.
+std::vector<ScanLevel> icp_scan_levels(const PointCloud& scan,
+                                       const std::vector<ScanLevel>& voxel_levels,
+                                       const AlignConfig& cfg,
+                                       int threads) {
+    const auto neighbourhood = neighbourhood_cloud(scan, cfg.covariance_voxel_m);
+    std::vector<ScanLevel> out = voxel_levels;
+    if (cfg.fine_points > 0) {
+        if (out.size() > 1) out.pop_back();
+        ScanLevel fine;
+        fine.points = fine_sample(neighbourhood, static_cast<std::size_t>(cfg.fine_points));
+        fine.voxel_m = cfg.voxel_size_m;
+        fine.gate_m = cfg.fine_correspondence_m;
+        fine.kernel_m = cfg.fine_kernel_scale_m;
+        fine.residual_gate_m = cfg.fine_residual_gate_m;
+        out.push_back(std::move(fine));
+    }
+    add_covariances(out, neighbourhood, cfg.normal_neighbours, threads);
     return out;
 }
 
@@ -134,8 +188,9 @@ Expected<PreparedReference> prepare_reference(const PointCloud& reference,
     PointCloud ref_local = reference;
     ref_local.fields.clear();
     auto model = std::make_shared<ReferenceModel>(ReferenceModel{
-        make_icp_target(voxel_downsample(ref_local, cfg.voxel_size_m).points, cfg.normal_neighbours,
-                        ctx.threads),
+        make_icp_target(voxel_downsample(ref_local, cfg.voxel_size_m).points,
+                        neighbourhood_cloud(ref_local, cfg.covariance_voxel_m),
+                        cfg.normal_neighbours, ctx.threads),
         method == Method::Icp ? std::vector<NdtLevel>{} : ndt_levels(ref_local, cfg, ctx.threads)});
     return PreparedReference{method, cfg, reference.origin, std::move(model)};
 }
@@ -169,24 +224,27 @@ Expected<AlignResult> align(const PreparedReference& reference,
     const Eigen::Isometry3d from_scan = translation(scan.origin);
     Eigen::Isometry3d pose = to_local * initial * from_scan;
 
-    auto levels = scan_levels(scan, cfg.voxel_size_m, cfg.levels);
-    if (method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp"))
-        for (auto& l : levels) add_covariances(l, cfg.normal_neighbours, threads);
+    const bool by_icp =
+        method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp");
+    // The voxel levels; the fitness and the degeneracy test use the finest, with or without ICP's
+    // fine level, so their figures keep their meaning.
+    const auto levels = scan_levels(scan, cfg.voxel_size_m, cfg.levels);
+    const ScanLevel& voxel_finest = levels.back();
+    const auto icp_levels =
+        by_icp ? icp_scan_levels(scan, levels, cfg, threads) : std::vector<ScanLevel>{};
     const auto ndt_scan = [&] {
         std::vector<ScanLevel> out;
         for (int l = 0; l < cfg.levels; ++l) {
             const double res = cfg.ndt_resolution_m * std::pow(2.0, cfg.levels - 1 - l);
             const double v = std::max(cfg.voxel_size_m, res / 4.0);
-            out.push_back({voxel_downsample(scan, v).points, v, {}});
+            out.push_back(voxel_level(scan, v));
         }
         return out;
     };
 
     const auto ndt_pts = method == Method::Icp ? std::vector<ScanLevel>{} : ndt_scan();
-    const bool by_icp =
-        method == Method::Icp || (method == Method::ParticleFilter && cfg.pf_refine == "icp");
     const auto refine = [&](const Eigen::Isometry3d& from, const Constraint* remap) {
-        return by_icp ? icp_refine(target, levels, from, cfg, threads, remap)
+        return by_icp ? icp_refine(target, icp_levels, from, cfg, threads, remap)
                       : ndt_refine(ndt, ndt_pts, from, cfg, threads, remap);
     };
 
@@ -204,9 +262,8 @@ Expected<AlignResult> align(const PreparedReference& reference,
     Estimate est = refine(pose, nullptr);
     const double gate = cfg.inlier_distance_m > 0 ? cfg.inlier_distance_m : 3.0 * cfg.voxel_size_m;
     const auto constraint_at = [&](const Eigen::Isometry3d& p) {
-        Constraint c =
-            analyse_constraint(target, transform_points(levels.back().points, p, threads), gate,
-                               cfg.degenerate_min_information, threads);
+        Constraint c = analyse_constraint(target, transform_points(voxel_finest.points, p, threads),
+                                          gate, cfg.degenerate_min_information, threads);
         c.centre_in_scan = p.inverse() * c.centre;  // follows the scan while remapping
         return c;
     };
@@ -225,7 +282,7 @@ Expected<AlignResult> align(const PreparedReference& reference,
     result.iterations = est.iterations;
     result.converged = est.converged;
     result.message = est.message;
-    measure_fit(target, levels.back().points, est.pose, gate, threads, result);
+    measure_fit(target, voxel_finest.points, est.pose, gate, threads, result);
     if (result.converged && result.inlier_ratio < cfg.min_inlier_ratio) {
         result.converged = false;
         result.message = "only " + std::to_string(static_cast<int>(100 * result.inlier_ratio)) +

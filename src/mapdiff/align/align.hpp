@@ -43,6 +43,18 @@ struct AlignConfig {
     double min_correspondence_m = 0.0;  // the gate never shrinks below this; 0: 2 voxels
     double kernel_scale_m = 0.0;        // Geman-McClure scale; 0: a third of the gate
     int normal_neighbours = 20;         // k of the point covariances
+    // The covariances' k neighbours come from both clouds downsampled to this voxel (0: every
+    // finite point), not from the ICP voxels: the local surface at the sensor's own density.
+    double covariance_voxel_m = 0.0;
+    // A last ICP level on about this many of the scan's own points (evenly strided, so at the
+    // sensor's density; 0: none), with a fixed gate and kernel wider than the voxel levels':
+    // the voxel levels converge, this one removes the bias of voxel centroids.
+    int fine_points = 10000;
+    double fine_correspondence_m = 1.0;  // its gate
+    double fine_kernel_scale_m = 1.0;    // its Geman-McClure scale
+    // Its pairs count only with a residual (about the point-to-plane distance) below this: the
+    // wide gate finds partners in sparse regions, this keeps new objects from pulling the pose.
+    double fine_residual_gate_m = 0.25;
     // NDT (point-to-distribution, Magnusson 2009 chapter 6)
     double ndt_resolution_m = 0.5;    // finest cell size
     double ndt_outlier_ratio = 0.55;  // the uniform part of the mixture, eq. 6.8

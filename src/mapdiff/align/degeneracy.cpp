@@ -32,8 +32,10 @@ struct Moments {
 };
 
 std::string vector_text(const Eigen::Vector3d& v) {
+    // Rounded first, so that a component a hair below zero reads 0.00, not -0.00.
+    const Eigen::Vector3d r = (v * 100.0).array().round() / 100.0 + 0.0;
     char buf[64];
-    std::snprintf(buf, sizeof buf, "(%.2f, %.2f, %.2f)", v.x(), v.y(), v.z());
+    std::snprintf(buf, sizeof buf, "(%.2f, %.2f, %.2f)", r.x(), r.y(), r.z());
     return buf;
 }
 

@@ -68,6 +68,8 @@ IterationOutcome linearise(const IcpTarget& target,
                 const Eigen::Vector3d d = x - target.points[k].cast<double>();
                 // Mahalanobis distance in metres: ~ the point-to-plane distance.
                 const double m2 = d.dot(M * d) * kPlaneEps * (Cp.isZero() ? 1.0 : 2.0);
+                if (level.residual_gate_m > 0 && m2 > level.residual_gate_m * level.residual_gate_m)
+                    continue;
                 const double w = geman_mcclure_weight(std::sqrt(m2), c);
                 Eigen::Matrix<double, 3, 6> J;  // d (x - q) / d (omega, v)
                 J.leftCols<3>() << 0, x.z(), -x.y(), -x.z(), 0, x.x(), x.y(), -x.x(), 0;
@@ -93,18 +95,19 @@ IterationOutcome linearise(const IcpTarget& target,
 
 }  // namespace
 
-std::vector<Eigen::Matrix3f> plane_covariances(const std::vector<Eigen::Vector3f>& points,
+std::vector<Eigen::Matrix3f> plane_covariances(const std::vector<Eigen::Vector3f>& queries,
+                                               const std::vector<Eigen::Vector3f>& cloud,
                                                const KdTree& tree,
                                                int neighbours,
                                                int threads) {
-    std::vector<Eigen::Matrix3f> out(points.size());
+    std::vector<Eigen::Matrix3f> out(queries.size());
     parallel_for_chunks(
-        points.size(), threads,
+        queries.size(), threads,
         [&](std::size_t b, std::size_t e) {
             std::vector<Neighbor> nn;
             for (std::size_t i = b; i < e; ++i) {
-                tree.knn(points[i], static_cast<std::size_t>(neighbours), nn);
-                out[i] = plane_covariance(points, nn);
+                tree.knn(queries[i], static_cast<std::size_t>(neighbours), nn);
+                out[i] = plane_covariance(cloud, nn);
             }
         },
         256);
@@ -126,17 +129,29 @@ std::vector<Eigen::Vector3f> plane_normals(const std::vector<Eigen::Matrix3f>& c
     return out;
 }
 
-IcpTarget make_icp_target(std::vector<Eigen::Vector3f> points, int neighbours, int threads) {
-    KdTree tree(points, 16, threads);
-    auto covariances = plane_covariances(points, tree, neighbours, threads);
+IcpTarget make_icp_target(std::vector<Eigen::Vector3f> points,
+                          const std::vector<Eigen::Vector3f>& neighbourhood,
+                          int neighbours,
+                          int threads) {
+    auto covariances = [&] {
+        const KdTree fine(neighbourhood, 16, threads);
+        return plane_covariances(points, neighbourhood, fine, neighbours, threads);
+    }();
     auto normals = plane_normals(covariances, threads);
+    KdTree tree(points, 16, threads);
     return IcpTarget{std::move(points), std::move(covariances), std::move(normals),
                      std::move(tree)};
 }
 
-void add_covariances(ScanLevel& level, int neighbours, int threads) {
-    const KdTree tree(level.points, 16, threads);
-    level.covariances = plane_covariances(level.points, tree, neighbours, threads);
+void add_covariances(std::vector<ScanLevel>& levels,
+                     const std::vector<Eigen::Vector3f>& neighbourhood,
+                     int neighbours,
+                     int threads) {
+    const KdTree tree(neighbourhood, 16, threads);
+    for (auto& level : levels) {
+        level.covariances =
+            plane_covariances(level.points, neighbourhood, tree, neighbours, threads);
+    }
 }
 
 Estimate icp_refine(const IcpTarget& target,
@@ -150,15 +165,19 @@ Estimate icp_refine(const IcpTarget& target,
     const int nlevels = static_cast<int>(levels.size());
     for (int l = 0; l < nlevels; ++l) {
         const ScanLevel& level = levels[static_cast<std::size_t>(l)];
-        const double min_gate =
-            cfg.min_correspondence_m > 0 ? cfg.min_correspondence_m : 2.0 * level.voxel_m;
-        double gate = std::max(min_gate, cfg.max_correspondence_m / std::pow(2.0, l));
+        const bool fixed = level.gate_m > 0;
+        const double min_gate = fixed                          ? level.gate_m
+                                : cfg.min_correspondence_m > 0 ? cfg.min_correspondence_m
+                                                               : 2.0 * level.voxel_m;
+        double gate =
+            fixed ? level.gate_m : std::max(min_gate, cfg.max_correspondence_m / std::pow(2.0, l));
+        const double kernel = fixed ? level.kernel_m : cfg.kernel_scale_m;
         bool level_done = false;
         for (int it = 0; it < cfg.max_iterations && !level_done; ++it) {
             ++est.iterations;
             const auto moved = transform_points(level.points, est.pose, threads);
-            const IterationOutcome o = linearise(target, level, moved, est.pose.linear(), gate,
-                                                 cfg.kernel_scale_m, threads);
+            const IterationOutcome o =
+                linearise(target, level, moved, est.pose.linear(), gate, kernel, threads);
             if (o.system.count < 6) {
                 est.converged = false;
                 est.message = "ICP: only " + std::to_string(o.system.count) +

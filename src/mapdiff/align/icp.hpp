@@ -13,9 +13,11 @@
 
 namespace mapdiff::align {
 
-// The plane-regularised covariance of each point from its k nearest neighbours in `points`
-// (zero where fewer than 3 neighbours).
-std::vector<Eigen::Matrix3f> plane_covariances(const std::vector<Eigen::Vector3f>& points,
+// The plane-regularised covariance at each of `queries` from its k nearest neighbours in
+// `cloud` (`tree` is over `cloud`; zero where fewer than 3 neighbours). `cloud` may be finer than
+// the queries: a voxel centroid then gets the local surface of the full-resolution points.
+std::vector<Eigen::Matrix3f> plane_covariances(const std::vector<Eigen::Vector3f>& queries,
+                                               const std::vector<Eigen::Vector3f>& cloud,
                                                const KdTree& tree,
                                                int neighbours,
                                                int threads);
@@ -33,7 +35,11 @@ struct IcpTarget {
     KdTree tree;
 };
 
-IcpTarget make_icp_target(std::vector<Eigen::Vector3f> points, int neighbours, int threads);
+// `points` with covariances from their neighbours in `neighbourhood` (see plane_covariances).
+IcpTarget make_icp_target(std::vector<Eigen::Vector3f> points,
+                          const std::vector<Eigen::Vector3f>& neighbourhood,
+                          int neighbours,
+                          int threads);
 
 // One scan level: its points, the voxel size they were downsampled to and (for ICP) their
 // covariances.
@@ -41,9 +47,18 @@ struct ScanLevel {
     std::vector<Eigen::Vector3f> points;
     double voxel_m = 0.0;
     std::vector<Eigen::Matrix3f> covariances;
+    double gate_m = 0.0;    // ICP: a fixed gate for this level; 0: adaptive (icp_refine)
+    double kernel_m = 0.0;  // ICP: a fixed kernel scale with gate_m
+    // ICP: when set, a pair whose residual (the Mahalanobis distance in metres, about the
+    // point-to-plane distance) exceeds this is dropped, so that the kernel may be wide.
+    double residual_gate_m = 0.0;
 };
 
-void add_covariances(ScanLevel& level, int neighbours, int threads);
+// Every level's covariances from neighbours in `neighbourhood`.
+void add_covariances(std::vector<ScanLevel>& levels,
+                     const std::vector<Eigen::Vector3f>& neighbourhood,
+                     int neighbours,
+                     int threads);
 
 // Refines `initial` over the levels (coarsest first). The correspondence distance starts at
 // cfg.max_correspondence_m / 2^level and follows 3 robust sigmas of the point distances, never
