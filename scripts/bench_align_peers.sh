@@ -76,15 +76,16 @@ cases=(velodyne velodyne_off room)
 cp "$out/poses/velodyne_truth.txt" "$out/poses/truth_velodyne.txt"
 cp "$out/poses/velodyne_truth.txt" "$out/poses/truth_velodyne_off.txt"
 
-# Settings. mapdiff: defaults (ICP: 0.4 and 0.2 m voxel levels, then 10,000 of the scan's own
-# points; NDT 0.5 m finest cells), and the "precise" ICP of tests/test_align.cpp (1 cm voxels,
-# 4 levels, 1 m gate floor and kernel, no fine level, covariances from the 1 cm clouds: the
+# Settings. mapdiff: defaults (ICP: 0.4, 0.2 and 0.1 m voxel levels, covariances from each
+# level's voxels; NDT 0.5 m finest cells); "fine" ICP (0.4 and 0.2 m voxel levels, then 10,000 of
+# the scan's own points, covariances from the full-resolution clouds); and the "precise" ICP of
+# tests/test_align.cpp (1 cm voxels, 4 levels, 1 m gate floor and kernel, no fine level: the
 # setting of the earlier runs, so the room's reference pose is the same), with the fitness gate
 # kept at the default 0.3 m (3 default voxels; at 1 cm voxels it would be 3 cm, under which only
 # 25 % of the room scan lies and the run would be flagged).
+fine=(--set fine_points=10000)
 precise=(--set voxel_size_m=0.01 --set levels=4 --set min_correspondence_m=1.0
-         --set kernel_scale_m=1.0 --set inlier_distance_m=0.3 --set fine_points=0
-         --set covariance_voxel_m=0.01)
+         --set kernel_scale_m=1.0 --set inlier_distance_m=0.3)
 # Peers: both clouds VoxelGrid 0.1 m (mapdiff's finest voxel), 1 m correspondence gate, up to
 # 64 iterations, transformation epsilon 1e-6. PCL NDT: PCL's tutorial (resolution 1 m, step 0.1,
 # epsilon 0.01, 35 iterations); on the room with its exact filtering (ApproximateVoxelGrid 0.2 m
@@ -95,7 +96,8 @@ pcl_ndt_room=(voxel=0.2 approximate=1 target_voxel=0 resolution=1.0 step=0.1 eps
 pcl_ndt_vel=(voxel=0.1 resolution=1.0 step=0.1 epsilon=0.01 iterations=35)
 o3d_common=(voxel=0.1 max_corr=1.0 iterations=64 epsilon=1e-6 normal_knn=20)
 
-tools=(mapdiff_icp mapdiff_icp_1t mapdiff_icp_precise mapdiff_ndt mapdiff_ndt_1t)
+tools=(mapdiff_icp mapdiff_icp_1t mapdiff_icp_fine mapdiff_icp_fine_1t mapdiff_icp_precise mapdiff_ndt
+       mapdiff_ndt_1t)
 ((have_pcl)) && tools+=(pcl_icp pcl_gicp pcl_ndt pcl_ndt_tight)
 ((have_o3d)) && tools+=(open3d_icp open3d_gicp)
 
@@ -108,6 +110,8 @@ command_of() {
     case $tool in
         mapdiff_icp) cmd=("${md[@]}" --method icp) ;;
         mapdiff_icp_1t) cmd=("${md[@]}" --method icp --threads 1) ;;
+        mapdiff_icp_fine) cmd=("${md[@]}" --method icp "${fine[@]}") ;;
+        mapdiff_icp_fine_1t) cmd=("${md[@]}" --method icp "${fine[@]}" --threads 1) ;;
         mapdiff_icp_precise) cmd=("${md[@]}" --method icp "${precise[@]}") ;;
         mapdiff_ndt) cmd=("${md[@]}" --method ndt) ;;
         mapdiff_ndt_1t) cmd=("${md[@]}" --method ndt --threads 1) ;;

@@ -139,9 +139,10 @@ TEST(NdtCell, StatisticsMatchBruteForce) {
         EXPECT_EQ(map1.cells()[c].covariance, map.cells()[c].covariance);
 }
 
-// relative.txt is fast_gicp's GICP. Voxel centroids move the optimum by about 0.1 degree from
-// it; the default ICP ends on a sample of the scan's own points (fine_points) and reaches issue
-// 7's 2 cm / 0.1 deg, as does the precise setting (1 cm voxels, wide gate and weak kernel).
+// relative.txt is fast_gicp's GICP on every point. Voxel centroids move the optimum by about
+// 0.1 degree from it; the fine level (a sample of the scan's own points, covariances from full
+// resolution) reaches issue 7's 2 cm / 0.1 deg, as does the precise setting (1 cm voxels, wide
+// gate and weak kernel).
 TEST(Align, VelodyneMatchesRelativeTxt) {
     const Pair p = velodyne();
     if (!p.ok) GTEST_SKIP() << "fast_gicp-velodyne not found under " << kData;
@@ -150,28 +151,33 @@ TEST(Align, VelodyneMatchesRelativeTxt) {
     precise.levels = 4;
     precise.min_correspondence_m = 1.0;
     precise.kernel_scale_m = 1.0;
-    precise.fine_points = 0;
+    align::AlignConfig fine;
+    fine.fine_points = 10000;
     const auto icp = run(p, Eigen::Isometry3d::Identity(), align::Method::Icp, precise);
     const auto ndt = run(p, Eigen::Isometry3d::Identity(), align::Method::Ndt);
     const auto fast = run(p, Eigen::Isometry3d::Identity(), align::Method::Icp);
-    for (const auto* r : {&icp, &ndt, &fast}) {
+    const auto full = run(p, Eigen::Isometry3d::Identity(), align::Method::Icp, fine);
+    for (const auto* r : {&icp, &ndt, &fast, &full}) {
         const PoseError e = pose_error(r->pose, velodyne_truth());
         std::printf("velodyne: %.4f m %.4f deg fitness %.3f rmse %.4f it %d %.1f ms %s\n",
                     e.translation_m, e.rotation_deg, r->fitness, r->rmse_m, r->iterations,
                     r->time_ms, r->message.c_str());
         EXPECT_TRUE(r->converged) << r->message;
     }
-    // Measured: defaults 0.77 cm / 0.08-0.09 deg (here / through the CLI), precise 0.57 cm /
+    // Measured: fine level 0.77 cm / 0.08-0.09 deg (here / through the CLI), precise 0.57 cm /
     // 0.055 deg.
-    for (const auto* r : {&icp, &fast}) {
+    for (const auto* r : {&icp, &full}) {
         const PoseError e = pose_error(r->pose, velodyne_truth());
         EXPECT_LT(e.translation_m, 0.02);
         EXPECT_LT(e.rotation_deg, 0.1);
     }
-    // NDT (0.5 m cells): measured 2.6 cm / 0.12 deg; checked against the looser 3 cm / 0.2 deg.
-    const PoseError f = pose_error(ndt.pose, velodyne_truth());
-    EXPECT_LT(f.translation_m, 0.03);
-    EXPECT_LT(f.rotation_deg, 0.2);
+    // Defaults (0.1 m voxels) and NDT (0.5 m cells): measured 1.95 cm / 0.12 deg and
+    // 2.6 cm / 0.12 deg; checked against the looser 3 cm / 0.2 deg.
+    for (const auto* r : {&ndt, &fast}) {
+        const PoseError f = pose_error(r->pose, velodyne_truth());
+        EXPECT_LT(f.translation_m, 0.03);
+        EXPECT_LT(f.rotation_deg, 0.2);
+    }
 }
 
 TEST(Align, RoomFromPclGuessIcpAndNdtAgree) {
@@ -283,12 +289,16 @@ TEST(Align, AddedObjectDoesNotPullThePose) {
     }
     p.scan.resize(p.scan.size());
     std::printf("added %zu object points to %zu\n", p.scan.size() - before, before);
-    for (auto m : {align::Method::Icp, align::Method::Ndt}) {
-        const auto r = run(p, Eigen::Isometry3d::Identity(), m);
+    align::AlignConfig fine;  // the fine level's wide gate must not pull it either
+    fine.fine_points = 10000;
+    for (auto [m, cfg] : {std::pair{align::Method::Icp, align::AlignConfig{}},
+                          std::pair{align::Method::Ndt, align::AlignConfig{}},
+                          std::pair{align::Method::Icp, fine}}) {
+        const auto r = run(p, Eigen::Isometry3d::Identity(), m, cfg);
         const PoseError e = pose_error(r.pose, velodyne_truth());
-        std::printf("with object %s: %.4f m %.4f deg fitness %.3f\n",
-                    std::string(align::method_name(m)).c_str(), e.translation_m, e.rotation_deg,
-                    r.fitness);
+        std::printf("with object %s (fine_points %d): %.4f m %.4f deg fitness %.3f\n",
+                    std::string(align::method_name(m)).c_str(), cfg.fine_points, e.translation_m,
+                    e.rotation_deg, r.fitness);
         EXPECT_TRUE(r.converged) << r.message;
         EXPECT_LT(e.translation_m, 0.03);
         EXPECT_LT(e.rotation_deg, 0.2);

@@ -101,25 +101,29 @@ std::vector<Eigen::Vector3f> fine_sample(const std::vector<Eigen::Vector3f>& poi
     return voxel_downsample(picked, 0.01).points;
 }
 
-// ICP's levels: the voxel levels, then (fine_points > 0) the fine sample of the scan's own
-// points in place of the finest voxel level, which it makes redundant; covariances from the
-// full-resolution neighbourhoods.
+// ICP's levels. Without a fine level (the default), the voxel levels, each with covariances from
+// its own points. With one (fine_points > 0), the fine sample of the scan's own points in place
+// of the finest voxel level, which it makes redundant, and every level's covariances from the
+// full-resolution neighbourhoods (covariance_voxel_m).
 std::vector<ScanLevel> icp_scan_levels(const PointCloud& scan,
                                        const std::vector<ScanLevel>& voxel_levels,
                                        const AlignConfig& cfg,
                                        int threads) {
-    const auto neighbourhood = neighbourhood_cloud(scan, cfg.covariance_voxel_m);
     std::vector<ScanLevel> out = voxel_levels;
-    if (cfg.fine_points > 0) {
-        if (out.size() > 1) out.pop_back();
-        ScanLevel fine;
-        fine.points = fine_sample(neighbourhood, static_cast<std::size_t>(cfg.fine_points));
-        fine.voxel_m = cfg.voxel_size_m;
-        fine.gate_m = cfg.fine_correspondence_m;
-        fine.kernel_m = cfg.fine_kernel_scale_m;
-        fine.residual_gate_m = cfg.fine_residual_gate_m;
-        out.push_back(std::move(fine));
+    if (cfg.fine_points == 0) {
+        for (auto& level : out)
+            add_covariances(std::span(&level, 1), level.points, cfg.normal_neighbours, threads);
+        return out;
     }
+    const auto neighbourhood = neighbourhood_cloud(scan, cfg.covariance_voxel_m);
+    if (out.size() > 1) out.pop_back();
+    ScanLevel fine;
+    fine.points = fine_sample(neighbourhood, static_cast<std::size_t>(cfg.fine_points));
+    fine.voxel_m = cfg.voxel_size_m;
+    fine.gate_m = cfg.fine_correspondence_m;
+    fine.kernel_m = cfg.fine_kernel_scale_m;
+    fine.residual_gate_m = cfg.fine_residual_gate_m;
+    out.push_back(std::move(fine));
     add_covariances(out, neighbourhood, cfg.normal_neighbours, threads);
     return out;
 }
@@ -187,10 +191,15 @@ Expected<PreparedReference> prepare_reference(const PointCloud& reference,
     // The points stay relative to the reference's origin (the solvers' frame, see align()).
     PointCloud ref_local = reference;
     ref_local.fields.clear();
+    // The target's covariances come from the neighbourhoods its scan levels use (see
+    // icp_scan_levels): its own voxels, or with a fine level the full-resolution points.
+    auto target_points = voxel_downsample(ref_local, cfg.voxel_size_m).points;
+    const auto neighbourhood = cfg.fine_points > 0
+                                   ? neighbourhood_cloud(ref_local, cfg.covariance_voxel_m)
+                                   : target_points;
     auto model = std::make_shared<ReferenceModel>(ReferenceModel{
-        make_icp_target(voxel_downsample(ref_local, cfg.voxel_size_m).points,
-                        neighbourhood_cloud(ref_local, cfg.covariance_voxel_m),
-                        cfg.normal_neighbours, ctx.threads),
+        make_icp_target(std::move(target_points), neighbourhood, cfg.normal_neighbours,
+                        ctx.threads),
         method == Method::Icp ? std::vector<NdtLevel>{} : ndt_levels(ref_local, cfg, ctx.threads)});
     return PreparedReference{method, cfg, reference.origin, std::move(model)};
 }

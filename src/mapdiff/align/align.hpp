@@ -43,13 +43,15 @@ struct AlignConfig {
     double min_correspondence_m = 0.0;  // the gate never shrinks below this; 0: 2 voxels
     double kernel_scale_m = 0.0;        // Geman-McClure scale; 0: a third of the gate
     int normal_neighbours = 20;         // k of the point covariances
-    // The covariances' k neighbours come from both clouds downsampled to this voxel (0: every
-    // finite point), not from the ICP voxels: the local surface at the sensor's own density.
-    double covariance_voxel_m = 0.0;
     // A last ICP level on about this many of the scan's own points (evenly strided, so at the
-    // sensor's density; 0: none), with a fixed gate and kernel wider than the voxel levels':
-    // the voxel levels converge, this one removes the bias of voxel centroids.
-    int fine_points = 10000;
+    // sensor's density; 0: none, the default), with a fixed gate and kernel wider than the voxel
+    // levels': the voxel levels converge, this one removes the bias of voxel centroids. With it,
+    // every level's covariances take their k neighbours from both clouds at full resolution
+    // (covariance_voxel_m), not from the ICP voxels. It reaches fast_gicp's pose on the Velodyne
+    // pair (relative.txt) but leaves sparse scans (a 20-line tilt sweep) farther from the truth
+    // than the voxel levels alone; README, Alignment.
+    int fine_points = 0;
+    double covariance_voxel_m = 0.0;     // with fine_points: their cloud's voxel; 0: every point
     double fine_correspondence_m = 1.0;  // its gate
     double fine_kernel_scale_m = 1.0;    // its Geman-McClure scale
     // Its pairs count only with a residual (about the point-to-plane distance) below this: the

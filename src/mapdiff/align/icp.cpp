@@ -143,7 +143,7 @@ IcpTarget make_icp_target(std::vector<Eigen::Vector3f> points,
                      std::move(tree)};
 }
 
-void add_covariances(std::vector<ScanLevel>& levels,
+void add_covariances(std::span<ScanLevel> levels,
                      const std::vector<Eigen::Vector3f>& neighbourhood,
                      int neighbours,
                      int threads) {

@@ -5,6 +5,7 @@
 // threshold), coarse to fine. With the scan's covariances set to zero it is point-to-plane ICP.
 
 #include <Eigen/Core>
+#include <span>
 #include <vector>
 
 #include "mapdiff/align/align.hpp"
@@ -55,7 +56,7 @@ struct ScanLevel {
 };
 
 // Every level's covariances from neighbours in `neighbourhood`.
-void add_covariances(std::vector<ScanLevel>& levels,
+void add_covariances(std::span<ScanLevel> levels,
                      const std::vector<Eigen::Vector3f>& neighbourhood,
                      int neighbours,
                      int threads);
