@@ -18,6 +18,8 @@ import numpy as np
 WHAT = {
     "mapdiff_icp": "GICP, defaults, 2 threads",
     "mapdiff_icp_1t": "GICP, defaults, 1 thread",
+    "mapdiff_icp_fine": "GICP, fine_points=10000, 2 threads",
+    "mapdiff_icp_fine_1t": "GICP, fine_points=10000, 1 thread",
     "mapdiff_icp_precise": "GICP, 1 cm voxels, 4 levels (tests' precise setting), 2 threads",
     "mapdiff_ndt": "NDT, defaults, 2 threads",
     "mapdiff_ndt_1t": "NDT, defaults, 1 thread",
@@ -28,7 +30,8 @@ WHAT = {
     "open3d_icp": "Open3D point-to-plane ICP, OpenMP",
     "open3d_gicp": "Open3D generalized ICP, OpenMP",
 }
-MAPDIFF_BASES = ["mapdiff_icp", "mapdiff_ndt", "mapdiff_icp_1t", "mapdiff_ndt_1t"]
+MAPDIFF_BASES = ["mapdiff_icp", "mapdiff_ndt", "mapdiff_icp_1t", "mapdiff_ndt_1t",
+                 "mapdiff_icp_fine_1t"]
 
 
 def matrix_of(report):
