@@ -7,6 +7,7 @@
 #include <octomap/OcTree.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <numbers>
@@ -546,6 +547,85 @@ TEST(OccupancyMethod, DynamicClustersAreTheChangedBoxes) {
     for (const auto& t : result->timings) stages.push_back(t.stage);
     for (const char* st : {"clustering", "classification"})
         EXPECT_NE(std::find(stages.begin(), stages.end(), st), stages.end()) << st;
+}
+
+// Each scanner also sees its own platform (the real room pair: 20 % of each scan within 0.5 m
+// of the sensor). Without min_range_m that platform is new wherever the other scan saw free
+// space, and it fills the reference map at its sensor; with it, neither, and the box is found
+// as before.
+TEST(OccupancyMethod, SelfReturnsWithinMinRangeAreLeftOut) {
+    const Eigen::Vector3f lo(-4, -3, -0.5f), hi(5, 4, 2.5f);
+    const Eigen::Vector3f old_lo(1, 1, -0.5f), old_hi(1.6f, 1.8f, 0.7f);
+    const Eigen::Vector3f new_lo(2, -2, -0.5f), new_hi(2.5f, -1.4f, 0.5f);
+    const Eigen::Vector3f o(0.1f, 0.2f, 0.9f), o2(-0.6f, 0.5f, 0.8f);
+    std::mt19937 rng(8);
+    std::uniform_real_distribution<float> u(0, 1);
+    auto platform = [&](const Eigen::Vector3f& c, std::vector<Eigen::Vector3f>& pts) {
+        const std::size_t first = pts.size();
+        for (int i = 0; i < 3000; ++i)
+            pts.push_back(c + Eigen::Vector3f(0.4f * u(rng) - 0.2f, 0.4f * u(rng) - 0.2f,
+                                              -0.15f - 0.25f * u(rng)));
+        return first;
+    };
+    PointCloud ref, scan;
+    ref.points = scan_room(o, lo, hi, old_lo, old_hi, 200000, 5);
+    platform(o, ref.points);
+    ref.width = static_cast<std::uint32_t>(ref.size());
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    pose.translation() = o.cast<double>();
+    ref.sensor_pose = pose;
+    scan.points = scan_room(o2, lo, hi, new_lo, new_hi, 60000, 6);
+    const std::size_t self0 = platform(o2, scan.points);
+    scan.width = static_cast<std::uint32_t>(scan.size());
+    pose.translation() = o2.cast<double>();
+    scan.sensor_pose = pose;
+
+    auto run = [&](const char* min_range) {
+        auto detector = make_detector("occupancy", {{"ground", "false"},
+                                                    {"sigma_azimuth_deg", "0.5"},
+                                                    {"sigma_elevation_deg", "0.5"},
+                                                    {"clusters", "false"},
+                                                    {"min_range_m", min_range}});
+        EXPECT_TRUE(detector.ok()) << detector.error().message;
+        auto r = detect_change(**detector, ref, scan, Eigen::Isometry3d::Identity(), {});
+        EXPECT_TRUE(r.ok()) << r.error().message;
+        return std::move(r).value();
+    };
+    auto count = [&](const ChangeResult& r) {
+        std::size_t self_new = 0, self_observed = 0, box_tp = 0, other_fp = 0, map_near = 0;
+        const Field* observed = nullptr;
+        for (const Field& f : r.scan_fields)
+            if (f.name == "observed") observed = &f;
+        EXPECT_NE(observed, nullptr);
+        for (std::size_t i = 0; i < scan.size(); ++i) {
+            const Eigen::Vector3f& p = scan.points[i];
+            const bool box = (p.array() >= new_lo.array() - 0.02f).all() &&
+                             (p.array() <= new_hi.array() + 0.02f).all() && p.z() > -0.45f;
+            if (i >= self0) {
+                self_new += r.scan_change[i];
+                self_observed += observed->as<std::uint8_t>()[i];
+            } else {
+                box_tp += box && r.scan_change[i];
+                other_fp += !box && r.scan_change[i];
+            }
+        }
+        for (const Eigen::Vector3f& q : r.reference_points) map_near += (q - o).norm() < 0.45f;
+        return std::array<std::size_t, 5>{self_new, self_observed, box_tp, other_fp, map_near};
+    };
+    const auto all = count(run("0"));
+    const auto cut = count(run("0.5"));
+    std::printf(
+        "self new %zu -> %zu, observed %zu -> %zu; box %zu -> %zu, other %zu -> %zu; "
+        "map voxels at the reference's platform %zu -> %zu\n",
+        all[0], cut[0], all[1], cut[1], all[2], cut[2], all[3], cut[3], all[4], cut[4]);
+    // Measured: 218 of the 3000 platform points new, 33 map voxels at the reference's platform.
+    EXPECT_GT(all[0], 100u);  // the platform is new where the reference saw free space
+    EXPECT_GT(all[4], 10u);   // and the reference's own platform is in its map
+    EXPECT_EQ(cut[0], 0u);
+    EXPECT_EQ(cut[1], 0u);
+    EXPECT_EQ(cut[4], 0u);
+    EXPECT_GT(cut[2], 100u);
+    EXPECT_GE(static_cast<double>(cut[2]) / static_cast<double>(cut[2] + cut[3]), 0.95);
 }
 
 TEST(OccupancyMethod, ReferenceWithoutSensorPoseIsAnError) {

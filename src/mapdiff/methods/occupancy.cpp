@@ -57,6 +57,8 @@ const std::vector<Param<Config>>& params() {
         {"voxel_correction", &Config::voxel_correction, "",
          "subtract the voxel centre-to-boundary distance (Algorithm 2)"},
         {"max_range_m", &Config::max_range_m, "m", "beams are followed this far (0: no limit)"},
+        {"min_range_m", &Config::min_range_m, "m",
+         "returns closer to their sensor are the robot itself: left out (0: none)"},
         {"ground", &Config::ground, "", "remove ground points before comparison (Himmelsbach)"},
         {"ground_max_slope", &Config::ground_max_slope, "", "steepest ground line (dz/dr)"},
         {"ground_max_distance_m", &Config::ground_max_distance_m, "m",
@@ -97,6 +99,7 @@ std::string validate(const Config& c) {
     if (!(c.threshold >= 0)) return "threshold must be >= 0";
     if (c.k < 1 || c.k > 64) return "k must be in [1, 64]";
     if (!(c.max_range_m >= 0)) return "max_range_m must be >= 0";
+    if (!(c.min_range_m >= 0)) return "min_range_m must be >= 0";
     if (!(c.ground_max_slope >= 0) || !(c.ground_max_distance_m >= 0) ||
         !(c.ground_sensor_height_m >= 0))
         return "ground_max_slope, ground_max_distance_m and ground_sensor_height_m must be >= 0";
@@ -132,12 +135,31 @@ VeilConfig veil_config(const Config& c) {
 // A reference scan's points with its mixed pixels (core/veil.hpp) taken out: they would
 // mark voxels in free space occupied, which the scans' beams then cross (false disappearing
 // voxels) and new objects' points then lie near (missed appearing ones).
-std::vector<Eigen::Vector3f> without_veiled(std::span<const Eigen::Vector3f> points,
-                                            const Eigen::Vector3f& sensor,
-                                            const Config& c,
-                                            int threads) {
-    if (!c.veil_filter) return {points.begin(), points.end()};
-    return without_flagged(points, veiled_points(points, sensor, veil_config(c), threads));
+// 1 for each point at least min_range_m from the sensor (every point when min_range_m is 0).
+std::vector<std::uint8_t> beyond_min_range(std::span<const Eigen::Vector3f> points,
+                                           const Eigen::Vector3f& sensor,
+                                           const Config& c) {
+    std::vector<std::uint8_t> out(points.size(), 1);
+    if (c.min_range_m <= 0) return out;
+    const auto r2 = static_cast<float>(c.min_range_m * c.min_range_m);
+    for (std::size_t i = 0; i < points.size(); ++i)
+        out[i] = !((points[i] - sensor).squaredNorm() < r2);
+    return out;
+}
+
+// A reference scan's points that go into the map: those beyond min_range_m, less their mixed
+// pixels when `veil` (their rays are the sensor's).
+std::vector<Eigen::Vector3f> map_points(std::span<const Eigen::Vector3f> points,
+                                        const Eigen::Vector3f& sensor,
+                                        const Config& c,
+                                        bool veil,
+                                        int threads) {
+    const auto beyond = beyond_min_range(points, sensor, c);
+    std::vector<std::uint8_t> near(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) near[i] = !beyond[i];
+    auto kept = without_flagged(points, near);
+    if (!veil || !c.veil_filter) return kept;
+    return without_flagged(kept, veiled_points(kept, sensor, veil_config(c), threads));
 }
 
 // The last step of every build: number the occupied voxels (a map with none is an error) and
@@ -179,11 +201,8 @@ Expected<Model> build(const PointCloud& reference, const Config& c, const RunCon
         // A cloud with its own sensor pose is one scan, whose mixed pixels can be told from
         // its rays; a cloud placed at a given origin may be a merged map, whose rays are not
         // the sensor's.
-        if (given)
-            m.map.insert_scan(reference.points, sensor, c.max_range_m, ctx.threads);
-        else
-            m.map.insert_scan(without_veiled(reference.points, sensor, c, ctx.threads), sensor,
-                              c.max_range_m, ctx.threads);
+        m.map.insert_scan(map_points(reference.points, sensor, c, !given, ctx.threads), sensor,
+                          c.max_range_m, ctx.threads);
     }
     return indexed(std::move(m), c);
 }
@@ -201,7 +220,7 @@ Expected<Model> build_scans(std::span<const PointCloud> scans,
             return make_error("reference scan " + std::to_string(k) +
                               " has another origin than scan 0");
         const Eigen::Vector3f sensor = sensor_position(scans[k]);
-        m.map.insert_scan(without_veiled(scans[k].points, sensor, c, ctx.threads), sensor,
+        m.map.insert_scan(map_points(scans[k].points, sensor, c, true, ctx.threads), sensor,
                           c.max_range_m, ctx.threads);
         ctx.report("occupancy: reference scans", double(k + 1) / double(scans.size()));
     }
@@ -293,7 +312,8 @@ Expected<ChangeResult> detect(const Model& model,
     result.timings.push_back({"ground", ground_clock.ms()});
 
     Stopwatch ray_clock;
-    const Visibility vis = cast_visibility(model.map, model.occupied, scan.points, {}, sensor,
+    const auto beyond = beyond_min_range(scan.points, sensor, c);
+    const Visibility vis = cast_visibility(model.map, model.occupied, scan.points, beyond, sensor,
                                            c.max_range_m, ctx.threads);
     result.timings.push_back({"raycast", ray_clock.ms()});
 

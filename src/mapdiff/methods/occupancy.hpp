@@ -63,6 +63,11 @@ struct Config {
     int k = 4;                // nearest neighbours searched for Algorithm 2
     bool voxel_correction = true;
     double max_range_m = 0.0;  // beams followed this far (0: all the way)
+    // Returns closer to their sensor than this are the robot itself (its body, mount or arms),
+    // not the scene: no beam, not in the map, never a change (0: every point counts). The real
+    // room pair's tilting scanner sees its own platform in 20 % of each scan, all within 0.5 m
+    // (docs/real-data.md); where that lies depends on the platform, so there is no default.
+    double min_range_m = 0.0;
     bool ground = true;
     double ground_max_slope = 0.15;
     double ground_max_distance_m = 0.1;
