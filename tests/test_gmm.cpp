@@ -702,9 +702,10 @@ TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
 }
 
 // With each cloud's sensor known (the reference's station, each scan's pose), the reference's
-// mixed pixels are left out of the fit and the scan's are not new: the box is found. Measured,
-// seed 1: box kappa 0.74 (about 0 without), person 0.91, cylinder 0.84 (three seeds in
-// docs/reproduction.md). The model's flags are veiled_points' on the reference.
+// mixed pixels are left out of the fit and the scan's are not new unless the surface they belong
+// to is (veil_surface): the box is found. Measured, seed 1: box kappa 0.82 (0.74 when no mixed
+// pixel is ever new, about 0 without the filter), person 0.93, cylinder 0.85 (three seeds in
+// docs/reproduction.md). The model's flags are veiled_points' and veil_surfaces' on the reference.
 TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto sim = sim::simulate_scenario("office", 1, {}, {});
     ASSERT_TRUE(sim.ok()) << sim.error().message;
@@ -721,6 +722,8 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
                       sensor_position(reference), v, 1);
     EXPECT_EQ(model->reference_veiled, expected);
     EXPECT_GT(std::count(expected.begin(), expected.end(), 1), 1000);
+    EXPECT_EQ(model->reference_surface,
+              veil_surfaces(reference.points, expected, sensor_position(reference), v, 1));
     std::vector<double> kappa;
     for (const sim::SimulatedScan& s : sim->scans) {
         PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
@@ -730,8 +733,20 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
         kappa.push_back(kappa_of(r->scan_change, sim::change_labels(scan), finite_mask(scan)));
     }
     EXPECT_GT(kappa[0], 0.8) << "person";
-    EXPECT_GT(kappa[1], 0.6) << "box";
-    EXPECT_GT(kappa[2], 0.7) << "cylinder";
+    EXPECT_GT(kappa[1], 0.8) << "box";
+    EXPECT_GT(kappa[2], 0.8) << "cylinder";
+    // The box's own mixed pixels are what veil_surface gives back: without it they are never new.
+    {
+        gmm_sdp::Config never = config;
+        never.veil_surface = false;
+        const sim::SimulatedScan& s = sim->scans[1];
+        PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+        scan.sensor_pose = s.true_pose;
+        auto r = gmm_sdp::detect(*model, scan, never, {});
+        ASSERT_TRUE(r.ok());
+        EXPECT_LT(kappa_of(r->scan_change, sim::change_labels(scan), finite_mask(scan)),
+                  kappa[1] - 0.05);
+    }
     // The same reference placed with reference_origin instead of its sensor pose.
     PointCloud placed = sim->reference;
     gmm_sdp::Config given = config;

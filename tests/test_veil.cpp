@@ -16,43 +16,73 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-// The rule of the header, pair by pair over every point.
+// The rule of the header for point i, pair by pair over every point; the neighbours it veils
+// with into `partners`.
+bool brute_judge(const std::vector<Eigen::Vector3f>& points,
+                 const Eigen::Vector3f& sensor,
+                 const VeilConfig& c,
+                 std::size_t i,
+                 std::vector<std::size_t>* partners = nullptr) {
+    const auto cos_neighbour = static_cast<float>(std::cos(c.neighbour_deg * kDeg));
+    const auto cos_min = static_cast<float>(std::cos(c.min_angle_deg * kDeg));
+    const Eigen::Vector3f di = points[i] - sensor;
+    const float ri = di.norm();
+    const Eigen::Vector3f ui = di / ri;
+    // Neighbours by angle, nearest first, ties by index; the eight nearest are judged.
+    std::vector<std::pair<float, std::size_t>> near;
+    for (std::size_t j = 0; j < points.size(); ++j) {
+        const Eigen::Vector3f dj = points[j] - sensor;
+        const float dot = ui.dot(dj / dj.norm());
+        if (j != i && dot >= cos_neighbour) near.emplace_back(-dot, j);
+    }
+    std::sort(near.begin(), near.end());
+    if (near.size() > 8) near.resize(8);
+    int veiling = 0, support = 0;
+    for (const auto& [minus_dot, j] : near) {
+        const Eigen::Vector3f dj = points[j] - sensor;
+        const float rj = dj.norm();
+        const Eigen::Vector3f uj = dj / rj;
+        const bool i_near = ri <= rj;
+        const Eigen::Vector3f near_p = i_near ? ri * ui : rj * uj;
+        const Eigen::Vector3f far_p = i_near ? rj * uj : ri * ui;
+        const Eigen::Vector3f un = i_near ? ui : uj;
+        const Eigen::Vector3f seg = far_p - near_p;
+        const float len = seg.norm();
+        if (len > 1e-6f * std::max(ri, rj) && un.dot(seg) > cos_min * len) {
+            ++veiling;
+            if (partners) partners->push_back(j);
+        } else {
+            ++support;
+        }
+    }
+    return veiling > 0 && support < 2;
+}
+
 std::vector<std::uint8_t> brute_force(const std::vector<Eigen::Vector3f>& points,
                                       const Eigen::Vector3f& sensor,
                                       const VeilConfig& c) {
-    const auto cos_neighbour = static_cast<float>(std::cos(c.neighbour_deg * kDeg));
-    const auto cos_min = static_cast<float>(std::cos(c.min_angle_deg * kDeg));
     std::vector<std::uint8_t> out(points.size(), 0);
+    for (std::size_t i = 0; i < points.size(); ++i) out[i] = brute_judge(points, sensor, c, i);
+    return out;
+}
+
+// veil_surfaces by the header's words: of the partners that are not veiled, the nearest in range.
+std::vector<std::int64_t> brute_surfaces(const std::vector<Eigen::Vector3f>& points,
+                                         const Eigen::Vector3f& sensor,
+                                         const VeilConfig& c) {
+    const std::vector<std::uint8_t> veiled = brute_force(points, sensor, c);
+    std::vector<std::int64_t> out(points.size(), -1);
     for (std::size_t i = 0; i < points.size(); ++i) {
-        const Eigen::Vector3f di = points[i] - sensor;
-        const float ri = di.norm();
-        const Eigen::Vector3f ui = di / ri;
-        // Neighbours by angle, nearest first, ties by index; the eight nearest are judged.
-        std::vector<std::pair<float, std::size_t>> near;
-        for (std::size_t j = 0; j < points.size(); ++j) {
-            const Eigen::Vector3f dj = points[j] - sensor;
-            const float dot = ui.dot(dj / dj.norm());
-            if (j != i && dot >= cos_neighbour) near.emplace_back(-dot, j);
+        if (!veiled[i]) continue;
+        std::vector<std::size_t> partners;
+        brute_judge(points, sensor, c, i, &partners);
+        std::sort(partners.begin(), partners.end());
+        double gap = INFINITY;
+        const float ri = (points[i] - sensor).norm();
+        for (std::size_t j : partners) {
+            const double g = std::abs((points[j] - sensor).norm() - ri);
+            if (!veiled[j] && g < gap) gap = g, out[i] = static_cast<std::int64_t>(j);
         }
-        std::sort(near.begin(), near.end());
-        if (near.size() > 8) near.resize(8);
-        int veiling = 0, support = 0;
-        for (const auto& [minus_dot, j] : near) {
-            const Eigen::Vector3f dj = points[j] - sensor;
-            const float rj = dj.norm();
-            const Eigen::Vector3f uj = dj / rj;
-            const bool i_near = ri <= rj;
-            const Eigen::Vector3f near_p = i_near ? ri * ui : rj * uj;
-            const Eigen::Vector3f far_p = i_near ? rj * uj : ri * ui;
-            const Eigen::Vector3f un = i_near ? ui : uj;
-            const Eigen::Vector3f seg = far_p - near_p;
-            const float len = seg.norm();
-            if (len > 1e-6f * std::max(ri, rj) && un.dot(seg) > cos_min * len)
-                ++veiling;
-            else
-                ++support;
-        }
-        out[i] = veiling > 0 && support < 2;
     }
     return out;
 }
@@ -85,6 +115,11 @@ TEST(Veil, MatchesBruteForceOnRandomClouds) {
             const auto slow = brute_force(points, sensor, c);
             ASSERT_EQ(fast, slow) << "trial " << trial << " neighbour " << c.neighbour_deg;
             EXPECT_EQ(veiled_points(points, sensor, c, 1), fast);  // every point tested
+            const auto surfaces = veil_surfaces(points, fast, sensor, c, 1 + trial % 2);
+            ASSERT_EQ(surfaces, brute_surfaces(points, sensor, c)) << "trial " << trial;
+            EXPECT_GT(std::count_if(surfaces.begin(), surfaces.end(),
+                                    [](std::int64_t s) { return s >= 0; }),
+                      0);
             std::size_t flagged = 0;
             for (auto v : slow) flagged += v;
             EXPECT_GT(flagged, 0u);  // the test means something
@@ -146,4 +181,28 @@ TEST(Veil, FlagsTheMixedPixelsOfAnEdgeAndNoSurfacePoint) {
     }
     EXPECT_GT(mixed, 50u);
     EXPECT_EQ(caught, mixed);
+    // Each mixed pixel belongs to the surface its range lies nearer to: a plate point when it is
+    // nearer the plate than the wall along its ray, else a wall point; nothing else has one.
+    const auto surface = veil_surfaces(points, v, sensor, VeilConfig{}, 2);
+    std::size_t to_plate = 0, to_wall = 0;
+    for (std::size_t k = 0; k < points.size(); ++k) {
+        if (kind[k] != 2) {
+            EXPECT_EQ(surface[k], -1);
+            continue;
+        }
+        ASSERT_GE(surface[k], 0) << "mixed pixel " << k;
+        const Eigen::Vector3f d = points[k].normalized();
+        const float r = points[k].norm(), plate = 3.0f / d.x(), wall = 6.0f / d.x();
+        const int expected = r - plate < wall - r ? 0 : 1;
+        EXPECT_EQ(kind[static_cast<std::size_t>(surface[k])], expected) << "mixed pixel " << k;
+        (expected == 0 ? to_plate : to_wall) += 1;
+    }
+    EXPECT_GT(to_plate, 10u);
+    EXPECT_GT(to_wall, 10u);
+    // Asked about some points only, it answers for those only, and the same.
+    std::vector<std::uint8_t> some(points.size(), 0);
+    for (std::size_t k = 0; k < points.size(); k += 3) some[k] = v[k];
+    const auto part = veil_surfaces(points, some, sensor, VeilConfig{}, 1);
+    for (std::size_t k = 0; k < points.size(); ++k)
+        EXPECT_EQ(part[k], some[k] ? surface[k] : -1) << k;
 }

@@ -39,6 +39,88 @@ bool veils(const Ray& a, const Ray& b, float cos_min) {
 
 constexpr int kSupport = 2;  // neighbours on a common surface that keep a point (header)
 
+// Every finite point's ray, in a grid over unit directions, and the test of the header on it.
+class RayGrid {
+  public:
+    RayGrid(std::span<const Eigen::Vector3f> points,
+            const Eigen::Vector3f& sensor,
+            const VeilConfig& config)
+        : rays_(points.size(), Ray{Eigen::Vector3f::Zero(), 0.0f}), config_(config) {
+        constexpr double kDeg = std::numbers::pi / 180.0;
+        // A chord of the unit sphere is shorter than its angle, so cells of the angle's size
+        // hold every neighbour within the 27 cells around a ray.
+        inv_cell_ = static_cast<float>(1.0 / (config.neighbour_deg * kDeg));
+        cos_neighbour_ = static_cast<float>(std::cos(config.neighbour_deg * kDeg));
+        cos_min_ = static_cast<float>(std::cos(config.min_angle_deg * kDeg));
+        keyed_.reserve(points.size());
+        for (std::size_t i = 0; i < points.size(); ++i) {
+            if (!is_finite(points[i])) continue;
+            const Eigen::Vector3f d = points[i] - sensor;
+            const float r = d.norm();
+            if (!(r > 0)) continue;
+            rays_[i] = {d / r, r};
+            keyed_.emplace_back(cell_key(voxel_key(rays_[i].dir, inv_cell_)),
+                                static_cast<std::uint32_t>(i));
+        }
+        std::sort(keyed_.begin(), keyed_.end());
+    }
+
+    // The points of a cell: a range of `keyed_`, found by binary search.
+    auto cell_range(std::uint64_t key) const {
+        const auto lo = std::lower_bound(keyed_.begin(), keyed_.end(), std::pair{key, 0u});
+        auto hi = lo;
+        while (hi != keyed_.end() && hi->first == key) ++hi;
+        return std::pair{lo, hi};
+    }
+
+    bool has_ray(std::size_t i) const { return rays_[i].range > 0; }
+    float range(std::size_t i) const { return rays_[i].range; }
+
+    // Judges point i (which has a ray) by its nearest neighbours: whether it is veiled, and the
+    // neighbours it veils with into `partners` (scratch `near`).
+    bool judge(std::size_t i,
+               std::vector<std::pair<float, std::uint32_t>>& near,
+               std::vector<std::uint32_t>* partners = nullptr) const {
+        const Ray& ri = rays_[i];
+        const VoxelKey c = voxel_key(ri.dir, inv_cell_);
+        // The nearest neighbours by angle, ties by index: farther ones judge too coarsely (a
+        // mixed pixel near the far surface would find support on it).
+        near.clear();
+        for (int dx = -1; dx <= 1; ++dx)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dz = -1; dz <= 1; ++dz) {
+                    const auto [lo, hi] = cell_range(cell_key(c + VoxelKey{dx, dy, dz}));
+                    for (auto s = lo; s != hi; ++s) {
+                        const float dot = ri.dir.dot(rays_[s->second].dir);
+                        if (s->second != i && dot >= cos_neighbour_)
+                            near.emplace_back(-dot, s->second);
+                    }
+                }
+        const std::size_t used =
+            std::min(near.size(), static_cast<std::size_t>(config_.neighbours));
+        std::partial_sort(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(used),
+                          near.end());
+        if (partners) partners->clear();
+        bool veiling = false;
+        int support = 0;
+        for (std::size_t k = 0; k < used; ++k) {
+            if (veils(ri, rays_[near[k].second], cos_min_)) {
+                veiling = true;
+                if (partners) partners->push_back(near[k].second);
+            } else {
+                ++support;
+            }
+        }
+        return veiling && support < kSupport;
+    }
+
+  private:
+    std::vector<Ray> rays_;
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed_;
+    VeilConfig config_;
+    float inv_cell_ = 0, cos_neighbour_ = 0, cos_min_ = 0;
+};
+
 }  // namespace
 
 std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
@@ -48,68 +130,37 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
                                         int threads) {
     std::vector<std::uint8_t> out(points.size(), 0);
     if (std::none_of(test.begin(), test.end(), [](std::uint8_t t) { return t != 0; })) return out;
-
-    constexpr double kDeg = std::numbers::pi / 180.0;
-    // A chord of the unit sphere is shorter than its angle, so cells of the angle's size hold
-    // every neighbour within the 27 cells around a ray.
-    const auto cell = static_cast<float>(config.neighbour_deg * kDeg);
-    const float inv_cell = 1.0f / cell;
-    const auto cos_neighbour = static_cast<float>(std::cos(config.neighbour_deg * kDeg));
-    const auto cos_min = static_cast<float>(std::cos(config.min_angle_deg * kDeg));
-
-    std::vector<Ray> rays(points.size(), Ray{Eigen::Vector3f::Zero(), 0.0f});
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed;
-    keyed.reserve(points.size());
-    for (std::size_t i = 0; i < points.size(); ++i) {
-        if (!is_finite(points[i])) continue;
-        const Eigen::Vector3f d = points[i] - sensor;
-        const float r = d.norm();
-        if (!(r > 0)) continue;
-        rays[i] = {d / r, r};
-        keyed.emplace_back(cell_key(voxel_key(rays[i].dir, inv_cell)),
-                           static_cast<std::uint32_t>(i));
-    }
-    std::sort(keyed.begin(), keyed.end());
-    // The points of a cell: a range of `keyed`, found by binary search.
-    auto cell_range = [&](std::uint64_t key) {
-        const auto lo = std::lower_bound(keyed.begin(), keyed.end(), std::pair{key, 0u});
-        auto hi = lo;
-        while (hi != keyed.end() && hi->first == key) ++hi;
-        return std::pair{lo, hi};
-    };
-
+    const RayGrid grid(points, sensor, config);
     parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
         std::vector<std::pair<float, std::uint32_t>> near;
+        for (std::size_t i = begin; i < end; ++i)
+            if (test[i] && grid.has_ray(i)) out[i] = grid.judge(i, near);
+    });
+    return out;
+}
+
+std::vector<std::int64_t> veil_surfaces(std::span<const Eigen::Vector3f> points,
+                                        std::span<const std::uint8_t> veiled,
+                                        const Eigen::Vector3f& sensor,
+                                        const VeilConfig& config,
+                                        int threads) {
+    std::vector<std::int64_t> out(points.size(), -1);
+    if (std::none_of(veiled.begin(), veiled.end(), [](std::uint8_t t) { return t != 0; }))
+        return out;
+    const RayGrid grid(points, sensor, config);
+    parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
+        std::vector<std::pair<float, std::uint32_t>> near;
+        std::vector<std::uint32_t> partners;
         for (std::size_t i = begin; i < end; ++i) {
-            if (!test[i] || !(rays[i].range > 0)) continue;
-            const Ray& ri = rays[i];
-            const VoxelKey c = voxel_key(ri.dir, inv_cell);
-            // The nearest neighbours by angle, ties by index: farther ones judge too coarsely
-            // (a mixed pixel near the far surface would find support on it).
-            near.clear();
-            for (int dx = -1; dx <= 1; ++dx)
-                for (int dy = -1; dy <= 1; ++dy)
-                    for (int dz = -1; dz <= 1; ++dz) {
-                        const auto [lo, hi] = cell_range(cell_key(c + VoxelKey{dx, dy, dz}));
-                        for (auto s = lo; s != hi; ++s) {
-                            const float dot = ri.dir.dot(rays[s->second].dir);
-                            if (s->second != i && dot >= cos_neighbour)
-                                near.emplace_back(-dot, s->second);
-                        }
-                    }
-            const std::size_t used =
-                std::min(near.size(), static_cast<std::size_t>(config.neighbours));
-            std::partial_sort(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(used),
-                              near.end());
-            bool veiling = false;
-            int support = 0;
-            for (std::size_t k = 0; k < used; ++k) {
-                if (veils(ri, rays[near[k].second], cos_min))
-                    veiling = true;
-                else
-                    ++support;
+            if (!veiled[i] || !grid.has_ray(i)) continue;
+            grid.judge(i, near, &partners);
+            float gap = std::numeric_limits<float>::infinity();
+            for (std::uint32_t j : partners) {
+                const float g = std::abs(grid.range(j) - grid.range(i));
+                // Ties by index, so that the answer does not depend on the neighbours' order.
+                const bool nearer = g < gap || (g == gap && static_cast<std::int64_t>(j) < out[i]);
+                if (nearer && !grid.judge(j, near)) gap = g, out[i] = j;
             }
-            out[i] = veiling && support < kSupport;
         }
     });
     return out;

@@ -45,6 +45,18 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
                                         const VeilConfig& config,
                                         int threads);
 
+// The surface each veiled point belongs to: a mixed pixel's range lies between the two surfaces
+// its beam straddles, and it is a sample of the one it lies nearer to (the simulator labels it so
+// too, sim/sensors.cpp). For each point i with veiled[i] set, the neighbour it veils with (of its
+// nearest rays, as above) that is not veiled itself and whose range is nearest i's, ties to the
+// lower index; -1 where there is none, and for every other point. Whether a neighbour is veiled
+// is judged here, over all points, so `veiled` only names the points to look at.
+std::vector<std::int64_t> veil_surfaces(std::span<const Eigen::Vector3f> points,
+                                        std::span<const std::uint8_t> veiled,
+                                        const Eigen::Vector3f& sensor,
+                                        const VeilConfig& config,
+                                        int threads);
+
 // A copy of `points` with the flagged ones made NaN, which every consumer of points skips.
 std::vector<Eigen::Vector3f> without_flagged(std::span<const Eigen::Vector3f> points,
                                              std::span<const std::uint8_t> flagged);

@@ -48,6 +48,8 @@ const std::vector<Param<Config>>& params() {
          "mixed pixels: fit a one-scan reference without its own, report neither side's"},
         {"veil_angle_deg", &Config::veil_angle_deg, "deg",
          "veil filter: a neighbour within this angle of the nearer point's ray veils"},
+        {"veil_surface", &Config::veil_surface, "",
+         "veil filter: a mixed pixel is a change when the surface it lies nearer to is"},
         {"reference_origin", &Config::reference_origin, "m",
          "'x y z': where a one-scan reference without a sensor pose was taken (world)"},
     };
@@ -171,6 +173,14 @@ std::vector<Eigen::Vector3f> preprocess_without(const PointCloud& cloud,
     return preprocess(kept, c);
 }
 
+// Whether point i, a mixed pixel, belongs to a changed surface (veil_surfaces; none given: no).
+bool on_changed_surface(std::span<const std::int64_t> surface,
+                        std::span<const std::uint8_t> changed,
+                        std::size_t i) {
+    if (surface.empty() || surface[i] < 0) return false;
+    return changed[static_cast<std::size_t>(surface[i])] != 0;
+}
+
 gmm::ScoreSettings score_settings(const Config& c, int threads) {
     gmm::ScoreSettings s;
     s.explain_probability = c.explain_probability;
@@ -183,8 +193,13 @@ gmm::ScoreSettings score_settings(const Config& c, int threads) {
 
 Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx) {
     std::vector<std::uint8_t> veiled;
-    if (const auto sensor = reference_sensor(reference, config); config.veil_filter && sensor)
+    std::vector<std::int64_t> surface;
+    if (const auto sensor = reference_sensor(reference, config); config.veil_filter && sensor) {
         veiled = veiled_points(reference.points, *sensor, veil_config(config), ctx.threads);
+        surface = config.veil_surface ? veil_surfaces(reference.points, veiled, *sensor,
+                                                      veil_config(config), ctx.threads)
+                                      : std::vector<std::int64_t>(veiled.size(), -1);
+    }
     const std::vector<Eigen::Vector3f> points = preprocess_without(reference, veiled, config);
     auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
     if (!tiled) return tiled.error();
@@ -201,6 +216,7 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     m.em_iterations = fit.em_iterations;
     m.reference_points = reference.points;
     m.reference_veiled = std::move(veiled);
+    m.reference_surface = std::move(surface);
     m.index = gmm::make_score_index(m.mixture, reach_d2(config));
     return m;
 }
@@ -234,10 +250,17 @@ Expected<ChangeResult> detect(const Model& model,
         scan_veiled = removed_side
                           ? veiled_points(scan.points, sensor, v, ctx.threads)
                           : veiled_points(scan.points, result.scan_change, sensor, v, ctx.threads);
+        std::vector<std::uint8_t> candidates(scan.size());
+        for (std::size_t i = 0; i < scan.size(); ++i)
+            candidates[i] = scan_veiled[i] && result.scan_change[i];
+        const std::vector<std::int64_t> surface =
+            config.veil_surface ? veil_surfaces(scan.points, candidates, sensor, v, ctx.threads)
+                                : std::vector<std::int64_t>{};
+        const std::vector<std::uint8_t> changed = result.scan_change;
         Field f("veiled", ScalarType::UInt8, scan.size());
         auto flags = f.as<std::uint8_t>();
         for (std::size_t i = 0; i < scan.size(); ++i) {
-            flags[i] = scan_veiled[i] && result.scan_change[i];
+            flags[i] = candidates[i] && !on_changed_surface(surface, changed, i);
             if (flags[i]) result.scan_change[i] = 0;
         }
         result.scan_fields.push_back(std::move(f));
@@ -272,8 +295,15 @@ Expected<ChangeResult> detect(const Model& model,
         const bool observed = seen.contains(seen.key_of(x));
         result.reference_observed[i] = observed;
         result.reference_score[i] = observed ? p[i] : 0.0f;
-        const bool mixed = !model.reference_veiled.empty() && model.reference_veiled[i];
-        result.reference_change[i] = observed && p[i] > threshold && !mixed;
+        result.reference_change[i] = observed && p[i] > threshold;
+    }
+    // Mixed pixels last: one is gone only with the surface it belongs to.
+    if (!model.reference_veiled.empty()) {
+        const std::vector<std::uint8_t> changed = result.reference_change;
+        for (std::size_t i = 0; i < n; ++i)
+            if (model.reference_veiled[i])
+                result.reference_change[i] =
+                    changed[i] && on_changed_surface(model.reference_surface, changed, i);
     }
     result.timings.push_back({"removed", removed_clock.ms()});
     return result;

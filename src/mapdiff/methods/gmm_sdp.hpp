@@ -55,6 +55,10 @@ struct Config {
     // occupancy's (chosen on the plant). A model file does not record these.
     bool veil_filter = true;
     double veil_angle_deg = 20.0;
+    // A mixed pixel is a sample of the surface its range lies nearer to (core/veil.hpp,
+    // veil_surfaces): with veil_surface it is new (gone) when that surface's point is, so that a
+    // new object keeps the mixed pixels of its own edges; without, no mixed pixel is ever a change.
+    bool veil_surface = true;
     std::string reference_origin;  // "x y z" (world, m): where a one-scan reference was taken
 };
 
@@ -71,6 +75,9 @@ struct Model {
     std::vector<Eigen::Vector3f> reference_points;
     // 1 on the reference's mixed pixels; empty when the reference's sensor is not known.
     std::vector<std::uint8_t> reference_veiled;
+    // For each mixed pixel, the reference point of the surface it belongs to (-1: none, or not
+    // asked for: veil_surface off); empty when reference_veiled is.
+    std::vector<std::int64_t> reference_surface;
     // The mixture indexed for scoring at the reach of the threshold it was built or loaded
     // with; detect builds another for a different threshold.
     std::shared_ptr<const gmm::ScoreIndex> index;
