@@ -747,6 +747,27 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
         EXPECT_LT(kappa_of(r->scan_change, sim::change_labels(scan), finite_mask(scan)),
                   kappa[1] - 0.05);
     }
+    // Removed side, roles swapped: the box's scan as the reference, the reference as the scan.
+    // The box is gone, and its mixed pixels with it (measured 0.82; 0.74 without veil_surface).
+    {
+        const sim::SimulatedScan& s = sim->scans[1];
+        PointCloud box = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+        box.sensor_pose = s.true_pose;
+        gmm_sdp::Config both;
+        auto swapped = gmm_sdp::build(box, both, {});
+        ASSERT_TRUE(swapped.ok()) << swapped.error().message;
+        std::vector<double> gone;
+        for (bool surface : {true, false}) {
+            both.veil_surface = surface;
+            auto r = gmm_sdp::detect(*swapped, reference, both, {});
+            ASSERT_TRUE(r.ok());
+            std::vector<std::uint8_t> valid = finite_mask(box);
+            for (std::size_t i = 0; i < valid.size(); ++i) valid[i] &= r->reference_observed[i];
+            gone.push_back(kappa_of(r->reference_change, sim::change_labels(box), valid));
+        }
+        EXPECT_GT(gone[0], 0.8) << "box gone";
+        EXPECT_LT(gone[1], gone[0] - 0.05) << "box gone without veil_surface";
+    }
     // The same reference placed with reference_origin instead of its sensor pose.
     PointCloud placed = sim->reference;
     gmm_sdp::Config given = config;

@@ -303,7 +303,8 @@ Expected<ChangeResult> detect(const Model& model,
         for (std::size_t i = 0; i < n; ++i)
             if (model.reference_veiled[i])
                 result.reference_change[i] =
-                    changed[i] && on_changed_surface(model.reference_surface, changed, i);
+                    changed[i] && config.veil_surface &&
+                    on_changed_surface(model.reference_surface, changed, i);
     }
     result.timings.push_back({"removed", removed_clock.ms()});
     return result;
