@@ -26,7 +26,8 @@ packages=(
 # NodeSource build ships its own npm, which Debian's npm package would conflict with).
 command -v npm >/dev/null || packages+=(nodejs npm)
 if [[ "${1:-}" == "--peers" ]]; then
-  packages+=(cloudcompare python3-open3d python3-matplotlib libpcl-dev hyperfine)
+  # (python3-scipy: the analysis scripts scripts/room_overlap.py and gmm_office_misses.py)
+  packages+=(cloudcompare python3-open3d python3-matplotlib python3-scipy libpcl-dev hyperfine)
 fi
 
 missing=()
