@@ -15,6 +15,8 @@
 #include <limits>
 #include <map>
 #include <numbers>
+#include <random>
+#include <tuple>
 
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/core/veil.hpp"
@@ -777,4 +779,60 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto same = gmm_sdp::build(placed, given, {});
     ASSERT_TRUE(same.ok()) << same.error().message;
     EXPECT_EQ(same->reference_veiled, expected);
+}
+
+// The robot's own returns (the real room pair: 20 % of each scan within 0.5 m of its sensor).
+// The office's scans are taken where its reference was, so each side gets a platform in turn:
+// without min_range_m the reference's is gone and the scan's new (the other cloud has none);
+// with it, neither, and the person is found as before.
+TEST(GmmSdp, SelfReturnsWithinMinRangeAreNeverChanges) {
+    auto sim = sim::simulate_scenario("office", 1, {}, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(0, 1);
+    auto with_platform = [&](PointCloud cloud) {
+        const std::size_t first = cloud.size();
+        const Eigen::Vector3f c = sensor_position(cloud);
+        cloud.resize(first + 3000);
+        for (std::size_t i = first; i < cloud.size(); ++i)
+            cloud.points[i] = c + Eigen::Vector3f(0.4f * u(rng) - 0.2f, 0.4f * u(rng) - 0.2f,
+                                                  -0.1f - 0.3f * u(rng));
+        return cloud;
+    };
+    PointCloud reference = sim->reference;
+    reference.sensor_pose = sim->stations.front();
+    const sim::SimulatedScan& s = sim->scans[0];
+    PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+    scan.sensor_pose = s.true_pose;
+    const PointCloud reference_robot = with_platform(reference);
+    const PointCloud scan_robot = with_platform(scan);
+
+    // Platform points flagged (new when the scan has it, gone when the reference has it), and
+    // the person's kappa over the scan's other points.
+    auto run = [&](const PointCloud& ref, const PointCloud& sc, double min_range_m) {
+        gmm_sdp::Config config;
+        config.min_range_m = min_range_m;
+        auto model = gmm_sdp::build(ref, config, {});
+        EXPECT_TRUE(model.ok()) << model.error().message;
+        auto r = gmm_sdp::detect(*model, sc, config, {});
+        EXPECT_TRUE(r.ok()) << r.error().message;
+        std::size_t flags = 0;
+        for (std::size_t i = reference.size(); i < ref.size(); ++i) flags += r->reference_change[i];
+        for (std::size_t i = scan.size(); i < sc.size(); ++i) flags += r->scan_change[i];
+        std::vector<std::uint8_t> valid = finite_mask(sc);
+        for (std::size_t i = scan.size(); i < sc.size(); ++i) valid[i] = 0;
+        const double kappa = kappa_of(r->scan_change, sim::change_labels(sc), valid);
+        std::printf("min_range_m %.1f, platform in the %s: %zu flagged; person kappa %.3f\n",
+                    min_range_m, &ref == &reference ? "scan" : "reference", flags, kappa);
+        return std::pair{flags, kappa};
+    };
+    // Measured: 1126 (reference) and 1135 (scan) of the 3000 platform points flagged without
+    // min_range_m; the person kappa 0.926-0.934 either way.
+    EXPECT_GT(run(reference_robot, scan, 0.0).first, 1000u);
+    EXPECT_GT(run(reference, scan_robot, 0.0).first, 1000u);
+    for (const auto& [flags, kappa] :
+         {run(reference_robot, scan, 0.5), run(reference, scan_robot, 0.5)}) {
+        EXPECT_EQ(flags, 0u);
+        EXPECT_GT(kappa, 0.8);
+    }
 }

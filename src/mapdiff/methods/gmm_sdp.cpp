@@ -50,6 +50,8 @@ const std::vector<Param<Config>>& params() {
          "veil filter: a neighbour within this angle of the nearer point's ray veils"},
         {"veil_surface", &Config::veil_surface, "",
          "veil filter: a mixed pixel is a change when the surface it lies nearer to is"},
+        {"min_range_m", &Config::min_range_m, "m",
+         "returns closer to their known sensor are the robot itself: left out (0: none)"},
         {"reference_origin", &Config::reference_origin, "m",
          "'x y z': where a one-scan reference without a sensor pose was taken (world)"},
     };
@@ -76,6 +78,7 @@ std::string validate(const Config& c) {
     if (!(c.observed_radius_m > 0)) return "observed_radius_m must be > 0";
     if (!(c.veil_angle_deg > 0 && c.veil_angle_deg < 90))
         return "veil_angle_deg must be in (0, 90)";
+    if (!(c.min_range_m >= 0)) return "min_range_m must be >= 0";
     if (!c.reference_origin.empty() && !parse_position(c.reference_origin))
         return "reference_origin must be three numbers 'x y z'";
     return {};
@@ -128,8 +131,10 @@ gmm::SplitEmSettings split_settings(const Config& c) {
 
 // Coarse cells of side r that hold scan points, dilated by one cell: one lookup tells whether a
 // scan point lies within about r of a reference point.
-VoxelMap<std::uint8_t> observed_cells(const PointCloud& scan, double r, int threads) {
-    const VoxelCounts cells = VoxelCounts::of(scan.points, r, threads);
+VoxelMap<std::uint8_t> observed_cells(std::span<const Eigen::Vector3f> points,
+                                      double r,
+                                      int threads) {
+    const VoxelCounts cells = VoxelCounts::of(points, r, threads);
     VoxelMap<std::uint8_t> dilated(r);
     for (const VoxelKey& key : cells.keys())
         for (const VoxelKey& d : neighbourhood27()) dilated[key + d] = 1;
@@ -173,6 +178,27 @@ std::vector<Eigen::Vector3f> preprocess_without(const PointCloud& cloud,
     return preprocess(kept, c);
 }
 
+// 1 on the points within min_range_m of the sensor; empty when min_range_m is 0.
+std::vector<std::uint8_t> near_sensor(std::span<const Eigen::Vector3f> points,
+                                      const Eigen::Vector3f& sensor,
+                                      const Config& c) {
+    if (c.min_range_m <= 0) return {};
+    const auto r2 = static_cast<float>(c.min_range_m * c.min_range_m);
+    std::vector<std::uint8_t> out(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i)
+        out[i] = (points[i] - sensor).squaredNorm() < r2;
+    return out;
+}
+
+// Flags of either list (empty lists flag nothing; both empty: empty).
+std::vector<std::uint8_t> either(std::span<const std::uint8_t> a, std::span<const std::uint8_t> b) {
+    if (a.empty()) return {b.begin(), b.end()};
+    if (b.empty()) return {a.begin(), a.end()};
+    std::vector<std::uint8_t> out(a.size());
+    for (std::size_t i = 0; i < a.size(); ++i) out[i] = a[i] || b[i];
+    return out;
+}
+
 // Whether point i, a mixed pixel, belongs to a changed surface (veil_surfaces; none given: no).
 bool on_changed_surface(std::span<const std::int64_t> surface,
                         std::span<const std::uint8_t> changed,
@@ -192,15 +218,18 @@ gmm::ScoreSettings score_settings(const Config& c, int threads) {
 }  // namespace
 
 Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx) {
-    std::vector<std::uint8_t> veiled;
+    std::vector<std::uint8_t> veiled, near;
     std::vector<std::int64_t> surface;
-    if (const auto sensor = reference_sensor(reference, config); config.veil_filter && sensor) {
+    const auto sensor = reference_sensor(reference, config);
+    if (config.veil_filter && sensor) {
         veiled = veiled_points(reference.points, *sensor, veil_config(config), ctx.threads);
         surface = config.veil_surface ? veil_surfaces(reference.points, veiled, *sensor,
                                                       veil_config(config), ctx.threads)
                                       : std::vector<std::int64_t>(veiled.size(), -1);
     }
-    const std::vector<Eigen::Vector3f> points = preprocess_without(reference, veiled, config);
+    if (sensor) near = near_sensor(reference.points, *sensor, config);
+    const std::vector<Eigen::Vector3f> points =
+        preprocess_without(reference, either(veiled, near), config);
     auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
     if (!tiled) return tiled.error();
     gmm::SplitEmResult& fit = tiled->fit;
@@ -217,6 +246,7 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     m.reference_points = reference.points;
     m.reference_veiled = std::move(veiled);
     m.reference_surface = std::move(surface);
+    m.reference_near = std::move(near);
     m.index = gmm::make_score_index(m.mixture, reach_d2(config));
     return m;
 }
@@ -239,6 +269,11 @@ Expected<ChangeResult> detect(const Model& model,
     // not known (a merged cloud, or one given in the reference frame) and it is left alone.
     // A model from a file has no reference points to score.
     const bool removed_side = config.removed && !model.reference_points.empty();
+    const std::vector<std::uint8_t> scan_near =
+        scan.sensor_pose ? near_sensor(scan.points, sensor_position(scan), config)
+                         : std::vector<std::uint8_t>{};
+    for (std::size_t i = 0; i < scan_near.size(); ++i)
+        if (scan_near[i]) result.scan_change[i] = 0;
     const bool veil = config.veil_filter && scan.sensor_pose.has_value();
     // The removed side leaves every mixed pixel out of the scan's mixture, so then all points
     // are tested at once; a point's flag does not depend on which others are tested.
@@ -272,7 +307,7 @@ Expected<ChangeResult> detect(const Model& model,
     Stopwatch scan_model_clock;
     Config scan_config = model.built_with;
     const std::vector<Eigen::Vector3f> scan_points =
-        preprocess_without(scan, scan_veiled, scan_config);
+        preprocess_without(scan, either(scan_veiled, scan_near), scan_config);
     auto scan_fit =
         gmm::split_em_tiled(scan_points, split_settings(scan_config), scan_config.tile_size_m, ctx);
     if (!scan_fit) return scan_fit.error();
@@ -281,7 +316,11 @@ Expected<ChangeResult> detect(const Model& model,
     const std::vector<float> p =
         gmm::difference_probability(*gmm::make_score_index(scan_fit->fit.mixture, reach_d2(config)),
                                     model.reference_points, score_settings(config, ctx.threads));
-    const VoxelMap<std::uint8_t> seen = observed_cells(scan, config.observed_radius_m, ctx.threads);
+    // The robot's own returns saw nothing of the scene.
+    const VoxelMap<std::uint8_t> seen =
+        scan_near.empty() ? observed_cells(scan.points, config.observed_radius_m, ctx.threads)
+                          : observed_cells(without_flagged(scan.points, scan_near),
+                                           config.observed_radius_m, ctx.threads);
     const std::size_t n = model.reference_points.size();
     result.reference_change.assign(n, 0);
     result.reference_observed.assign(n, 0);
@@ -292,7 +331,8 @@ Expected<ChangeResult> detect(const Model& model,
             result.reference_score[i] = std::numeric_limits<float>::quiet_NaN();
             continue;
         }
-        const bool observed = seen.contains(seen.key_of(x));
+        const bool near = !model.reference_near.empty() && model.reference_near[i];
+        const bool observed = !near && seen.contains(seen.key_of(x));
         result.reference_observed[i] = observed;
         result.reference_score[i] = observed ? p[i] : 0.0f;
         result.reference_change[i] = observed && p[i] > threshold;

@@ -60,6 +60,10 @@ struct Config {
     // new object keeps the mixed pixels of its own edges; without, no mixed pixel is ever a change.
     bool veil_surface = true;
     std::string reference_origin;  // "x y z" (world, m): where a one-scan reference was taken
+    // Returns closer to their sensor than this (where it is known, as for the veil filter) are
+    // the robot itself, not the scene: left out of either mixture and never a change (0: every
+    // point counts; occupancy's min_range_m). A model file does not record it.
+    double min_range_m = 0.0;
 };
 
 struct Model {
@@ -78,6 +82,8 @@ struct Model {
     // For each mixed pixel, the reference point of the surface it belongs to (-1: none, or not
     // asked for: veil_surface off); empty when reference_veiled is.
     std::vector<std::int64_t> reference_surface;
+    // 1 on the reference's points within min_range_m of its sensor; empty when none.
+    std::vector<std::uint8_t> reference_near;
     // The mixture indexed for scoring at the reach of the threshold it was built or loaded
     // with; detect builds another for a different threshold.
     std::shared_ptr<const gmm::ScoreIndex> index;
