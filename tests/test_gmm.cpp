@@ -15,6 +15,8 @@
 #include <limits>
 #include <map>
 #include <numbers>
+#include <random>
+#include <tuple>
 
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/core/veil.hpp"
@@ -702,9 +704,10 @@ TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
 }
 
 // With each cloud's sensor known (the reference's station, each scan's pose), the reference's
-// mixed pixels are left out of the fit and the scan's are not new: the box is found. Measured,
-// seed 1: box kappa 0.74 (about 0 without), person 0.91, cylinder 0.84 (three seeds in
-// docs/reproduction.md). The model's flags are veiled_points' on the reference.
+// mixed pixels are left out of the fit and the scan's are not new unless the surface they belong
+// to is (veil_surface): the box is found. Measured, seed 1: box kappa 0.82 (0.74 when no mixed
+// pixel is ever new, about 0 without the filter), person 0.93, cylinder 0.85 (three seeds in
+// docs/reproduction.md). The model's flags are veiled_points' and veil_surfaces' on the reference.
 TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto sim = sim::simulate_scenario("office", 1, {}, {});
     ASSERT_TRUE(sim.ok()) << sim.error().message;
@@ -721,6 +724,8 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
                       sensor_position(reference), v, 1);
     EXPECT_EQ(model->reference_veiled, expected);
     EXPECT_GT(std::count(expected.begin(), expected.end(), 1), 1000);
+    EXPECT_EQ(model->reference_surface,
+              veil_surfaces(reference.points, expected, sensor_position(reference), v, 1));
     std::vector<double> kappa;
     for (const sim::SimulatedScan& s : sim->scans) {
         PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
@@ -730,8 +735,41 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
         kappa.push_back(kappa_of(r->scan_change, sim::change_labels(scan), finite_mask(scan)));
     }
     EXPECT_GT(kappa[0], 0.8) << "person";
-    EXPECT_GT(kappa[1], 0.6) << "box";
-    EXPECT_GT(kappa[2], 0.7) << "cylinder";
+    EXPECT_GT(kappa[1], 0.8) << "box";
+    EXPECT_GT(kappa[2], 0.8) << "cylinder";
+    // The box's own mixed pixels are what veil_surface gives back: without it they are never new.
+    {
+        gmm_sdp::Config never = config;
+        never.veil_surface = false;
+        const sim::SimulatedScan& s = sim->scans[1];
+        PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+        scan.sensor_pose = s.true_pose;
+        auto r = gmm_sdp::detect(*model, scan, never, {});
+        ASSERT_TRUE(r.ok());
+        EXPECT_LT(kappa_of(r->scan_change, sim::change_labels(scan), finite_mask(scan)),
+                  kappa[1] - 0.05);
+    }
+    // Removed side, roles swapped: the box's scan as the reference, the reference as the scan.
+    // The box is gone, and its mixed pixels with it (measured 0.82; 0.74 without veil_surface).
+    {
+        const sim::SimulatedScan& s = sim->scans[1];
+        PointCloud box = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+        box.sensor_pose = s.true_pose;
+        gmm_sdp::Config both;
+        auto swapped = gmm_sdp::build(box, both, {});
+        ASSERT_TRUE(swapped.ok()) << swapped.error().message;
+        std::vector<double> gone;
+        for (bool surface : {true, false}) {
+            both.veil_surface = surface;
+            auto r = gmm_sdp::detect(*swapped, reference, both, {});
+            ASSERT_TRUE(r.ok());
+            std::vector<std::uint8_t> valid = finite_mask(box);
+            for (std::size_t i = 0; i < valid.size(); ++i) valid[i] &= r->reference_observed[i];
+            gone.push_back(kappa_of(r->reference_change, sim::change_labels(box), valid));
+        }
+        EXPECT_GT(gone[0], 0.8) << "box gone";
+        EXPECT_LT(gone[1], gone[0] - 0.05) << "box gone without veil_surface";
+    }
     // The same reference placed with reference_origin instead of its sensor pose.
     PointCloud placed = sim->reference;
     gmm_sdp::Config given = config;
@@ -741,4 +779,60 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto same = gmm_sdp::build(placed, given, {});
     ASSERT_TRUE(same.ok()) << same.error().message;
     EXPECT_EQ(same->reference_veiled, expected);
+}
+
+// The robot's own returns (the real room pair: 20 % of each scan within 0.5 m of its sensor).
+// The office's scans are taken where its reference was, so each side gets a platform in turn:
+// without min_range_m the reference's is gone and the scan's new (the other cloud has none);
+// with it, neither, and the person is found as before.
+TEST(GmmSdp, SelfReturnsWithinMinRangeAreNeverChanges) {
+    auto sim = sim::simulate_scenario("office", 1, {}, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(0, 1);
+    auto with_platform = [&](PointCloud cloud) {
+        const std::size_t first = cloud.size();
+        const Eigen::Vector3f c = sensor_position(cloud);
+        cloud.resize(first + 3000);
+        for (std::size_t i = first; i < cloud.size(); ++i)
+            cloud.points[i] = c + Eigen::Vector3f(0.4f * u(rng) - 0.2f, 0.4f * u(rng) - 0.2f,
+                                                  -0.1f - 0.3f * u(rng));
+        return cloud;
+    };
+    PointCloud reference = sim->reference;
+    reference.sensor_pose = sim->stations.front();
+    const sim::SimulatedScan& s = sim->scans[0];
+    PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+    scan.sensor_pose = s.true_pose;
+    const PointCloud reference_robot = with_platform(reference);
+    const PointCloud scan_robot = with_platform(scan);
+
+    // Platform points flagged (new when the scan has it, gone when the reference has it), and
+    // the person's kappa over the scan's other points.
+    auto run = [&](const PointCloud& ref, const PointCloud& sc, double min_range_m) {
+        gmm_sdp::Config config;
+        config.min_range_m = min_range_m;
+        auto model = gmm_sdp::build(ref, config, {});
+        EXPECT_TRUE(model.ok()) << model.error().message;
+        auto r = gmm_sdp::detect(*model, sc, config, {});
+        EXPECT_TRUE(r.ok()) << r.error().message;
+        std::size_t flags = 0;
+        for (std::size_t i = reference.size(); i < ref.size(); ++i) flags += r->reference_change[i];
+        for (std::size_t i = scan.size(); i < sc.size(); ++i) flags += r->scan_change[i];
+        std::vector<std::uint8_t> valid = finite_mask(sc);
+        for (std::size_t i = scan.size(); i < sc.size(); ++i) valid[i] = 0;
+        const double kappa = kappa_of(r->scan_change, sim::change_labels(sc), valid);
+        std::printf("min_range_m %.1f, platform in the %s: %zu flagged; person kappa %.3f\n",
+                    min_range_m, &ref == &reference ? "scan" : "reference", flags, kappa);
+        return std::pair{flags, kappa};
+    };
+    // Measured: 1126 (reference) and 1135 (scan) of the 3000 platform points flagged without
+    // min_range_m; the person kappa 0.926-0.934 either way.
+    EXPECT_GT(run(reference_robot, scan, 0.0).first, 1000u);
+    EXPECT_GT(run(reference, scan_robot, 0.0).first, 1000u);
+    for (const auto& [flags, kappa] :
+         {run(reference_robot, scan, 0.5), run(reference, scan_robot, 0.5)}) {
+        EXPECT_EQ(flags, 0u);
+        EXPECT_GT(kappa, 0.8);
+    }
 }
