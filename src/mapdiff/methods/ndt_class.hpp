@@ -40,14 +40,17 @@
 //    sphere or line when it lies within the map cell, to the tolerance: its standard deviation
 //    along u is at most the map's plus sheet_tolerance_m (a part of a point set spreads no more
 //    than the whole), for u each principal direction of Sigma_scan - Sigma_map. A new object
-//    beside a step adds spread the map lacks.
+//    beside a step adds spread the map lacks. Scan side only (see the reference side below). On
+//    the simulated road, stereo capped at 5.4 m, it cleared every false voxel on the kerbs (33
+//    in seed 1) and took the full method from 145 / 139 / 127 to 87 / 87 / 86 flagged voxels,
+//    all objects still found (docs/reproduction.md, Road).
 //    Range noise (our addition, range_sigma_per_m2; 0: none): a scan point's range error
 //    (sigma = k r^2 for a stereo or structured-light camera, k = sigma_disparity / (f b)) adds
 //    (k r^2)^2 (d . u)^2 to the scan cell's variance along u, d the unit ray from the sensor to the
 //    cell's mean, r its range. The partial-view, containment and thick-sheet tests discount that
 //    part of the spread, so that a distant partial view is not flagged for its noise alone.
-//    Needs the scan's sensor pose (PointCloud::sensor_pose; mapdiff sequence and bench set it);
-//    without one the term is left out.
+//    Needs the scan's sensor pose (PointCloud::sensor_pose: mapdiff sequence sets it, mapdiff
+//    bench does not); without one the term is left out. Road, capped: 87 -> 57-64 voxels.
 // 2. Overlapping (IV-B). The map is built on eight grids offset by half a voxel (ndt_map.hpp); a
 //    scan voxel is unchanged when any of the up to 27 map voxels whose centres lie within half a
 //    voxel of its centre matches it. Off: only the map voxel on the same grid position.
