@@ -30,13 +30,17 @@ def test_sequence_equals_the_cli(tmp_path, cli, office, method):
     seq = mapdiff.Sequence(method, mapdiff.read_cloud(str(office / "reference.ply")))
     assert seq.voting == (method == "ndt-class")
     scans = sorted((office / "scans").glob("*.ply"))
+    summary = json.loads((out / "summary.json").read_text())
     flagged = 0
-    for path, pose in zip(scans, tum_poses(office / "poses.txt")):
+    for k, (path, pose) in enumerate(zip(scans, tum_poses(office / "poses.txt"))):
         r = seq.detect(mapdiff.read_cloud(str(path)), pose)
         theirs = mapdiff.read_cloud(str(out / "scans" / path.name))
         assert np.array_equal(r.change, theirs.field("change")), path.name
         assert np.array_equal(r.score, theirs.field("score"), equal_nan=True), path.name
-        flagged += r.scan_changed
+        assert r.reference_changed == summary["scans"][k]["reference_changed"], path.name
+        # Both sides: on these sparse scans ndt-class's votes leave the scan side empty (its
+        # containment rule unflags the cylinder's last 13 points), the gone side is not.
+        flagged += r.scan_changed + r.reference_changed
     assert seq.scans == len(scans) == 3
     assert flagged > 0
 
