@@ -220,7 +220,15 @@ class BagSequence : public ::testing::Test {
         expect_same_cloud(*ma, *mb, "change_map.ply");
         std::ifstream sa(a / "summary.json"), sb(b / "summary.json");
         const auto ja = nlohmann::json::parse(sa), jb = nlohmann::json::parse(sb);
-        EXPECT_GT(ja["totals"]["changed"].get<std::size_t>(), 0u);  // the test can fail
+        // The test can fail: something is flagged on one side. (ndt-class's votes leave these
+        // sparse scans' new side empty since its containment rule, its gone side is not.)
+        std::size_t flagged = ja["totals"]["changed"].get<std::size_t>();
+        for (std::size_t k = 0; k < ja["scans"].size(); ++k) {
+            flagged += ja["scans"][k].value("reference_changed", std::size_t{0});
+            EXPECT_EQ(ja["scans"][k].value("reference_changed", std::size_t{0}),
+                      jb["scans"][k].value("reference_changed", std::size_t{0}));
+        }
+        EXPECT_GT(flagged, 0u);
         EXPECT_EQ(ja["totals"]["changed"], jb["totals"]["changed"]);
         EXPECT_EQ(ja["change_map"]["changed"], jb["change_map"]["changed"]);
     }
