@@ -39,8 +39,10 @@ std::vector<std::uint8_t> change_of(const fs::path& file) {
 
 TEST(CliOccupancy, SeveralReferencesAreCastEachFromItsOwnSensor) {
     const fs::path dir = test::fresh_test_dir("mapdiff_cli_occ_");
-    // The road scenario's three TLS stations, coarse, and its first stereo frame.
-    auto sim = sim::simulate_scenario("road", 1, {{"tls_step_deg", "1.2"}, {"frames", "1"}}, {});
+    // The road scenario's three TLS stations, coarse, and its first stereo frame, whose depth
+    // reaches the boxes only uncapped (they stand more than the default 5.4 m cap away).
+    auto sim = sim::simulate_scenario(
+        "road", 1, {{"tls_step_deg", "1.2"}, {"frames", "1"}, {"max_range_m", "20"}}, {});
     ASSERT_TRUE(sim.ok()) << sim.error().message;
     ASSERT_GE(sim->reference_scans.size(), 2u);
     std::vector<PointCloud> scans;

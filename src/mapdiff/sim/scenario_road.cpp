@@ -26,7 +26,11 @@ struct RoadConfig : CommonConfig {
     double baseline_m = 0.12;
     double disparity_sigma_px = 0.1;
     int match_window_px = 1;
-    double max_range_m = 20.0;  // the stereo's own limit (2 px of disparity) is nearer: 14.8 m
+    // Stereo depth cap: 5.4 m, where the closed-form depth sigma z^2 sigma_d / (f b) reaches a
+    // quarter of the paper's 0.4 m voxel, sqrt(0.1 m * f b / sigma_d). Set a priori, not fitted;
+    // without it (20 m: the 2 px disparity floor, 14.8 m, limits) XOR flags 13 times the paper's
+    // 704 voxels, nearly all far-range noise; with it, 1.5 times (docs/reproduction.md, Road).
+    double max_range_m = 5.4;
     int moved_car = 0;  // 1: the far parked car moves 4 m between the epochs (not in the paper)
 };
 
