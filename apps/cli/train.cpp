@@ -10,12 +10,15 @@
 // T_max, T_med (paper Fig. 6), the Youden operating point (saved in the model), and, on the
 // test sorties, change mapping (change_map.hpp) with each classifier: mapped-object precision
 // and recall per n_overlap (paper Table I, object_match.hpp), and the per-stage times.
+// With --model a saved forest is scored instead, on the test sorties only (nothing is trained),
+// so a model can be measured on sorties simulated with other settings than those it was fit on.
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <tuple>
 
@@ -39,7 +42,7 @@ namespace fs = std::filesystem;
 namespace {
 
 struct TrainOptions {
-    std::string scenario = "plant", seeds = "1-4", test_seeds = "5-6", output, curves;
+    std::string scenario = "plant", seeds = "1-4", test_seeds = "5-6", output, curves, model;
     std::string n_overlap = "2,3";
     std::vector<std::string> sets, scenario_sets;
     int threads = 0;
@@ -307,9 +310,36 @@ void print_timings(const std::vector<Sortie>& runs) {
     std::printf("%-16s %10.1f\n", "sum of medians", sum_median);
 }
 
+Expected<occupancy::Forest> train_forest(const TrainOptions& o,
+                                         const Samples& tr,
+                                         const RunContext& ctx,
+                                         Progress& progress) {
+    const auto dynamic = std::size_t(std::count(tr.y.begin(), tr.y.end(), 1.0f));
+    if (dynamic == 0 || dynamic == tr.y.size())
+        throw Failure("train: the training clusters are all of one class; more seeds needed");
+    progress.stage("training the forest");
+    std::vector<std::string> names(occupancy::kFeatureNames.begin(),
+                                   occupancy::kFeatureNames.end());
+    occupancy::ForestConfig fc = o.forest;
+    fc.threads = ctx.threads > 0 ? ctx.threads : 1;
+    auto forest = occupancy::Forest::train(tr.x, occupancy::kFeatureCount, tr.y, names, fc);
+    if (!forest) throw Failure(forest.error().message);
+    return forest;
+}
+
+Expected<occupancy::Forest> load_forest(const std::string& path) {
+    auto forest = occupancy::Forest::load(path);
+    if (!forest) throw Failure(forest.error().message);
+    if (forest->columns() != occupancy::kFeatureCount)
+        throw Failure(path + ": the model has " + std::to_string(forest->columns()) +
+                      " features, occupancy computes " + std::to_string(occupancy::kFeatureCount));
+    return forest;
+}
+
 int run_train(const TrainOptions& o) {
     Progress progress;
-    const std::vector<std::uint64_t> train_seeds = parse_seeds(o.seeds, "--seeds");
+    const std::vector<std::uint64_t> train_seeds =
+        o.model.empty() ? parse_seeds(o.seeds, "--seeds") : std::vector<std::uint64_t>{};
     const std::vector<std::uint64_t> test_seeds = parse_seeds(o.test_seeds, "--test-seeds");
     for (auto s : test_seeds)
         if (std::find(train_seeds.begin(), train_seeds.end(), s) != train_seeds.end())
@@ -330,10 +360,15 @@ int run_train(const TrainOptions& o) {
         if (eq == std::string::npos) throw Failure("--scenario-set: '" + kv + "' is not key=value");
         scenario_settings.emplace_back(kv.substr(0, eq), kv.substr(eq + 1));
     }
+    if (!o.model.empty() && !o.output.empty())
+        throw Failure("train: --model scores a saved forest; it cannot be written with --output");
     if (!o.output.empty() && fs::path(o.output).has_parent_path() &&
         !fs::is_directory(fs::path(o.output).parent_path()))
         throw Failure(o.output + ": its folder does not exist");
 
+    // A saved forest is read first, so a bad file fails before the sorties are simulated.
+    std::optional<Expected<occupancy::Forest>> loaded;
+    if (!o.model.empty()) loaded = load_forest(o.model);
     const RunContext ctx = progress.context(o.threads);
     std::vector<Sortie> train, test;
     for (auto s : train_seeds)
@@ -347,15 +382,8 @@ int run_train(const TrainOptions& o) {
     };
     std::printf("clusters: train %zu (%zu dynamic), test %zu (%zu dynamic)\n", tr.y.size(),
                 count(tr.y), te.y.size(), count(te.y));
-    if (count(tr.y) == 0 || count(tr.y) == tr.y.size())
-        throw Failure("train: the training clusters are all of one class; more seeds needed");
-    progress.stage("training the forest");
-    std::vector<std::string> names(occupancy::kFeatureNames.begin(),
-                                   occupancy::kFeatureNames.end());
-    occupancy::ForestConfig fc = o.forest;
-    fc.threads = ctx.threads > 0 ? ctx.threads : 1;
-    auto forest = occupancy::Forest::train(tr.x, occupancy::kFeatureCount, tr.y, names, fc);
-    if (!forest) throw Failure(forest.error().message);
+    auto forest = loaded ? std::move(*loaded) : train_forest(o, tr, ctx, progress);
+    const double model_threshold = forest->threshold;
     auto predicted = forest->predict(te.x, occupancy::kFeatureCount);
     if (!predicted) throw Failure(predicted.error().message);
 
@@ -395,6 +423,11 @@ int run_train(const TrainOptions& o) {
     std::vector<std::tuple<std::string, occupancy::Rule, double>> variants{
         {"T_med", occupancy::Rule::Median, 0.0},
         {"forest@youden", occupancy::Rule::Forest, youden}};
+    if (!o.model.empty()) {  // also the operating point saved in the model
+        char name[32];
+        std::snprintf(name, sizeof name, "forest@%.3f", model_threshold);
+        variants.emplace_back(name, occupancy::Rule::Forest, model_threshold);
+    }
     for (double t : {0.3, 0.5, 0.7})
         if (t > youden) {
             char name[32];
@@ -439,9 +472,13 @@ int run_train(const TrainOptions& o) {
         std::error_code ec;
         fs::create_directories(o.curves, ec);
         if (ec) throw Failure(o.curves + ": cannot create the folder: " + ec.message());
-        nlohmann::json j{{"scenario", o.scenario},     {"seeds", o.seeds},
-                         {"test_seeds", o.test_seeds}, {"classify_threshold", classify_threshold},
-                         {"mapping", mapping},         {"curves", nlohmann::json::array()}};
+        nlohmann::json j{{"scenario", o.scenario},
+                         {"seeds", o.seeds},
+                         {"test_seeds", o.test_seeds},
+                         {"model", o.model},
+                         {"classify_threshold", classify_threshold},
+                         {"mapping", mapping},
+                         {"curves", nlohmann::json::array()}};
         for (const Curve& c : curves) {
             write_curve(fs::path(o.curves) / ("roc_" + c.name + ".csv"), c);
             j["curves"].push_back({{"name", c.name},
@@ -471,6 +508,8 @@ std::function<int()> add_train(CLI::App& app) {
     cmd->add_option("--seeds", o->seeds, "training seeds, e.g. 1-4 or 1,2,5");
     cmd->add_option("--test-seeds", o->test_seeds, "held-out seeds for the ROC and the mapping");
     cmd->add_option("--output", o->output, "model file to write (XGBoost JSON)");
+    cmd->add_option("--model", o->model,
+                    "score this saved forest on the test seeds instead of training one");
     cmd->add_option("--curves", o->curves, "folder for the ROC CSVs and train.json");
     cmd->add_option("--set", o->sets, "occupancy parameter key=value (repeatable)");
     cmd->add_option("--scenario-set", o->scenario_sets, "scenario parameter key=value");
