@@ -99,3 +99,23 @@ TEST(CliOccupancy, SeveralReferencesAreCastEachFromItsOwnSensor) {
     EXPECT_NE(bad.err.find("bare.ply: no sensor pose"), std::string::npos) << bad.err;
     EXPECT_FALSE(fs::exists(dir / "bad.ply"));
 }
+
+// mapdiff train --model scores a saved forest: a missing file is one line naming it, before any
+// sortie is simulated (frames=1 keeps a regression short), and the model is never rewritten.
+TEST(CliOccupancy, TrainWithASavedModelChecksItFirst) {
+    const fs::path dir = test::fresh_test_dir("mapdiff_cli_train_");
+    const std::string common = " --scenario plant --test-seeds 3 --scenario-set frames=1";
+    const test::CliRun missing =
+        test::run_cli("train --model " + (dir / "none.json").string() + common, dir);
+    EXPECT_NE(missing.exit_code, 0);
+    EXPECT_NE(missing.err.find("none.json: cannot open the file"), std::string::npos)
+        << missing.err;
+    EXPECT_EQ(missing.out.find("clusters:"), std::string::npos) << missing.out;
+
+    const test::CliRun both = test::run_cli("train --model " + (dir / "none.json").string() +
+                                                " --output " + (dir / "out.json").string() + common,
+                                            dir);
+    EXPECT_NE(both.exit_code, 0);
+    EXPECT_NE(both.err.find("--model"), std::string::npos) << both.err;
+    EXPECT_FALSE(fs::exists(dir / "out.json"));
+}
