@@ -193,12 +193,12 @@ Expected<PreparedReference> prepare_reference(const PointCloud& reference,
     ref_local.fields.clear();
     // The target's covariances come from the neighbourhoods its scan levels use (see
     // icp_scan_levels): its own voxels, or with a fine level the full-resolution points.
-    auto target_points = voxel_downsample(ref_local, cfg.voxel_size_m).points;
     const auto neighbourhood = cfg.fine_points > 0
                                    ? neighbourhood_cloud(ref_local, cfg.covariance_voxel_m)
-                                   : target_points;
+                                   : std::vector<Eigen::Vector3f>{};
     auto model = std::make_shared<ReferenceModel>(ReferenceModel{
-        make_icp_target(std::move(target_points), neighbourhood, cfg.normal_neighbours,
+        make_icp_target(voxel_downsample(ref_local, cfg.voxel_size_m).points,
+                        cfg.fine_points > 0 ? &neighbourhood : nullptr, cfg.normal_neighbours,
                         ctx.threads),
         method == Method::Icp ? std::vector<NdtLevel>{} : ndt_levels(ref_local, cfg, ctx.threads)});
     return PreparedReference{method, cfg, reference.origin, std::move(model)};

@@ -130,15 +130,16 @@ std::vector<Eigen::Vector3f> plane_normals(const std::vector<Eigen::Matrix3f>& c
 }
 
 IcpTarget make_icp_target(std::vector<Eigen::Vector3f> points,
-                          const std::vector<Eigen::Vector3f>& neighbourhood,
+                          const std::vector<Eigen::Vector3f>* neighbourhood,
                           int neighbours,
                           int threads) {
+    KdTree tree(points, 16, threads);
     auto covariances = [&] {
-        const KdTree fine(neighbourhood, 16, threads);
-        return plane_covariances(points, neighbourhood, fine, neighbours, threads);
+        if (!neighbourhood) return plane_covariances(points, points, tree, neighbours, threads);
+        const KdTree fine(*neighbourhood, 16, threads);
+        return plane_covariances(points, *neighbourhood, fine, neighbours, threads);
     }();
     auto normals = plane_normals(covariances, threads);
-    KdTree tree(points, 16, threads);
     return IcpTarget{std::move(points), std::move(covariances), std::move(normals),
                      std::move(tree)};
 }

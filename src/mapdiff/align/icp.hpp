@@ -36,9 +36,10 @@ struct IcpTarget {
     KdTree tree;
 };
 
-// `points` with covariances from their neighbours in `neighbourhood` (see plane_covariances).
+// `points` with covariances from their neighbours in `neighbourhood` (see plane_covariances), or
+// in `points` themselves when it is null (one tree serves both).
 IcpTarget make_icp_target(std::vector<Eigen::Vector3f> points,
-                          const std::vector<Eigen::Vector3f>& neighbourhood,
+                          const std::vector<Eigen::Vector3f>* neighbourhood,
                           int neighbours,
                           int threads);
 

@@ -174,6 +174,17 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
     return veiled_points(points, all, sensor, config, threads);
 }
 
+std::vector<std::uint8_t> near_sensor(std::span<const Eigen::Vector3f> points,
+                                      const Eigen::Vector3f& sensor,
+                                      double range_m) {
+    if (range_m <= 0) return {};
+    const auto r2 = static_cast<float>(range_m * range_m);
+    std::vector<std::uint8_t> out(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i)
+        out[i] = (points[i] - sensor).squaredNorm() < r2;
+    return out;
+}
+
 std::vector<Eigen::Vector3f> without_flagged(std::span<const Eigen::Vector3f> points,
                                              std::span<const std::uint8_t> flagged) {
     std::vector<Eigen::Vector3f> kept(points.begin(), points.end());

@@ -57,7 +57,14 @@ std::vector<std::int64_t> veil_surfaces(std::span<const Eigen::Vector3f> points,
                                         const VeilConfig& config,
                                         int threads);
 
-// A copy of `points` with the flagged ones made NaN, which every consumer of points skips.
+// 1 on each point closer than range_m to `sensor` (returns from the scanner's own platform,
+// inside its minimum range); empty when range_m is 0, when no point is. Non-finite points: 0.
+std::vector<std::uint8_t> near_sensor(std::span<const Eigen::Vector3f> points,
+                                      const Eigen::Vector3f& sensor,
+                                      double range_m);
+
+// A copy of `points` with the flagged ones made NaN, which every consumer of points skips
+// (an empty `flagged` flags none).
 std::vector<Eigen::Vector3f> without_flagged(std::span<const Eigen::Vector3f> points,
                                              std::span<const std::uint8_t> flagged);
 

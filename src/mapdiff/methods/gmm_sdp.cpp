@@ -178,18 +178,6 @@ std::vector<Eigen::Vector3f> preprocess_without(const PointCloud& cloud,
     return preprocess(kept, c);
 }
 
-// 1 on the points within min_range_m of the sensor; empty when min_range_m is 0.
-std::vector<std::uint8_t> near_sensor(std::span<const Eigen::Vector3f> points,
-                                      const Eigen::Vector3f& sensor,
-                                      const Config& c) {
-    if (c.min_range_m <= 0) return {};
-    const auto r2 = static_cast<float>(c.min_range_m * c.min_range_m);
-    std::vector<std::uint8_t> out(points.size());
-    for (std::size_t i = 0; i < points.size(); ++i)
-        out[i] = (points[i] - sensor).squaredNorm() < r2;
-    return out;
-}
-
 // Flags of either list (empty lists flag nothing; both empty: empty).
 std::vector<std::uint8_t> either(std::span<const std::uint8_t> a, std::span<const std::uint8_t> b) {
     if (a.empty()) return {b.begin(), b.end()};
@@ -227,7 +215,7 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
                                                       veil_config(config), ctx.threads)
                                       : std::vector<std::int64_t>(veiled.size(), -1);
     }
-    if (sensor) near = near_sensor(reference.points, *sensor, config);
+    if (sensor) near = near_sensor(reference.points, *sensor, config.min_range_m);
     const std::vector<Eigen::Vector3f> points =
         preprocess_without(reference, either(veiled, near), config);
     auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
@@ -269,8 +257,9 @@ Expected<ChangeResult> detect(const Model& model,
     // not known (a merged cloud, or one given in the reference frame) and it is left alone.
     // A model from a file has no reference points to score.
     const bool removed_side = config.removed && !model.reference_points.empty();
+    const Eigen::Vector3f sensor = sensor_position(scan);
     const std::vector<std::uint8_t> scan_near =
-        scan.sensor_pose ? near_sensor(scan.points, sensor_position(scan), config)
+        scan.sensor_pose ? near_sensor(scan.points, sensor, config.min_range_m)
                          : std::vector<std::uint8_t>{};
     for (std::size_t i = 0; i < scan_near.size(); ++i)
         if (scan_near[i]) result.scan_change[i] = 0;
@@ -281,7 +270,6 @@ Expected<ChangeResult> detect(const Model& model,
     if (veil) {
         Stopwatch veil_clock;
         const VeilConfig v = veil_config(config);
-        const Eigen::Vector3f sensor = sensor_position(scan);
         scan_veiled = removed_side
                           ? veiled_points(scan.points, sensor, v, ctx.threads)
                           : veiled_points(scan.points, result.scan_change, sensor, v, ctx.threads);

@@ -132,32 +132,16 @@ VeilConfig veil_config(const Config& c) {
     return v;
 }
 
-// A reference scan's points with its mixed pixels (core/veil.hpp) taken out: they would
-// mark voxels in free space occupied, which the scans' beams then cross (false disappearing
-// voxels) and new objects' points then lie near (missed appearing ones).
-// 1 for each point at least min_range_m from the sensor (every point when min_range_m is 0).
-std::vector<std::uint8_t> beyond_min_range(std::span<const Eigen::Vector3f> points,
-                                           const Eigen::Vector3f& sensor,
-                                           const Config& c) {
-    std::vector<std::uint8_t> out(points.size(), 1);
-    if (c.min_range_m <= 0) return out;
-    const auto r2 = static_cast<float>(c.min_range_m * c.min_range_m);
-    for (std::size_t i = 0; i < points.size(); ++i)
-        out[i] = !((points[i] - sensor).squaredNorm() < r2);
-    return out;
-}
-
 // A reference scan's points that go into the map: those beyond min_range_m, less their mixed
-// pixels when `veil` (their rays are the sensor's).
+// pixels (core/veil.hpp) when `veil` (their rays are the sensor's). Mixed pixels would mark
+// voxels in free space occupied, which the scans' beams then cross (false disappearing voxels)
+// and new objects' points then lie near (missed appearing ones).
 std::vector<Eigen::Vector3f> map_points(std::span<const Eigen::Vector3f> points,
                                         const Eigen::Vector3f& sensor,
                                         const Config& c,
                                         bool veil,
                                         int threads) {
-    const auto beyond = beyond_min_range(points, sensor, c);
-    std::vector<std::uint8_t> near(points.size());
-    for (std::size_t i = 0; i < points.size(); ++i) near[i] = !beyond[i];
-    auto kept = without_flagged(points, near);
+    auto kept = without_flagged(points, near_sensor(points, sensor, c.min_range_m));
     if (!veil || !c.veil_filter) return kept;
     return without_flagged(kept, veiled_points(kept, sensor, veil_config(c), threads));
 }
@@ -312,8 +296,10 @@ Expected<ChangeResult> detect(const Model& model,
     result.timings.push_back({"ground", ground_clock.ms()});
 
     Stopwatch ray_clock;
-    const auto beyond = beyond_min_range(scan.points, sensor, c);
-    const Visibility vis = cast_visibility(model.map, model.occupied, scan.points, beyond, sensor,
+    // Returns within min_range_m cast no beam (an empty `use` keeps every point).
+    std::vector<std::uint8_t> use = near_sensor(scan.points, sensor, c.min_range_m);
+    for (auto& u : use) u = !u;
+    const Visibility vis = cast_visibility(model.map, model.occupied, scan.points, use, sensor,
                                            c.max_range_m, ctx.threads);
     result.timings.push_back({"raycast", ray_clock.ms()});
 
