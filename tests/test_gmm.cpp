@@ -629,6 +629,57 @@ TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
     std::filesystem::remove_all(dir);
 }
 
+// The reference's filters shape the fit where its sensor was known, so a file records them and
+// a load with other values is an error; without a sensor they did nothing and are not checked.
+TEST(GmmModelFile, RecordsTheReferenceFiltersThatApplied) {
+    gmm_sdp::Model m;
+    m.mixture = three();
+    for (Component& c : m.mixture)
+        c.covariance = (0.5 * (c.covariance + c.covariance.transpose())).eval();
+    m.reference_sensor = true;
+    m.built_with.veil_angle_deg = 15;
+    m.built_with.min_range_m = 0.5;
+    const std::string text = serialize(m);
+    auto back = deserialize(text, "m.gmm");
+    ASSERT_TRUE(back.ok()) << back.error().message;
+    EXPECT_TRUE(back->reference_sensor);
+    EXPECT_EQ(back->built_with.veil_angle_deg, 15);
+    EXPECT_EQ(back->built_with.min_range_m, 0.5);
+    EXPECT_TRUE(back->built_with.veil_filter);
+
+    gmm_sdp::Config same;
+    same.veil_angle_deg = 15;
+    same.min_range_m = 0.5;
+    EXPECT_EQ(gmm_sdp::build_settings_differ(*back, same), "");
+    EXPECT_EQ(gmm_sdp::build_settings_differ(*back, gmm_sdp::Config{}),
+              "veil_angle_deg=15 (now 20), min_range_m=0.5 (now 0)");
+    gmm_sdp::Config off = same;
+    off.veil_filter = false;
+    off.veil_angle_deg = 30;  // the angle of a filter that is off is not compared
+    EXPECT_EQ(gmm_sdp::build_settings_differ(*back, off), "veil_filter=true (now false)");
+    back->reference_sensor = false;
+    EXPECT_EQ(gmm_sdp::build_settings_differ(*back, off), "");
+
+    // A version 2 file has no filter lines and reads as built without a known sensor.
+    std::string v2 = text;
+    v2.replace(0, v2.find('\n'), "mapdiff-gmm-model 2");
+    for (const char* key : {"reference_sensor", "veil_filter", "veil_angle_deg", "min_range_m"}) {
+        const std::size_t at = v2.find(std::string("\n") + key + " ");
+        ASSERT_NE(at, std::string::npos) << key;
+        v2.erase(at + 1, v2.find('\n', at + 1) - at);
+    }
+    auto old = deserialize(v2, "m.gmm");
+    ASSERT_TRUE(old.ok()) << old.error().message;
+    EXPECT_FALSE(old->reference_sensor);
+    EXPECT_EQ(old->mixture.size(), m.mixture.size());
+    std::string angle = text;
+    angle.replace(angle.find("veil_angle_deg 15"), 17, "veil_angle_deg 95");
+    auto bad = deserialize(angle, "m.gmm");
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.error().message.find("veil_angle_deg must be in (0, 90)"), std::string::npos)
+        << bad.error().message;
+}
+
 TEST(GmmSdp, IsRegisteredWithItsDefaults) {
     const MethodEntry* e = find_method("gmm-sdp");
     ASSERT_NE(e, nullptr);

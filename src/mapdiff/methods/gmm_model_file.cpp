@@ -83,6 +83,22 @@ struct Reader {
     }
 };
 
+// Version 3's lines on how the reference's points were filtered before the fit.
+bool read_filters(Reader& in, gmm_sdp::Model& m) {
+    double sensor = 0, veil = 0;
+    gmm_sdp::Config& c = m.built_with;
+    if (!in.integer("reference_sensor", 0, 1, sensor) || !in.integer("veil_filter", 0, 1, veil) ||
+        !in.numbers("veil_angle_deg", 1, &c.veil_angle_deg) ||
+        !in.numbers("min_range_m", 1, &c.min_range_m))
+        return false;
+    m.reference_sensor = sensor == 1;
+    c.veil_filter = veil == 1;
+    if (!(c.veil_angle_deg > 0 && c.veil_angle_deg < 90))
+        return in.fail("veil_angle_deg must be in (0, 90)");
+    if (!(c.min_range_m >= 0)) return in.fail("min_range_m must be >= 0");
+    return true;
+}
+
 }  // namespace
 
 std::string serialize(const gmm_sdp::Model& m) {
@@ -97,6 +113,10 @@ std::string serialize(const gmm_sdp::Model& m) {
     line(out, "split_attempts", {static_cast<double>(c.split_attempts)});
     line(out, "max_em_iterations", {static_cast<double>(c.max_em_iterations)});
     line(out, "em_tolerance", {c.em_tolerance});
+    line(out, "reference_sensor", {m.reference_sensor ? 1.0 : 0.0});
+    line(out, "veil_filter", {c.veil_filter ? 1.0 : 0.0});
+    line(out, "veil_angle_deg", {c.veil_angle_deg});
+    line(out, "min_range_m", {c.min_range_m});
     line(out, "origin", {m.origin.x(), m.origin.y(), m.origin.z()});
     line(out, "reference_points", {static_cast<double>(m.reference_size)});
     line(out, "em_points", {static_cast<double>(m.em_points)});
@@ -123,9 +143,10 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
     in.text = text;
     std::vector<std::string_view> w;
     if (!in.next(w) || w.size() != 2 || w[0] != kMagic) return bad("line 1: bad magic");
-    if (w[1] != std::to_string(kModelVersion))
+    const bool filters = w[1] == std::to_string(kModelVersion);
+    if (!filters && w[1] != "2")
         return make_error(cat({name, ": gmm-sdp model version ", w[1],
-                               " is not supported (this build reads version ",
+                               " is not supported (this build reads versions 2 to ",
                                std::to_string(kModelVersion), ")"}));
     gmm_sdp::Model m;
     gmm_sdp::Config& c = m.built_with;
@@ -139,7 +160,7 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
         !in.integer("max_components", 1, 4096, max_components) ||
         !in.integer("split_attempts", 1, 2e9, attempts) ||
         !in.integer("max_em_iterations", 1, 2e9, iterations) ||
-        !in.numbers("em_tolerance", 1, &c.em_tolerance) ||
+        !in.numbers("em_tolerance", 1, &c.em_tolerance) || (filters && !read_filters(in, m)) ||
         !in.numbers("origin", 3, m.origin.data()) || !in.integer("reference_points", 0, big, ref) ||
         !in.integer("em_points", 0, big, em_points) || !in.integer("tiles", 0, big, tiles) ||
         !in.numbers("cost", 1, &m.cost) || !in.numbers("log_likelihood", 1, &m.log_likelihood) ||

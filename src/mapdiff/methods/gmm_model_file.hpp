@@ -6,9 +6,13 @@
 //     mapdiff-gmm-model 2
 //     voxel_size_m V / tile_size_m T / max_points N / min_sigma_m S / max_components K /
 //     split_attempts A / max_em_iterations I / em_tolerance T          (the build settings, one a
-//     line) origin X Y Z reference_points N / em_points N / tiles N / cost C / log_likelihood L /
+//     line) reference_sensor S / veil_filter F / veil_angle_deg A / min_range_m R    (S 1: the
+//     reference's sensor was known, so the filters of its points, F and R, shaped the fit)
+//     origin X Y Z reference_points N / em_points N / tiles N / cost C / log_likelihood L /
 //     em_iterations I components K W MX MY MZ CXX CXY CXZ CYY CYZ CZZ            (K lines: weight,
 //     mean, covariance) end
+//
+// Version 2 files (no filter lines) are still read, as built with no known sensor.
 //
 // Loading checks every line (keys in this order, numbers finite, weights positive and summing to
 // 1, covariances positive definite) and reports the first problem as "FILE: line N: ...". The
@@ -23,7 +27,7 @@
 
 namespace mapdiff::gmm {
 
-inline constexpr int kModelVersion = 2;            // 2: tile_size_m and tiles
+inline constexpr int kModelVersion = 3;  // 2: tile_size_m and tiles; 3: the reference's filters
 inline constexpr double kMaxComponents = 1 << 26;  // per model, summed over its tiles
 
 std::string serialize(const gmm_sdp::Model& model);

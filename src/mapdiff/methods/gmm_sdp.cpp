@@ -84,7 +84,8 @@ std::string validate(const Config& c) {
     return {};
 }
 
-std::string build_settings_differ(const Config& a, const Config& b) {
+std::string build_settings_differ(const Model& model, const Config& b) {
+    const Config& a = model.built_with;
     std::string d;
     const auto differs = [&](const char* key, double x, double y) {
         if (x == y) return;
@@ -99,6 +100,15 @@ std::string build_settings_differ(const Config& a, const Config& b) {
     differs("split_attempts", a.split_attempts, b.split_attempts);
     differs("max_em_iterations", a.max_em_iterations, b.max_em_iterations);
     differs("em_tolerance", a.em_tolerance, b.em_tolerance);
+    if (model.reference_sensor) {
+        if (a.veil_filter != b.veil_filter)
+            d.append(d.empty() ? "" : ", ")
+                .append(a.veil_filter ? "veil_filter=true (now false)"
+                                      : "veil_filter=false (now true)");
+        if (a.veil_filter && b.veil_filter)
+            differs("veil_angle_deg", a.veil_angle_deg, b.veil_angle_deg);
+        differs("min_range_m", a.min_range_m, b.min_range_m);
+    }
     return d;
 }
 
@@ -231,6 +241,7 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     m.cost = fit.cost;
     m.log_likelihood = fit.log_likelihood;
     m.em_iterations = fit.em_iterations;
+    m.reference_sensor = sensor.has_value();
     m.reference_points = reference.points;
     m.reference_veiled = std::move(veiled);
     m.reference_surface = std::move(surface);
@@ -346,7 +357,7 @@ Expected<Model> Method::load_model(const std::filesystem::path& path, const Conf
     auto m = gmm::load_model(path);
     if (!m) return m;
     m->index = gmm::make_score_index(m->mixture, reach_d2(c));
-    if (std::string d = build_settings_differ(m->built_with, c); !d.empty()) {
+    if (std::string d = build_settings_differ(*m, c); !d.empty()) {
         std::string message = path.string();
         message.append(": model built with ")
             .append(d)

@@ -52,7 +52,7 @@ struct Config {
     // pose, or reference_origin) is fitted without its mixed pixels, which fill free space with
     // light, wide components that explain new objects there (the office's box behind the table
     // edge); the scan's mixed pixels are not new, nor are the reference's gone. The angle is
-    // occupancy's (chosen on the plant). A model file does not record these.
+    // occupancy's (chosen on the plant). A model file records them when they applied.
     bool veil_filter = true;
     double veil_angle_deg = 20.0;
     // A mixed pixel is a sample of the surface its range lies nearer to (core/veil.hpp,
@@ -62,7 +62,7 @@ struct Config {
     std::string reference_origin;  // "x y z" (world, m): where a one-scan reference was taken
     // Returns closer to their sensor than this (where it is known, as for the veil filter) are
     // the robot itself, not the scene: left out of either mixture and never a change (0: every
-    // point counts; occupancy's min_range_m). A model file does not record it.
+    // point counts; occupancy's min_range_m). A model file records it when it applied.
     double min_range_m = 0.0;
 };
 
@@ -75,6 +75,9 @@ struct Model {
     std::size_t tiles = 0;           // cubes split-EM ran on (1: one mixture)
     double cost = 0, log_likelihood = 0;
     int em_iterations = 0;
+    // Whether the reference's sensor was known, so that built_with's veil_filter, veil_angle_deg
+    // and min_range_m shaped the mixture (points left out of the fit).
+    bool reference_sensor = false;
     // The reference's points, for the reference side; empty in a model loaded from a file.
     std::vector<Eigen::Vector3f> reference_points;
     // 1 on the reference's mixed pixels; empty when the reference's sensor is not known.
@@ -100,8 +103,9 @@ Expected<ChangeResult> detect(const Model& model,
 // The points split-EM runs on: voxel grid of voxel_size_m, then at most max_points by even stride.
 std::vector<Eigen::Vector3f> preprocess(const PointCloud& cloud, const Config& config);
 
-// Empty when `model` was built with the build settings of `config`, else what differs.
-std::string build_settings_differ(const Config& built_with, const Config& config);
+// Empty when `model` was built with the build settings of `config`, else what differs. The
+// filters of the reference's points count only where its sensor was known.
+std::string build_settings_differ(const Model& model, const Config& config);
 
 // The registry's traits (see MethodDetector in detector.hpp).
 struct Method {
