@@ -197,3 +197,36 @@ TEST(CliBench, AlignTalliesEveryScan) {
               0);
     EXPECT_FALSE(fs::exists(dir / "bad"));
 }
+
+// bench judges each scan as `mapdiff sequence` does, its sensor at the scan's frame origin in the
+// estimated pose: occupancy casts its rays from there (without it, from the world origin: 1,438
+// points flagged here instead of 2,100). The oracle is sequence on the same scene's files.
+TEST(CliBench, OccupancyCastsFromEachScansSensorAsSequenceDoes) {
+    const fs::path dir = fresh_test_dir("mapdiff_bench_");
+    const fs::path sim = dir / "sim";
+    ASSERT_EQ(
+        run_cli("simulate --scenario office --seed 3 --set frames=2 --output " + sim.string(), dir)
+            .exit_code,
+        0);
+    const auto seq =
+        run_cli("sequence --method occupancy --reference " + (sim / "reference.ply").string() +
+                    " --reference-scans " + (sim / "reference_scans").string() +
+                    " --reference-poses " + (sim / "reference_poses.txt").string() + " --scans " +
+                    (sim / "scans").string() + " --poses " + (sim / "poses.txt").string() +
+                    " --threads 1 --output " + (dir / "seq").string(),
+                dir);
+    ASSERT_EQ(seq.exit_code, 0) << seq.err;
+    const auto bench = run_cli(
+        "bench --methods occupancy --scenarios office --seeds 3 --scenario-set frames=2 "
+        "--threads 1 --no-plots --output " +
+            (dir / "bench").string(),
+        dir);
+    ASSERT_EQ(bench.exit_code, 0) << bench.err;
+    const auto s = nlohmann::json::parse(slurp(dir / "seq" / "summary.json"));
+    const auto b = nlohmann::json::parse(slurp(dir / "bench" / "results.json"));
+    const auto& points = b["results"][0]["new_points"];
+    const auto flagged = points["tp"].get<std::uint64_t>() + points["fp"].get<std::uint64_t>();
+    EXPECT_GT(flagged, 0u);
+    EXPECT_EQ(flagged, s["totals"]["changed"].get<std::uint64_t>());
+    EXPECT_EQ(b["results"][0]["scans"].get<int>(), s["totals"]["scans"].get<int>());
+}

@@ -726,8 +726,9 @@ int run_bench(const BenchOptions& o) {
                     if (i % 50 == 49)
                         progress.stage(where + ": " + m.label + " scan " + std::to_string(i + 1) +
                                        " of " + std::to_string(s.scans.size()));
+                    // The sensor at the scan's frame origin, as `mapdiff sequence` places it.
                     const PointCloud aligned =
-                        transform_to_origin(scan.cloud, poses[i], s.reference.origin);
+                        to_reference_frame(scan.cloud, poses[i], s.reference.origin);
                     Stopwatch clock;
                     auto result = online.detect(aligned, ctx);
                     const double ms = clock.ms();

@@ -156,8 +156,10 @@ Sortie run_sortie(const TrainOptions& o,
         if (!check_input(scan.cloud).empty()) continue;  // a frame that saw nothing
         progress.stage(where + ": scan " + std::to_string(i + 1) + " of " +
                        std::to_string(s.scans.size()));
+        // The sensor at the scan's frame origin, as `mapdiff sequence` places it: occupancy casts
+        // its rays from there.
         const PointCloud aligned =
-            transform_to_origin(scan.cloud, scan.estimated_pose, s.reference.origin);
+            to_reference_frame(scan.cloud, scan.estimated_pose, s.reference.origin);
         auto result = online.detect(aligned, ctx);
         if (!result)
             throw Failure(where + ": scan " + std::to_string(i) + ": " + result.error().message);
