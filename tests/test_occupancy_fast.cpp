@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -419,6 +420,35 @@ std::vector<Eigen::Vector3f> cloud_around(std::mt19937& rng, std::size_t n, bool
 }
 
 }  // namespace
+
+// The inline hypot of to_spherical against the library's std::hypot, bit for bit: random
+// magnitudes over the whole float range (both arguments independently scaled, so one may be far
+// below the other), subnormals, zeros, values whose squares overflow float (not double), and the
+// non-finite ones (handed to the library).
+TEST(OccupancyDistanceFast, InlineHypotIsTheLibrarysBitForBit) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> mantissa(-2.0f, 2.0f);
+    std::uniform_int_distribution<int> exponent(-149, 127);
+    auto same = [](float a, float b) {
+        return std::bit_cast<std::uint32_t>(a) == std::bit_cast<std::uint32_t>(b) ||
+               (std::isnan(a) && std::isnan(b));
+    };
+    std::size_t differ = 0;
+    for (int i = 0; i < 2'000'000; ++i) {
+        const float x = std::ldexp(mantissa(rng), exponent(rng) % (i % 3 == 0 ? 128 : 24));
+        const float y = std::ldexp(mantissa(rng), exponent(rng) % (i % 5 == 0 ? 128 : 24));
+        differ += !same(hypot_float(x, y), std::hypot(x, y));
+    }
+    EXPECT_EQ(differ, 0u);
+    const float inf = std::numeric_limits<float>::infinity();
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const float big = std::numeric_limits<float>::max();
+    const float tiny = std::numeric_limits<float>::denorm_min();
+    for (const float x : {0.0f, -0.0f, tiny, -tiny, 1e-30f, 1.0f, 3.0f, 1e20f, big, -big, inf,
+                          -inf, nan})
+        for (const float y : {0.0f, -0.0f, tiny, 1e-38f, 4.0f, -1e19f, big, inf, -inf, nan})
+            EXPECT_TRUE(same(hypot_float(x, y), std::hypot(x, y))) << x << " " << y;
+}
 
 TEST(SphericalIndexFast, KnnMatchesBruteForce) {
     std::mt19937 rng(23);

@@ -190,10 +190,6 @@ void PointCloud::resize(std::size_t count) {
     height = 1;
 }
 
-bool is_finite(const Eigen::Vector3f& p) {
-    return std::isfinite(p.x()) && std::isfinite(p.y()) && std::isfinite(p.z());
-}
-
 std::size_t count_nonfinite(const PointCloud& cloud) {
     std::size_t n = 0;
     for (const auto& p : cloud.points) n += !is_finite(p);

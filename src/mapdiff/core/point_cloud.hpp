@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -129,7 +130,11 @@ struct PointCloud {
     void resize(std::size_t count);
 };
 
-bool is_finite(const Eigen::Vector3f& p);
+// Inline: the per-point loops of the methods call it for every point (out of line it was 26 M
+// instructions of the occupancy goal case's 1,755 M, docs/benchmarks.md Round 4).
+inline bool is_finite(const Eigen::Vector3f& p) {
+    return std::isfinite(p.x()) && std::isfinite(p.y()) && std::isfinite(p.z());
+}
 std::size_t count_nonfinite(const PointCloud& cloud);
 // The sensor position of a cloud in its own coordinates (relative to its origin): the sensor
 // pose's translation, or the frame origin when it has none.

@@ -14,35 +14,6 @@
 
 namespace mapdiff::occupancy {
 
-Eigen::Vector3f to_spherical(const Eigen::Vector3f& p, const Eigen::Vector3f& sensor) {
-    const Eigen::Vector3f d = p - sensor;
-    const float horizontal = std::hypot(d.x(), d.y());
-    return {d.norm(), std::atan2(d.y(), d.x()), std::atan2(d.z(), horizontal)};
-}
-
-Eigen::Vector3f whiten(const Eigen::Vector3f& s, const SphericalNoise& n) {
-    return {s.x() / static_cast<float>(n.sigma_range_m),
-            s.y() * std::cos(s.z()) / static_cast<float>(n.sigma_azimuth_rad),
-            s.z() / static_cast<float>(n.sigma_elevation_rad)};
-}
-
-float corrected_distance_sq(const Eigen::Vector3f& diff,
-                            float range_m,
-                            float half_voxel_m,
-                            const SphericalNoise& n) {
-    const float length_sq = diff.squaredNorm();
-    if (half_voxel_m <= 0.0f || length_sq == 0.0f) return length_sq;
-    const float length = std::sqrt(length_sq);
-    const float angular = half_voxel_m / std::max(range_m, half_voxel_m);
-    // p_corr, whitened: the voxel's half extent along range, azimuth and elevation.
-    const Eigen::Vector3f corr(half_voxel_m / static_cast<float>(n.sigma_range_m),
-                               angular / static_cast<float>(n.sigma_azimuth_rad),
-                               angular / static_cast<float>(n.sigma_elevation_rad));
-    const float h = diff.cwiseAbs().dot(corr) / length;  // centre to boundary along diff
-    const float left = std::max(0.0f, length - h);
-    return left * left;
-}
-
 namespace {
 
 using knn::before;
@@ -271,7 +242,13 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
     // A ring's cells, nearest first for the first rings (the k-th found shrinks sooner, so more
     // of the others are skipped by their gap); the result does not depend on the order.
     constexpr std::int32_t kSortedRings = 2;
-    std::array<std::pair<float, std::size_t>, 8 * kSortedRings> cells;
+    // Left uninitialised (a std::pair array was zeroed on every query: 6 M instructions on the
+    // goal case); only the first `count` entries are read.
+    struct CellGap {
+        float gap_sq;
+        std::size_t cell;
+    };
+    CellGap cells[8 * kSortedRings];
     for (std::int32_t ring = first_ring; ring <= last_ring; ++ring) {
         if (ring > 0) {
             // Every cell of this ring and beyond is at least this far from the query.
@@ -303,11 +280,11 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
         }
         if (!sorted) continue;
         for (std::size_t a = 1; a < count; ++a)
-            for (std::size_t b = a; b > 0 && cells[b].first < cells[b - 1].first; --b)
+            for (std::size_t b = a; b > 0 && cells[b].gap_sq < cells[b - 1].gap_sq; --b)
                 std::swap(cells[b], cells[b - 1]);
         for (std::size_t a = 0; a < count; ++a) {
-            if (beyond(cells[a].first, best.worst())) break;  // the rest are farther still
-            search_cell(cells[a].second, cells[a].first, q, best);
+            if (beyond(cells[a].gap_sq, best.worst())) break;  // the rest are farther still
+            search_cell(cells[a].cell, cells[a].gap_sq, q, best);
         }
     }
     best.finish();
@@ -432,21 +409,26 @@ class OutsideTest {
 };
 
 // Points i with count[i] > 0 (main[i], and copy[i] when count[i] == 2) with their ids, in order.
+// Sized once and filled by index: push_back's capacity checks were 31 M instructions over the
+// goal case's 640k map voxels.
 void compact(const std::vector<Eigen::Vector3f>& main,
              const std::vector<Eigen::Vector3f>& copy,
              const std::vector<std::uint8_t>& count,
              std::vector<Eigen::Vector3f>& out,
              std::vector<std::uint32_t>& ids) {
-    out.clear();
-    ids.clear();
+    std::size_t total = 0;
+    for (const std::uint8_t c : count) total += c;
+    out.resize(total);
+    ids.resize(total);
+    std::size_t j = 0;
     for (std::size_t i = 0; i < count.size(); ++i) {
         if (count[i] == 0) continue;
         const auto id = static_cast<std::uint32_t>(2 * i);
-        out.push_back(main[i]);
-        ids.push_back(id);
+        out[j] = main[i];
+        ids[j++] = id;
         if (count[i] == 2) {
-            out.push_back(copy[i]);
-            ids.push_back(id + 1);
+            out[j] = copy[i];
+            ids[j++] = id + 1;
         }
     }
 }

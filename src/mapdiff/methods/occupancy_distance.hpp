@@ -40,6 +40,8 @@
 // neighbours bounds the next one's tightly, and cells and range windows are cut by it at once.
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <span>
@@ -57,18 +59,48 @@ struct SphericalNoise {
     double sigma_elevation_rad = 0.0087;  // 0.5 deg
 };
 
+// hypotf as glibc (2.35 and later) computes it for finite arguments: the sum of squares in
+// double, rounded once, bit for bit the library's (tests/test_occupancy_fast.cpp). Inline, it
+// saves the call on every whitened point; non-finite arguments go to the library.
+inline float hypot_float(float x, float y) {
+    if (!std::isfinite(x) || !std::isfinite(y)) return std::hypot(x, y);
+    const double xd = x, yd = y;
+    return static_cast<float>(std::sqrt(xd * xd + yd * yd));
+}
+
 // (range, azimuth, elevation) of p - sensor.
-Eigen::Vector3f to_spherical(const Eigen::Vector3f& p, const Eigen::Vector3f& sensor);
+inline Eigen::Vector3f to_spherical(const Eigen::Vector3f& p, const Eigen::Vector3f& sensor) {
+    const Eigen::Vector3f d = p - sensor;
+    const float horizontal = hypot_float(d.x(), d.y());
+    return {d.norm(), std::atan2(d.y(), d.x()), std::atan2(d.z(), horizontal)};
+}
+
 // (range / sigma_r, azimuth cos(elevation) / sigma_az, elevation / sigma_el).
-Eigen::Vector3f whiten(const Eigen::Vector3f& spherical, const SphericalNoise& noise);
+inline Eigen::Vector3f whiten(const Eigen::Vector3f& s, const SphericalNoise& n) {
+    return {s.x() / static_cast<float>(n.sigma_range_m),
+            s.y() * std::cos(s.z()) / static_cast<float>(n.sigma_azimuth_rad),
+            s.z() / static_cast<float>(n.sigma_elevation_rad)};
+}
 
 // Algorithm 2: the squared Mahalanobis distance left of the whitened difference `diff` once the
 // centre-to-boundary distance of a voxel of half edge `half_voxel_m` at range `range_m` is taken
 // off. half_voxel_m = 0 gives |diff|^2.
-float corrected_distance_sq(const Eigen::Vector3f& diff,
-                            float range_m,
-                            float half_voxel_m,
-                            const SphericalNoise& noise);
+inline float corrected_distance_sq(const Eigen::Vector3f& diff,
+                                   float range_m,
+                                   float half_voxel_m,
+                                   const SphericalNoise& n) {
+    const float length_sq = diff.squaredNorm();
+    if (half_voxel_m <= 0.0f || length_sq == 0.0f) return length_sq;
+    const float length = std::sqrt(length_sq);
+    const float angular = half_voxel_m / std::max(range_m, half_voxel_m);
+    // p_corr, whitened: the voxel's half extent along range, azimuth and elevation.
+    const Eigen::Vector3f corr(half_voxel_m / static_cast<float>(n.sigma_range_m),
+                               angular / static_cast<float>(n.sigma_azimuth_rad),
+                               angular / static_cast<float>(n.sigma_elevation_rad));
+    const float h = diff.cwiseAbs().dot(corr) / length;  // centre to boundary along diff
+    const float left = std::max(0.0f, length - h);
+    return left * left;
+}
 
 struct SphericalNeighbor {
     std::uint32_t index = 0;  // into SphericalIndex::whitened()
