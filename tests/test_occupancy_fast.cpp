@@ -9,12 +9,15 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <map>
 #include <numbers>
 #include <numeric>
 #include <random>
 #include <tuple>
+#include <utility>
+#include <vector>
 
 #include "mapdiff/core/kdtree.hpp"
 #include "mapdiff/core/transform.hpp"
@@ -444,10 +447,64 @@ TEST(OccupancyDistanceFast, InlineHypotIsTheLibrarysBitForBit) {
     const float nan = std::numeric_limits<float>::quiet_NaN();
     const float big = std::numeric_limits<float>::max();
     const float tiny = std::numeric_limits<float>::denorm_min();
-    for (const float x : {0.0f, -0.0f, tiny, -tiny, 1e-30f, 1.0f, 3.0f, 1e20f, big, -big, inf,
-                          -inf, nan})
+    for (const float x :
+         {0.0f, -0.0f, tiny, -tiny, 1e-30f, 1.0f, 3.0f, 1e20f, big, -big, inf, -inf, nan})
         for (const float y : {0.0f, -0.0f, tiny, 1e-38f, 4.0f, -1e19f, big, inf, -inf, nan})
             EXPECT_TRUE(same(hypot_float(x, y), std::hypot(x, y))) << x << " " << y;
+}
+
+// The inline atan2 of to_spherical (occupancy_atan.hpp, glibc's fdlibm algorithm): within an ulp
+// and a half of the double-precision atan2 (fdlibm's bound is under 1 ulp; this is 2^-24
+// relative plus the smallest normal, everywhere), and, against a glibc with the fdlibm atan2f,
+// the library's result bit for bit. Random bit patterns (every exponent, subnormals, infinities,
+// NaNs), metric coordinates as the whitening sees them, and the special cases.
+TEST(OccupancyDistanceFast, InlineAtan2IsTheLibrarysAndWithinAnUlp) {
+    std::mt19937 rng(12);
+    std::uniform_real_distribution<float> metres(-60.0f, 60.0f);
+    const float inf = std::numeric_limits<float>::infinity();
+    std::vector<std::pair<float, float>> args;
+    for (int i = 0; i < 400'000; ++i)
+        args.emplace_back(std::bit_cast<float>(static_cast<std::uint32_t>(rng())),
+                          std::bit_cast<float>(static_cast<std::uint32_t>(rng())));
+    for (int i = 0; i < 400'000; ++i) args.emplace_back(metres(rng), metres(rng));
+    for (const float y : {0.0f, -0.0f, 1.0f, -1.0f, 2.0f, 1e-45f, 1e-30f, 1e30f, inf, -inf})
+        for (const float x : {0.0f, -0.0f, 1.0f, -1.0f, 2.0f, 1e-45f, 1e-30f, 1e30f, inf, -inf})
+            args.emplace_back(y, x);
+    std::size_t differ = 0, outside_bound = 0;
+    for (const auto& [y, x] : args) {
+        const float ours = atan2_float(y, x);
+        const double exact = std::atan2(static_cast<double>(y), static_cast<double>(x));
+        if (std::isnan(exact)) {
+            outside_bound += !std::isnan(ours);
+            continue;
+        }
+        const auto rounded = static_cast<float>(exact);
+        const double ulp = rounded == 0.0f ? 0.0 : std::ldexp(1.0, std::ilogb(rounded) - 23);
+        outside_bound += !(std::abs(ours - exact) <= 1.5 * ulp + 1e-38);
+        const float lib = std::atan2(y, x);
+        differ += std::bit_cast<std::uint32_t>(ours) != std::bit_cast<std::uint32_t>(lib);
+    }
+    EXPECT_EQ(outside_bound, 0u);
+#if defined(__GLIBC__) && __GLIBC__ == 2 && __GLIBC_MINOR__ <= 40
+    // glibc through 2.40 at least computes atan2f with this algorithm (checked on 2.36).
+    EXPECT_EQ(differ, 0u);
+#else
+    std::printf("inline atan2 differs from this libm's in the last bit for %zu of %zu\n", differ,
+                args.size());
+#endif
+    // atan alone, through all its reduction intervals.
+    std::size_t atan_differ = 0;
+    for (int i = 0; i < 400'000; ++i) {
+        const float x = std::ldexp(std::uniform_real_distribution<float>(-1, 1)(rng),
+                                   static_cast<int>(rng() % 80) - 40);
+        atan_differ += std::bit_cast<std::uint32_t>(atan_float(x)) !=
+                       std::bit_cast<std::uint32_t>(std::atan(x));
+    }
+#if defined(__GLIBC__) && __GLIBC__ == 2 && __GLIBC_MINOR__ <= 40
+    EXPECT_EQ(atan_differ, 0u);
+#else
+    (void)atan_differ;
+#endif
 }
 
 TEST(SphericalIndexFast, KnnMatchesBruteForce) {

@@ -47,6 +47,8 @@
 #include <span>
 #include <vector>
 
+#include "mapdiff/methods/occupancy_atan.hpp"
+
 namespace mapdiff::occupancy {
 
 namespace knn {
@@ -68,11 +70,11 @@ inline float hypot_float(float x, float y) {
     return static_cast<float>(std::sqrt(xd * xd + yd * yd));
 }
 
-// (range, azimuth, elevation) of p - sensor.
+// (range, azimuth, elevation) of p - sensor; hypot and atan2 as libm computes them, inline.
 inline Eigen::Vector3f to_spherical(const Eigen::Vector3f& p, const Eigen::Vector3f& sensor) {
     const Eigen::Vector3f d = p - sensor;
     const float horizontal = hypot_float(d.x(), d.y());
-    return {d.norm(), std::atan2(d.y(), d.x()), std::atan2(d.z(), horizontal)};
+    return {d.norm(), atan2_float(d.y(), d.x()), atan2_float(d.z(), horizontal)};
 }
 
 // (range / sigma_r, azimuth cos(elevation) / sigma_az, elevation / sigma_el).
