@@ -507,6 +507,42 @@ TEST(OccupancyDistanceFast, InlineAtan2IsTheLibrarysAndWithinAnUlp) {
 #endif
 }
 
+// Algorithm 2 with p_corr computed once per query (VoxelCorrection) against the formula written
+// out per neighbour as before, bit for bit: random differences, ranges below and above the half
+// voxel, the correction off, and a zero difference.
+TEST(OccupancyDistanceFast, VoxelCorrectionOncePerQueryIsThePerNeighbourFormula) {
+    auto per_neighbour = [](const Eigen::Vector3f& diff, float range_m, float half_voxel_m,
+                            const SphericalNoise& n) {
+        const float length_sq = diff.squaredNorm();
+        if (half_voxel_m <= 0.0f || length_sq == 0.0f) return length_sq;
+        const float length = std::sqrt(length_sq);
+        const float angular = half_voxel_m / std::max(range_m, half_voxel_m);
+        const Eigen::Vector3f corr(half_voxel_m / static_cast<float>(n.sigma_range_m),
+                                   angular / static_cast<float>(n.sigma_azimuth_rad),
+                                   angular / static_cast<float>(n.sigma_elevation_rad));
+        const float h = diff.cwiseAbs().dot(corr) / length;
+        const float left = std::max(0.0f, length - h);
+        return left * left;
+    };
+    std::mt19937 rng(13);
+    std::uniform_real_distribution<float> u(-6.0f, 6.0f), range(0.0f, 40.0f);
+    const SphericalNoise noise{0.03, 0.004, 0.006};
+    std::size_t differ = 0;
+    for (int i = 0; i < 100'000; ++i) {
+        const float r = i % 10 == 0 ? 0.01f : range(rng);
+        const float half = i % 7 == 0 ? 0.0f : 0.0375f * static_cast<float>(1 + i % 3);
+        const VoxelCorrection correction(r, half, noise);
+        for (int j = 0; j < 4; ++j) {
+            const Eigen::Vector3f d = j == 3 && i % 5 == 0
+                                          ? Eigen::Vector3f::Zero()
+                                          : Eigen::Vector3f(u(rng), u(rng), u(rng));
+            differ += std::bit_cast<std::uint32_t>(correction.distance_sq(d)) !=
+                      std::bit_cast<std::uint32_t>(per_neighbour(d, r, half, noise));
+        }
+    }
+    EXPECT_EQ(differ, 0u);
+}
+
 TEST(SphericalIndexFast, KnnMatchesBruteForce) {
     std::mt19937 rng(23);
     const SphericalNoise noise{0.05, 0.0175, 0.0175};

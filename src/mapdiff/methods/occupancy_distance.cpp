@@ -313,10 +313,11 @@ float score_of(const SphericalIndex& set,
                const Eigen::Vector3f& s,
                const Eigen::Vector3f& w,
                const DistanceConfig& config) {
-    float best = neighbours.empty() ? config.empty_score : std::numeric_limits<float>::infinity();
+    if (neighbours.empty()) return config.empty_score;
+    const VoxelCorrection correction(s.x(), config.half_voxel_m, config.noise);
+    float best = std::numeric_limits<float>::infinity();
     for (const SphericalNeighbor& nb : neighbours)
-        best = std::min(best, corrected_distance_sq(w - set.whitened(nb.index), s.x(),
-                                                    config.half_voxel_m, config.noise));
+        best = std::min(best, correction.distance_sq(w - set.whitened(nb.index)));
     return best;
 }
 
@@ -443,13 +444,13 @@ float merged_score(const SphericalIndex& a,
                    const Eigen::Vector3f& w,
                    const DistanceConfig& config) {
     if (na.empty() && nb.empty()) return config.empty_score;
+    const VoxelCorrection correction(s.x(), config.half_voxel_m, config.noise);
     float best = std::numeric_limits<float>::infinity();
     std::size_t i = 0, j = 0;
     for (std::size_t taken = 0; taken < k && (i < na.size() || j < nb.size()); ++taken) {
         const bool from_a = j == nb.size() || (i < na.size() && before(na[i], nb[j]));
         const Eigen::Vector3f& p = from_a ? a.whitened(na[i++].index) : b.whitened(nb[j++].index);
-        best =
-            std::min(best, corrected_distance_sq(w - p, s.x(), config.half_voxel_m, config.noise));
+        best = std::min(best, correction.distance_sq(w - p));
     }
     return best;
 }

@@ -84,6 +84,35 @@ inline Eigen::Vector3f whiten(const Eigen::Vector3f& s, const SphericalNoise& n)
             s.z() / static_cast<float>(n.sigma_elevation_rad)};
 }
 
+// Algorithm 2 for one query at range `range_m`: p_corr, the whitened half extent along range,
+// azimuth and elevation of a voxel of half edge `half_voxel_m` there, computed once and applied
+// to each of the query's neighbours (four of its five divisions a neighbour were the same).
+class VoxelCorrection {
+  public:
+    VoxelCorrection(float range_m, float half_voxel_m, const SphericalNoise& n)
+        : on_(!(half_voxel_m <= 0.0f)) {
+        if (!on_) return;
+        const float angular = half_voxel_m / std::max(range_m, half_voxel_m);
+        corr_ = {half_voxel_m / static_cast<float>(n.sigma_range_m),
+                 angular / static_cast<float>(n.sigma_azimuth_rad),
+                 angular / static_cast<float>(n.sigma_elevation_rad)};
+    }
+    // The squared Mahalanobis distance left of the whitened difference `diff` once the
+    // centre-to-boundary distance is taken off (|diff|^2 with the correction off).
+    float distance_sq(const Eigen::Vector3f& diff) const {
+        const float length_sq = diff.squaredNorm();
+        if (!on_ || length_sq == 0.0f) return length_sq;
+        const float length = std::sqrt(length_sq);
+        const float h = diff.cwiseAbs().dot(corr_) / length;  // centre to boundary along diff
+        const float left = std::max(0.0f, length - h);
+        return left * left;
+    }
+
+  private:
+    bool on_;
+    Eigen::Vector3f corr_ = Eigen::Vector3f::Zero();
+};
+
 // Algorithm 2: the squared Mahalanobis distance left of the whitened difference `diff` once the
 // centre-to-boundary distance of a voxel of half edge `half_voxel_m` at range `range_m` is taken
 // off. half_voxel_m = 0 gives |diff|^2.
@@ -91,17 +120,7 @@ inline float corrected_distance_sq(const Eigen::Vector3f& diff,
                                    float range_m,
                                    float half_voxel_m,
                                    const SphericalNoise& n) {
-    const float length_sq = diff.squaredNorm();
-    if (half_voxel_m <= 0.0f || length_sq == 0.0f) return length_sq;
-    const float length = std::sqrt(length_sq);
-    const float angular = half_voxel_m / std::max(range_m, half_voxel_m);
-    // p_corr, whitened: the voxel's half extent along range, azimuth and elevation.
-    const Eigen::Vector3f corr(half_voxel_m / static_cast<float>(n.sigma_range_m),
-                               angular / static_cast<float>(n.sigma_azimuth_rad),
-                               angular / static_cast<float>(n.sigma_elevation_rad));
-    const float h = diff.cwiseAbs().dot(corr) / length;  // centre to boundary along diff
-    const float left = std::max(0.0f, length - h);
-    return left * left;
+    return VoxelCorrection(range_m, half_voxel_m, n).distance_sq(diff);
 }
 
 struct SphericalNeighbor {
