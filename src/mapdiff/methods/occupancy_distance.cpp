@@ -410,26 +410,21 @@ class OutsideTest {
 };
 
 // Points i with count[i] > 0 (main[i], and copy[i] when count[i] == 2) with their ids, in order.
-// Sized once and filled by index: push_back's capacity checks were 31 M instructions over the
-// goal case's 640k map voxels.
 void compact(const std::vector<Eigen::Vector3f>& main,
              const std::vector<Eigen::Vector3f>& copy,
              const std::vector<std::uint8_t>& count,
              std::vector<Eigen::Vector3f>& out,
              std::vector<std::uint32_t>& ids) {
-    std::size_t total = 0;
-    for (const std::uint8_t c : count) total += c;
-    out.resize(total);
-    ids.resize(total);
-    std::size_t j = 0;
+    out.clear();
+    ids.clear();
     for (std::size_t i = 0; i < count.size(); ++i) {
         if (count[i] == 0) continue;
         const auto id = static_cast<std::uint32_t>(2 * i);
-        out[j] = main[i];
-        ids[j++] = id;
+        out.push_back(main[i]);
+        ids.push_back(id);
         if (count[i] == 2) {
-            out[j] = copy[i];
-            ids[j++] = id + 1;
+            out.push_back(copy[i]);
+            ids.push_back(id + 1);
         }
     }
 }
