@@ -486,7 +486,8 @@ TEST(OccupancyDistanceFast, InlineAtan2IsTheLibrarysAndWithinAnUlp) {
     }
     EXPECT_EQ(outside_bound, 0u);
 #if defined(__GLIBC__) && __GLIBC__ == 2 && __GLIBC_MINOR__ <= 40
-    // glibc through 2.40 at least computes atan2f with this algorithm (checked on 2.36).
+    // glibc computes atan2f with this algorithm on 2.36, where this was checked, and is assumed to
+    // up to 2.40; a later one may use another (correctly rounded) algorithm.
     EXPECT_EQ(differ, 0u);
 #else
     std::printf("inline atan2 differs from this libm's in the last bit for %zu of %zu\n", differ,
