@@ -7,13 +7,17 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <map>
 #include <numbers>
 #include <numeric>
 #include <random>
 #include <tuple>
+#include <utility>
+#include <vector>
 
 #include "mapdiff/core/kdtree.hpp"
 #include "mapdiff/core/transform.hpp"
@@ -419,6 +423,126 @@ std::vector<Eigen::Vector3f> cloud_around(std::mt19937& rng, std::size_t n, bool
 }
 
 }  // namespace
+
+// The inline hypot of to_spherical against the library's std::hypot, bit for bit: random
+// magnitudes over the whole float range (both arguments independently scaled, so one may be far
+// below the other), subnormals, zeros, values whose squares overflow float (not double), and the
+// non-finite ones (handed to the library).
+TEST(OccupancyDistanceFast, InlineHypotIsTheLibrarysBitForBit) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> mantissa(-2.0f, 2.0f);
+    std::uniform_int_distribution<int> exponent(-149, 127);
+    auto same = [](float a, float b) {
+        return std::bit_cast<std::uint32_t>(a) == std::bit_cast<std::uint32_t>(b) ||
+               (std::isnan(a) && std::isnan(b));
+    };
+    std::size_t differ = 0;
+    for (int i = 0; i < 2'000'000; ++i) {
+        const float x = std::ldexp(mantissa(rng), exponent(rng) % (i % 3 == 0 ? 128 : 24));
+        const float y = std::ldexp(mantissa(rng), exponent(rng) % (i % 5 == 0 ? 128 : 24));
+        differ += !same(hypot_float(x, y), std::hypot(x, y));
+    }
+    EXPECT_EQ(differ, 0u);
+    const float inf = std::numeric_limits<float>::infinity();
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const float big = std::numeric_limits<float>::max();
+    const float tiny = std::numeric_limits<float>::denorm_min();
+    for (const float x :
+         {0.0f, -0.0f, tiny, -tiny, 1e-30f, 1.0f, 3.0f, 1e20f, big, -big, inf, -inf, nan})
+        for (const float y : {0.0f, -0.0f, tiny, 1e-38f, 4.0f, -1e19f, big, inf, -inf, nan})
+            EXPECT_TRUE(same(hypot_float(x, y), std::hypot(x, y))) << x << " " << y;
+}
+
+// The inline atan2 of to_spherical (occupancy_atan.hpp, glibc's fdlibm algorithm): within an ulp
+// and a half of the double-precision atan2 (fdlibm's bound is under 1 ulp; this is 2^-24
+// relative plus the smallest normal, everywhere), and, against a glibc with the fdlibm atan2f,
+// the library's result bit for bit. Random bit patterns (every exponent, subnormals, infinities,
+// NaNs), metric coordinates as the whitening sees them, and the special cases.
+TEST(OccupancyDistanceFast, InlineAtan2IsTheLibrarysAndWithinAnUlp) {
+    std::mt19937 rng(12);
+    std::uniform_real_distribution<float> metres(-60.0f, 60.0f);
+    const float inf = std::numeric_limits<float>::infinity();
+    std::vector<std::pair<float, float>> args;
+    for (int i = 0; i < 400'000; ++i)
+        args.emplace_back(std::bit_cast<float>(static_cast<std::uint32_t>(rng())),
+                          std::bit_cast<float>(static_cast<std::uint32_t>(rng())));
+    for (int i = 0; i < 400'000; ++i) args.emplace_back(metres(rng), metres(rng));
+    for (const float y : {0.0f, -0.0f, 1.0f, -1.0f, 2.0f, 1e-45f, 1e-30f, 1e30f, inf, -inf})
+        for (const float x : {0.0f, -0.0f, 1.0f, -1.0f, 2.0f, 1e-45f, 1e-30f, 1e30f, inf, -inf})
+            args.emplace_back(y, x);
+    std::size_t differ = 0, outside_bound = 0;
+    for (const auto& [y, x] : args) {
+        const float ours = atan2_float(y, x);
+        const double exact = std::atan2(static_cast<double>(y), static_cast<double>(x));
+        if (std::isnan(exact)) {
+            outside_bound += !std::isnan(ours);
+            continue;
+        }
+        const auto rounded = static_cast<float>(exact);
+        const double ulp = rounded == 0.0f ? 0.0 : std::ldexp(1.0, std::ilogb(rounded) - 23);
+        outside_bound += !(std::abs(ours - exact) <= 1.5 * ulp + 1e-38);
+        const float lib = std::atan2(y, x);
+        differ += std::bit_cast<std::uint32_t>(ours) != std::bit_cast<std::uint32_t>(lib);
+    }
+    EXPECT_EQ(outside_bound, 0u);
+#if defined(__GLIBC__) && __GLIBC__ == 2 && __GLIBC_MINOR__ <= 40
+    // glibc computes atan2f with this algorithm on 2.36, where this was checked, and is assumed to
+    // up to 2.40; a later one may use another (correctly rounded) algorithm.
+    EXPECT_EQ(differ, 0u);
+#else
+    std::printf("inline atan2 differs from this libm's in the last bit for %zu of %zu\n", differ,
+                args.size());
+#endif
+    // atan alone, through all its reduction intervals.
+    std::size_t atan_differ = 0;
+    for (int i = 0; i < 400'000; ++i) {
+        const float x = std::ldexp(std::uniform_real_distribution<float>(-1, 1)(rng),
+                                   static_cast<int>(rng() % 80) - 40);
+        atan_differ += std::bit_cast<std::uint32_t>(atan_float(x)) !=
+                       std::bit_cast<std::uint32_t>(std::atan(x));
+    }
+#if defined(__GLIBC__) && __GLIBC__ == 2 && __GLIBC_MINOR__ <= 40
+    EXPECT_EQ(atan_differ, 0u);
+#else
+    (void)atan_differ;
+#endif
+}
+
+// Algorithm 2 with p_corr computed once per query (VoxelCorrection) against the formula written
+// out per neighbour as before, bit for bit: random differences, ranges below and above the half
+// voxel, the correction off, and a zero difference.
+TEST(OccupancyDistanceFast, VoxelCorrectionOncePerQueryIsThePerNeighbourFormula) {
+    auto per_neighbour = [](const Eigen::Vector3f& diff, float range_m, float half_voxel_m,
+                            const SphericalNoise& n) {
+        const float length_sq = diff.squaredNorm();
+        if (half_voxel_m <= 0.0f || length_sq == 0.0f) return length_sq;
+        const float length = std::sqrt(length_sq);
+        const float angular = half_voxel_m / std::max(range_m, half_voxel_m);
+        const Eigen::Vector3f corr(half_voxel_m / static_cast<float>(n.sigma_range_m),
+                                   angular / static_cast<float>(n.sigma_azimuth_rad),
+                                   angular / static_cast<float>(n.sigma_elevation_rad));
+        const float h = diff.cwiseAbs().dot(corr) / length;
+        const float left = std::max(0.0f, length - h);
+        return left * left;
+    };
+    std::mt19937 rng(13);
+    std::uniform_real_distribution<float> u(-6.0f, 6.0f), range(0.0f, 40.0f);
+    const SphericalNoise noise{0.03, 0.004, 0.006};
+    std::size_t differ = 0;
+    for (int i = 0; i < 100'000; ++i) {
+        const float r = i % 10 == 0 ? 0.01f : range(rng);
+        const float half = i % 7 == 0 ? 0.0f : 0.0375f * static_cast<float>(1 + i % 3);
+        const VoxelCorrection correction(r, half, noise);
+        for (int j = 0; j < 4; ++j) {
+            const Eigen::Vector3f d = j == 3 && i % 5 == 0
+                                          ? Eigen::Vector3f::Zero()
+                                          : Eigen::Vector3f(u(rng), u(rng), u(rng));
+            differ += std::bit_cast<std::uint32_t>(correction.distance_sq(d)) !=
+                      std::bit_cast<std::uint32_t>(per_neighbour(d, r, half, noise));
+        }
+    }
+    EXPECT_EQ(differ, 0u);
+}
 
 TEST(SphericalIndexFast, KnnMatchesBruteForce) {
     std::mt19937 rng(23);

@@ -40,10 +40,14 @@
 // neighbours bounds the next one's tightly, and cells and range windows are cut by it at once.
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <span>
 #include <vector>
+
+#include "mapdiff/methods/occupancy_atan.hpp"
 
 namespace mapdiff::occupancy {
 
@@ -57,18 +61,67 @@ struct SphericalNoise {
     double sigma_elevation_rad = 0.0087;  // 0.5 deg
 };
 
-// (range, azimuth, elevation) of p - sensor.
-Eigen::Vector3f to_spherical(const Eigen::Vector3f& p, const Eigen::Vector3f& sensor);
+// hypotf as glibc (2.35 and later) computes it for finite arguments: the sum of squares in
+// double, rounded once, bit for bit the library's (tests/test_occupancy_fast.cpp). Inline, it
+// saves the call on every whitened point; non-finite arguments go to the library.
+inline float hypot_float(float x, float y) {
+    if (!std::isfinite(x) || !std::isfinite(y)) return std::hypot(x, y);
+    const double xd = x, yd = y;
+    return static_cast<float>(std::sqrt(xd * xd + yd * yd));
+}
+
+// (range, azimuth, elevation) of p - sensor; hypot and atan2 as libm computes them, inline.
+inline Eigen::Vector3f to_spherical(const Eigen::Vector3f& p, const Eigen::Vector3f& sensor) {
+    const Eigen::Vector3f d = p - sensor;
+    const float horizontal = hypot_float(d.x(), d.y());
+    return {d.norm(), atan2_float(d.y(), d.x()), atan2_float(d.z(), horizontal)};
+}
+
 // (range / sigma_r, azimuth cos(elevation) / sigma_az, elevation / sigma_el).
-Eigen::Vector3f whiten(const Eigen::Vector3f& spherical, const SphericalNoise& noise);
+inline Eigen::Vector3f whiten(const Eigen::Vector3f& s, const SphericalNoise& n) {
+    return {s.x() / static_cast<float>(n.sigma_range_m),
+            s.y() * std::cos(s.z()) / static_cast<float>(n.sigma_azimuth_rad),
+            s.z() / static_cast<float>(n.sigma_elevation_rad)};
+}
+
+// Algorithm 2 for one query at range `range_m`: p_corr, the whitened half extent along range,
+// azimuth and elevation of a voxel of half edge `half_voxel_m` there, computed once and applied
+// to each of the query's neighbours (four of its five divisions a neighbour were the same).
+class VoxelCorrection {
+  public:
+    VoxelCorrection(float range_m, float half_voxel_m, const SphericalNoise& n)
+        : on_(!(half_voxel_m <= 0.0f)) {
+        if (!on_) return;
+        const float angular = half_voxel_m / std::max(range_m, half_voxel_m);
+        corr_ = {half_voxel_m / static_cast<float>(n.sigma_range_m),
+                 angular / static_cast<float>(n.sigma_azimuth_rad),
+                 angular / static_cast<float>(n.sigma_elevation_rad)};
+    }
+    // The squared Mahalanobis distance left of the whitened difference `diff` once the
+    // centre-to-boundary distance is taken off (|diff|^2 with the correction off).
+    float distance_sq(const Eigen::Vector3f& diff) const {
+        const float length_sq = diff.squaredNorm();
+        if (!on_ || length_sq == 0.0f) return length_sq;
+        const float length = std::sqrt(length_sq);
+        const float h = diff.cwiseAbs().dot(corr_) / length;  // centre to boundary along diff
+        const float left = std::max(0.0f, length - h);
+        return left * left;
+    }
+
+  private:
+    bool on_;
+    Eigen::Vector3f corr_ = Eigen::Vector3f::Zero();
+};
 
 // Algorithm 2: the squared Mahalanobis distance left of the whitened difference `diff` once the
 // centre-to-boundary distance of a voxel of half edge `half_voxel_m` at range `range_m` is taken
 // off. half_voxel_m = 0 gives |diff|^2.
-float corrected_distance_sq(const Eigen::Vector3f& diff,
-                            float range_m,
-                            float half_voxel_m,
-                            const SphericalNoise& noise);
+inline float corrected_distance_sq(const Eigen::Vector3f& diff,
+                                   float range_m,
+                                   float half_voxel_m,
+                                   const SphericalNoise& n) {
+    return VoxelCorrection(range_m, half_voxel_m, n).distance_sq(diff);
+}
 
 struct SphericalNeighbor {
     std::uint32_t index = 0;  // into SphericalIndex::whitened()
