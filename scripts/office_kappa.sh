@@ -4,14 +4,16 @@
 # reference (true poses); "gone" swaps roles (the scan, moved to the world frame, as the
 # reference; the reference as the scan) and scores the reference side among its observed points.
 # Both runs are told where each cloud was scanned from (reference_origin, --scan-pose).
-# Each argument is one configuration, comma-separated key=value parameters of gmm-sdp. Usage:
-#   scripts/office_kappa.sh BUILD_DIR CONFIG... (e.g. build tile_size_m=0 tile_size_m=2)
+# Each argument is one configuration, comma-separated key=value parameters of gmm-sdp; the seeds
+# are OFFICE_KAPPA_SEEDS (default "1 2 3"; 4 to 6 are the held-out ones). Usage:
+#   [OFFICE_KAPPA_SEEDS="4 5 6"] scripts/office_kappa.sh BUILD_DIR CONFIG... (e.g. build tile_size_m=0)
 set -euo pipefail
 mapdiff=$1/bin/mapdiff
 shift
 work=${OFFICE_KAPPA_DIR:-/tmp/mapdiff_office_kappa}
 mkdir -p "$work"
 py=/usr/bin/python3
+read -r -a seeds <<<"${OFFICE_KAPPA_SEEDS:-1 2 3}"
 
 # world SCAN "TUM POSE LINE" OUT: the scan in the world frame with its labels (the reference of
 # the swapped run). kappa PREDICTION TRUTH: kappa of `change` among the points with observed = 1.
@@ -71,7 +73,7 @@ PY
 to_world() { "$py" "$work/office_tools.py" world "$@"; }
 observed_kappa() { "$py" "$work/office_tools.py" kappa "$@"; }
 
-for s in 1 2 3; do
+for s in "${seeds[@]}"; do
   d=$work/seed$s
   [[ -f $d/truth.json ]] || "$mapdiff" simulate --scenario office --seed "$s" --output "$d" >/dev/null
   for k in 0 1 2; do
@@ -84,7 +86,7 @@ for cfg in "$@"; do
   sets=()
   for kv in ${cfg//,/ }; do sets+=(--set "$kv"); done
   new="new:" gone="gone:"
-  for s in 1 2 3; do
+  for s in "${seeds[@]}"; do
     d=$work/seed$s
     for k in 0 1 2; do
       pose="$(sed -n $((k + 1))p "$d/poses_true.txt" | cut -d' ' -f2-8)"

@@ -50,6 +50,8 @@ const std::vector<Param<Config>>& params() {
          "veil filter: a neighbour within this angle of the nearer point's ray veils"},
         {"veil_surface", &Config::veil_surface, "",
          "veil filter: a mixed pixel is a change when the surface it lies nearer to is"},
+        {"field_of_view", &Config::field_of_view, "",
+         "points in directions the other cloud's known sensor has no return in are not judged"},
         {"min_range_m", &Config::min_range_m, "m",
          "returns closer to their known sensor are the robot itself: left out (0: none)"},
         {"reference_origin", &Config::reference_origin, "m",
@@ -235,6 +237,10 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     m.reference_veiled = std::move(veiled);
     m.reference_surface = std::move(surface);
     m.reference_near = std::move(near);
+    if (sensor)
+        m.reference_view =
+            std::make_shared<SampledDirections>(without_flagged(reference.points, m.reference_near),
+                                                *sensor, VeilConfig{}.neighbour_deg);
     m.index = gmm::make_score_index(m.mixture, reach_d2(config));
     return m;
 }
@@ -263,6 +269,16 @@ Expected<ChangeResult> detect(const Model& model,
                          : std::vector<std::uint8_t>{};
     for (std::size_t i = 0; i < scan_near.size(); ++i)
         if (scan_near[i]) result.scan_change[i] = 0;
+    // Outside the reference's view (its sensor known): not judged, so not new.
+    if (config.field_of_view && model.reference_view) {
+        Field f("unseen", ScalarType::UInt8, scan.size());
+        auto flags = f.as<std::uint8_t>();
+        const std::vector<std::uint8_t> unseen =
+            unsampled(*model.reference_view, scan.points, result.scan_change);
+        for (std::size_t i = 0; i < scan.size(); ++i)
+            if ((flags[i] = unseen[i])) result.scan_change[i] = 0;
+        result.scan_fields.push_back(std::move(f));
+    }
     const bool veil = config.veil_filter && scan.sensor_pose.has_value();
     // The removed side leaves every mixed pixel out of the scan's mixture, so then all points
     // are tested at once; a point's flag does not depend on which others are tested.
@@ -309,6 +325,11 @@ Expected<ChangeResult> detect(const Model& model,
         scan_near.empty() ? observed_cells(scan.points, config.observed_radius_m, ctx.threads)
                           : observed_cells(without_flagged(scan.points, scan_near),
                                            config.observed_radius_m, ctx.threads);
+    // A reference point in a direction the scan's sensor has no return in was not observed.
+    std::optional<SampledDirections> scan_view;
+    if (config.field_of_view && scan.sensor_pose)
+        scan_view.emplace(without_flagged(scan.points, scan_near), sensor,
+                          VeilConfig{}.neighbour_deg);
     const std::size_t n = model.reference_points.size();
     result.reference_change.assign(n, 0);
     result.reference_observed.assign(n, 0);
@@ -320,7 +341,8 @@ Expected<ChangeResult> detect(const Model& model,
             continue;
         }
         const bool near = !model.reference_near.empty() && model.reference_near[i];
-        const bool observed = !near && seen.contains(seen.key_of(x));
+        const bool observed =
+            !near && seen.contains(seen.key_of(x)) && (!scan_view || scan_view->sampled(x));
         result.reference_observed[i] = observed;
         result.reference_score[i] = observed ? p[i] : 0.0f;
         result.reference_change[i] = observed && p[i] > threshold;

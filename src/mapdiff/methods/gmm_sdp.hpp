@@ -26,6 +26,7 @@
 #include "mapdiff/core/change_result.hpp"
 #include "mapdiff/core/context.hpp"
 #include "mapdiff/core/point_cloud.hpp"
+#include "mapdiff/core/view.hpp"
 #include "mapdiff/methods/gmm_detect.hpp"
 #include "mapdiff/methods/gmm_mixture.hpp"
 #include "mapdiff/methods/params.hpp"
@@ -59,6 +60,11 @@ struct Config {
     // veil_surfaces): with veil_surface it is new (gone) when that surface's point is, so that a
     // new object keeps the mixed pixels of its own edges; without, no mixed pixel is ever a change.
     bool veil_surface = true;
+    // Field of view (not in the paper): where one cloud's sensor is known, the other cloud's
+    // points in directions it has no return in (none within the veil filter's neighbour angle,
+    // 1 deg) lie outside what it saw: a scan point there is not new, a reference point there is
+    // not observed (core/view.hpp).
+    bool field_of_view = true;
     std::string reference_origin;  // "x y z" (world, m): where a one-scan reference was taken
     // Returns closer to their sensor than this (where it is known, as for the veil filter) are
     // the robot itself, not the scene: left out of either mixture and never a change (0: every
@@ -84,6 +90,8 @@ struct Model {
     std::vector<std::int64_t> reference_surface;
     // 1 on the reference's points within min_range_m of its sensor; empty when none.
     std::vector<std::uint8_t> reference_near;
+    // The reference's rays from its sensor; null when the sensor is not known.
+    std::shared_ptr<const SampledDirections> reference_view;
     // The mixture indexed for scoring at the reach of the threshold it was built or loaded
     // with; detect builds another for a different threshold.
     std::shared_ptr<const gmm::ScoreIndex> index;

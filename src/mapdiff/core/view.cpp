@@ -1,0 +1,75 @@
+#include "mapdiff/core/view.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "mapdiff/core/voxel.hpp"
+
+namespace mapdiff {
+
+namespace {
+
+// Grid cells over unit directions, 21 bits a coordinate (as core/veil.cpp's).
+std::uint64_t direction_key(const VoxelKey& k) {
+    constexpr std::int32_t kBias = 1 << 20;
+    auto part = [](std::int32_t v) { return static_cast<std::uint64_t>(v + kBias) & 0x1fffff; };
+    return part(k.x) << 42 | part(k.y) << 21 | part(k.z);
+}
+
+bool less_key(const std::pair<std::uint64_t, Eigen::Vector3f>& a, std::uint64_t key) {
+    return a.first < key;
+}
+
+}  // namespace
+
+SampledDirections::SampledDirections(std::span<const Eigen::Vector3f> points,
+                                     const Eigen::Vector3f& sensor,
+                                     double angle_deg)
+    : sensor_(sensor) {
+    const double angle = angle_deg * std::numbers::pi / 180.0;
+    // A chord of the unit sphere is shorter than its angle: with cells of the angle's size,
+    // every ray within it lies in the 27 cells around a direction.
+    inv_cell_ = static_cast<float>(1.0 / angle);
+    cos_angle_ = static_cast<float>(std::cos(angle));
+    keyed_.reserve(points.size());
+    for (const Eigen::Vector3f& p : points) {
+        if (!p.allFinite()) continue;
+        const Eigen::Vector3f d = p - sensor;
+        const float r = d.norm();
+        if (!(r > 0)) continue;
+        const Eigen::Vector3f u = d / r;
+        keyed_.emplace_back(direction_key(voxel_key(u, inv_cell_)), u);
+    }
+    std::sort(keyed_.begin(), keyed_.end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+}
+
+bool SampledDirections::sampled(const Eigen::Vector3f& x) const {
+    if (!x.allFinite()) return false;
+    const Eigen::Vector3f d = x - sensor_;
+    const float r = d.norm();
+    if (!(r > 0)) return false;
+    const Eigen::Vector3f u = d / r;
+    const VoxelKey c = voxel_key(u, inv_cell_);
+    for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dz = -1; dz <= 1; ++dz) {
+                const std::uint64_t key = direction_key(c + VoxelKey{dx, dy, dz});
+                for (auto s = std::lower_bound(keyed_.begin(), keyed_.end(), key, less_key);
+                     s != keyed_.end() && s->first == key; ++s)
+                    if (u.dot(s->second) >= cos_angle_) return true;
+            }
+    return false;
+}
+
+std::vector<std::uint8_t> unsampled(const SampledDirections& seen,
+                                    std::span<const Eigen::Vector3f> points,
+                                    std::span<const std::uint8_t> test) {
+    std::vector<std::uint8_t> out(points.size(), 0);
+    for (std::size_t i = 0; i < points.size(); ++i)
+        if ((test.empty() || test[i]) && points[i].allFinite()) out[i] = !seen.sampled(points[i]);
+    return out;
+}
+
+}  // namespace mapdiff
