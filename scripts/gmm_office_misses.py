@@ -2,15 +2,16 @@
 """Which office box / cylinder points gmm-sdp misses and which static points it flags, and why
 (docs/reproduction.md, "Why the box is missed"). Needs numpy and scipy (Debian python3-numpy,
 python3-scipy) and the seeds that scripts/office_kappa.sh simulates. Usage:
-    scripts/gmm_office_misses.py BUILD_DIR [OFFICE_KAPPA_DIR=/tmp/mapdiff_office_kappa] [--set k=v ...]
+    [OFFICE_KAPPA_SEEDS="1 2 3"] scripts/gmm_office_misses.py BUILD_DIR [OFFICE_KAPPA_DIR] [--set k=v ...]
 
-For each seed 1-3 it runs `mapdiff detect` on the box (scan 1) and cylinder (scan 2) scans as
+For each seed (default 1-3) it runs `mapdiff detect` on the box (scan 1) and cylinder (scan 2) scans as
 office_kappa.sh's "new" direction does, saves the model, and replays the model's test in numpy
 (the component that explains a point: posterior above 1 - explain_probability, else the most
 probable; chi-square 0.999; the reach of gmm_detect.hpp) to say, per point:
   missed (true, not flagged): veiled (the scan's veil filter unflagged it), floor (explained by a
     floor component, point under 5 cm), light (explained by a component of weight < 0.005),
     other;
+  unseen: static points the field-of-view rule unflagged (outside the reference's view);
   flagged static: mixed (the simulator's `edge`), floor (under 5 cm), no component within reach,
     far (over 5 cm from every reference point), other.
 """
@@ -94,9 +95,9 @@ def main():
     sets = [a for a in sys.argv[2:] if a != work]
     mapdiff = os.path.join(build, 'bin', 'mapdiff')
     print('| seed | novelty | kappa | true | found | missed: veiled / floor / light / other '
-          '| flagged static: mixed / floor / none in reach / far / other |')
-    print('|---|---|---|---|---|---|---|')
-    for seed in (1, 2, 3):
+          '| flagged static: mixed / floor / none in reach / far / other | unseen |')
+    print('|---|---|---|---|---|---|---|---|')
+    for seed in [int(s) for s in os.environ.get('OFFICE_KAPPA_SEEDS', '1 2 3').split()]:
         d = os.path.join(work, 'seed%d' % seed)
         station = ' '.join(open(os.path.join(d, 'stations.txt')).readline().split()[1:4])
         pose_lines = open(os.path.join(d, 'poses_true.txt')).read().splitlines()
@@ -119,6 +120,7 @@ def main():
             finite = np.isfinite(X).all(1)
             truth, flagged = (scan['change'] == 1) & finite, (o['change'] == 1) & finite
             veiled = o['veiled'] == 1
+            unseen = o['unseen'] == 1 if 'unseen' in o.dtype.names else np.zeros(len(o), bool)
             missed, wrong = truth & ~flagged, ~truth & flagged
             a = (flagged == truth)[finite].mean()
             pf, pt = flagged[finite].mean(), truth[finite].mean()
@@ -133,11 +135,11 @@ def main():
             wfloor = ~mixed & (X[wrong][:, 2] < 0.05)
             none = ~mixed & ~wfloor & np.isinf(d2w)
             far = ~mixed & ~wfloor & ~none & (near > 0.05)
-            print('| %d | %s | %.2f | %d | %d | %d: %d / %d / %d / %d | %d: %d / %d / %d / %d / %d |' % (
+            print('| %d | %s | %.2f | %d | %d | %d: %d / %d / %d / %d | %d: %d / %d / %d / %d / %d | %d |' % (
                 seed, name, (a - pe) / (1 - pe), truth.sum(), (truth & flagged).sum(), missed.sum(),
                 v.sum(), low.sum(), light.sum(), (~(v | low | light)).sum(), wrong.sum(),
                 mixed.sum(), wfloor.sum(), none.sum(), far.sum(),
-                (~(mixed | wfloor | none | far)).sum()))
+                (~(mixed | wfloor | none | far)).sum(), (unseen & ~truth & finite).sum()))
 
 
 if __name__ == '__main__':
