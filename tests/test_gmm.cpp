@@ -705,8 +705,9 @@ TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
 
 // With each cloud's sensor known (the reference's station, each scan's pose), the reference's
 // mixed pixels are left out of the fit and the scan's are not new unless the surface they belong
-// to is (veil_surface): the box is found. Measured, seed 1: box kappa 0.82 (0.74 when no mixed
-// pixel is ever new, about 0 without the filter), person 0.93, cylinder 0.85 (three seeds in
+// to is (veil_surface): the box is found. Measured, seed 1: box kappa 0.84 (0.82 without
+// field_of_view, 0.74 when no mixed pixel is ever new, about 0 without the filter), person 0.93,
+// cylinder 0.87 (0.85 without field_of_view; six seeds in
 // docs/reproduction.md). The model's flags are veiled_points' and veil_surfaces' on the reference.
 TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto sim = sim::simulate_scenario("office", 1, {}, {});
@@ -727,13 +728,27 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     EXPECT_EQ(model->reference_surface,
               veil_surfaces(reference.points, expected, sensor_position(reference), v, 1));
     std::vector<double> kappa;
+    // field_of_view: the scan points it unflags lie where the reference's scanner has no ray;
+    // by the simulator's labels none of them is new (measured 0 + 15 + 17 static points).
+    std::size_t unseen = 0, unseen_new = 0;
     for (const sim::SimulatedScan& s : sim->scans) {
         PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
         scan.sensor_pose = s.true_pose;
         auto r = gmm_sdp::detect(*model, scan, config, {});
         ASSERT_TRUE(r.ok());
-        kappa.push_back(kappa_of(r->scan_change, sim::change_labels(scan), finite_mask(scan)));
+        const std::vector<std::uint8_t> truth = sim::change_labels(scan);
+        kappa.push_back(kappa_of(r->scan_change, truth, finite_mask(scan)));
+        for (const Field& f : r->scan_fields) {
+            if (f.name != "unseen") continue;
+            const auto flags = f.as<std::uint8_t>();
+            for (std::size_t i = 0; i < flags.size(); ++i) {
+                unseen += flags[i];
+                unseen_new += flags[i] && truth[i];
+            }
+        }
     }
+    EXPECT_GT(unseen, 10u);
+    EXPECT_EQ(unseen_new, 0u);
     EXPECT_GT(kappa[0], 0.8) << "person";
     EXPECT_GT(kappa[1], 0.8) << "box";
     EXPECT_GT(kappa[2], 0.8) << "cylinder";
@@ -784,7 +799,9 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
 // The robot's own returns (the real room pair: 20 % of each scan within 0.5 m of its sensor).
 // The office's scans are taken where its reference was, so each side gets a platform in turn:
 // without min_range_m the reference's is gone and the scan's new (the other cloud has none);
-// with it, neither, and the person is found as before.
+// with it, neither, and the person is found as before. The platform here lies under the
+// scanner, in directions the other cloud's UTM-30LX has no return in, so field_of_view already
+// leaves most of it unjudged; it is off for the case without min_range_m.
 TEST(GmmSdp, SelfReturnsWithinMinRangeAreNeverChanges) {
     auto sim = sim::simulate_scenario("office", 1, {}, {});
     ASSERT_TRUE(sim.ok()) << sim.error().message;
@@ -809,9 +826,11 @@ TEST(GmmSdp, SelfReturnsWithinMinRangeAreNeverChanges) {
 
     // Platform points flagged (new when the scan has it, gone when the reference has it), and
     // the person's kappa over the scan's other points.
-    auto run = [&](const PointCloud& ref, const PointCloud& sc, double min_range_m) {
+    auto run = [&](const PointCloud& ref, const PointCloud& sc, double min_range_m,
+                   bool field_of_view = true) {
         gmm_sdp::Config config;
         config.min_range_m = min_range_m;
+        config.field_of_view = field_of_view;
         auto model = gmm_sdp::build(ref, config, {});
         EXPECT_TRUE(model.ok()) << model.error().message;
         auto r = gmm_sdp::detect(*model, sc, config, {});
@@ -822,14 +841,18 @@ TEST(GmmSdp, SelfReturnsWithinMinRangeAreNeverChanges) {
         std::vector<std::uint8_t> valid = finite_mask(sc);
         for (std::size_t i = scan.size(); i < sc.size(); ++i) valid[i] = 0;
         const double kappa = kappa_of(r->scan_change, sim::change_labels(sc), valid);
-        std::printf("min_range_m %.1f, platform in the %s: %zu flagged; person kappa %.3f\n",
-                    min_range_m, &ref == &reference ? "scan" : "reference", flags, kappa);
+        std::printf(
+            "min_range_m %.1f, field_of_view %d, platform in the %s: %zu flagged; person kappa "
+            "%.3f\n",
+            min_range_m, field_of_view, &ref == &reference ? "scan" : "reference", flags, kappa);
         return std::pair{flags, kappa};
     };
     // Measured: 1126 (reference) and 1135 (scan) of the 3000 platform points flagged without
-    // min_range_m; the person kappa 0.926-0.934 either way.
-    EXPECT_GT(run(reference_robot, scan, 0.0).first, 1000u);
-    EXPECT_GT(run(reference, scan_robot, 0.0).first, 1000u);
+    // min_range_m and field_of_view; 13 and 26 with field_of_view; the person kappa 0.926-0.934.
+    EXPECT_GT(run(reference_robot, scan, 0.0, false).first, 1000u);
+    EXPECT_GT(run(reference, scan_robot, 0.0, false).first, 1000u);
+    EXPECT_LT(run(reference_robot, scan, 0.0).first, 100u);
+    EXPECT_LT(run(reference, scan_robot, 0.0).first, 100u);
     for (const auto& [flags, kappa] :
          {run(reference_robot, scan, 0.5), run(reference, scan_robot, 0.5)}) {
         EXPECT_EQ(flags, 0u);
