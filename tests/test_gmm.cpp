@@ -705,10 +705,10 @@ TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
 
 // With each cloud's sensor known (the reference's station, each scan's pose), the reference's
 // mixed pixels are left out of the fit and the scan's are not new unless the surface they belong
-// to is (veil_surface): the box is found. Measured, seed 1: box kappa 0.84 (0.82 without
-// field_of_view, 0.74 when no mixed pixel is ever new, about 0 without the filter), person 0.93,
-// cylinder 0.87 (0.85 without field_of_view; six seeds in
-// docs/reproduction.md). The model's flags are veiled_points' and veil_surfaces' on the reference.
+// to is (veil_surface): the box is found. Measured, seed 1, defaults: box kappa 0.835 (0.82
+// without field_of_view, 0.74 when no mixed pixel is ever new, about 0 without the filter),
+// person 0.93, cylinder 0.87 (six seeds in docs/reproduction.md). The
+// model's flags are veiled_points' and veil_surfaces' on the reference.
 TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto sim = sim::simulate_scenario("office", 1, {}, {});
     ASSERT_TRUE(sim.ok()) << sim.error().message;
@@ -750,7 +750,7 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     EXPECT_GT(unseen, 10u);
     EXPECT_EQ(unseen_new, 0u);
     EXPECT_GT(kappa[0], 0.8) << "person";
-    EXPECT_GT(kappa[1], 0.8) << "box";
+    EXPECT_GT(kappa[1], 0.8) << "box";  // 0.835 (0.794 with veil_grow)
     EXPECT_GT(kappa[2], 0.8) << "cylinder";
     // The box's own mixed pixels are what veil_surface gives back: without it they are never new.
     {
@@ -794,6 +794,32 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto same = gmm_sdp::build(placed, given, {});
     ASSERT_TRUE(same.ok()) << same.error().message;
     EXPECT_EQ(same->reference_veiled, expected);
+}
+
+// Seed 2's box: without veil_grow a light component fitted to the 33 mixed pixels the filter
+// missed at the edge of a dense veil (227 it caught) explains 72 box points; with the veil grown
+// by its neighbours those 33 stay out of the fit. Measured: 0.82 with, 0.76 without.
+TEST(GmmSdp, GrownVeilFindsTheBoxOfSeed2) {
+    auto sim = sim::simulate_scenario("office", 2, {}, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    PointCloud reference = sim->reference;
+    reference.sensor_pose = sim->stations.front();
+    const sim::SimulatedScan& s = sim->scans[1];
+    PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+    scan.sensor_pose = s.true_pose;
+    std::vector<double> kappa;
+    for (bool grow : {true, false}) {
+        gmm_sdp::Config config;
+        config.removed = false;
+        config.veil_grow = grow;
+        auto model = gmm_sdp::build(reference, config, {});
+        ASSERT_TRUE(model.ok()) << model.error().message;
+        auto r = gmm_sdp::detect(*model, scan, config, {});
+        ASSERT_TRUE(r.ok());
+        kappa.push_back(kappa_of(r->scan_change, sim::change_labels(scan), finite_mask(scan)));
+    }
+    EXPECT_GT(kappa[0], 0.8) << "with veil_grow";
+    EXPECT_LT(kappa[1], kappa[0] - 0.03) << "without";
 }
 
 // The robot's own returns (the real room pair: 20 % of each scan within 0.5 m of its sensor).

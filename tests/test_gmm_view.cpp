@@ -1,6 +1,7 @@
 // gmm-sdp's field-of-view rule (core/view.hpp): points in directions the other cloud's sensor has
 // no return in are not judged. Oracles: a brute force over every ray, and a constructed room
-// whose reference was scanned with a known blind sector.
+// whose reference was scanned with a known blind sector. And the grown veil its fits leave out
+// (core/veil.hpp, grown_veil): a brute force, and a wall with a veil whose every point is known.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -8,6 +9,7 @@
 #include <numbers>
 #include <random>
 
+#include "mapdiff/core/veil.hpp"
 #include "mapdiff/core/view.hpp"
 #include "mapdiff/methods/gmm_sdp.hpp"
 
@@ -173,6 +175,69 @@ TEST(GmmSdpFieldOfView, ReferencePointsTheScanNeverLookedAtAreNotObserved) {
     const std::size_t plate = count_where(room_.plate, room_.plate);
     EXPECT_EQ(count_where(with->reference_change, room_.plate), plate);
     EXPECT_EQ(count_where(with->reference_observed, room_.plate), plate);
+}
+
+TEST(GrownVeil, AgreesWithABruteForceOverTheNearestPoints) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u(0, 1);
+    std::vector<Eigen::Vector3f> points(2000);
+    std::vector<std::uint8_t> veiled(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) {
+        // Veiled points bunched in one corner, so that both verdicts occur.
+        points[i] = Eigen::Vector3f(u(rng), u(rng), u(rng));
+        veiled[i] = u(rng) < 0.8f * (1 - points[i].x());
+    }
+    points[5] = Eigen::Vector3f::Constant(std::nanf(""));
+    const int k = 8;
+    const auto grown = grown_veil(points, veiled, k, 2);
+    ASSERT_EQ(grown.size(), points.size());
+    int added = 0;
+    for (std::size_t i = 0; i < points.size(); ++i) {
+        if (veiled[i]) {
+            EXPECT_EQ(grown[i], 1);
+            continue;
+        }
+        if (!points[i].allFinite()) {
+            EXPECT_EQ(grown[i], 0);
+            continue;
+        }
+        std::vector<std::pair<float, std::size_t>> by_distance;
+        for (std::size_t j = 0; j < points.size(); ++j)
+            if (j != i && points[j].allFinite())
+                by_distance.emplace_back((points[j] - points[i]).squaredNorm(), j);
+        std::partial_sort(by_distance.begin(), by_distance.begin() + k, by_distance.end());
+        int in_veil = 0;
+        for (int n = 0; n < k; ++n) in_veil += veiled[by_distance[n].second];
+        EXPECT_EQ(grown[i], 2 * in_veil > k ? 1 : 0) << i;
+        added += grown[i];
+    }
+    EXPECT_GT(added, 50);
+    EXPECT_EQ(grown_veil(points, std::vector<std::uint8_t>(points.size(), 0), k, 1),
+              std::vector<std::uint8_t>(points.size(), 0));
+}
+
+// A wall (x = 3, 2 cm grid) and, behind a plate's edge, a veil: a sheet of points along the rays
+// from the sensor at the origin through the edge (y = 0, z in [0, 1]), ranges from 1.5 to 2.9 m.
+// The filter flagged the veil but every fifth of its points; grown, it covers all of them and
+// no wall point.
+TEST(GrownVeil, CoversAVeilsMissedPointsAndNoSurface) {
+    std::vector<Eigen::Vector3f> points;
+    std::vector<std::uint8_t> veiled, is_veil;
+    for (float y = -1; y <= 1.001f; y += 0.02f)
+        for (float z = 0; z <= 1.001f; z += 0.02f) {
+            points.emplace_back(3.0f, y, z);
+            veiled.push_back(0);
+            is_veil.push_back(0);
+        }
+    int n = 0;
+    for (float z = 0.01f; z <= 1.0f; z += 0.02f)
+        for (float r = 1.5f; r <= 2.9f; r += 0.02f, ++n) {
+            points.push_back(r / 1.5f * Eigen::Vector3f(1.5f, 0.0f, z * 1.5f / 3.0f));
+            veiled.push_back(n % 5 != 0);
+            is_veil.push_back(1);
+        }
+    const auto grown = grown_veil(points, veiled, 8, 1);
+    EXPECT_EQ(grown, is_veil);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <limits>
 #include <numbers>
 
+#include "mapdiff/core/kdtree.hpp"
 #include "mapdiff/core/parallel.hpp"
 #include "mapdiff/core/point_cloud.hpp"
 #include "mapdiff/core/voxel.hpp"
@@ -135,6 +136,33 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
         std::vector<std::pair<float, std::uint32_t>> near;
         for (std::size_t i = begin; i < end; ++i)
             if (test[i] && grid.has_ray(i)) out[i] = grid.judge(i, near);
+    });
+    return out;
+}
+
+std::vector<std::uint8_t> grown_veil(std::span<const Eigen::Vector3f> points,
+                                     std::span<const std::uint8_t> veiled,
+                                     int neighbours,
+                                     int threads) {
+    std::vector<std::uint8_t> out(veiled.begin(), veiled.end());
+    if (std::none_of(veiled.begin(), veiled.end(), [](std::uint8_t t) { return t != 0; }))
+        return out;
+    const KdTree tree(points, 16, threads);
+    const auto k = static_cast<std::size_t>(neighbours) + 1;  // the point itself is among them
+    parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
+        std::vector<Neighbor> near;
+        for (std::size_t i = begin; i < end; ++i) {
+            if (veiled[i] || !is_finite(points[i])) continue;
+            tree.knn(points[i], k, near);
+            int in_veil = 0, counted = 0;
+            for (const Neighbor& n : near) {
+                const auto j = static_cast<std::size_t>(n.index);
+                if (n.index < 0 || j == i || counted == neighbours) continue;
+                ++counted;
+                in_veil += veiled[j] != 0;
+            }
+            out[i] = 2 * in_veil > counted;
+        }
     });
     return out;
 }

@@ -57,6 +57,18 @@ std::vector<std::int64_t> veil_surfaces(std::span<const Eigen::Vector3f> points,
                                         const VeilConfig& config,
                                         int threads);
 
+// The veil grown by its neighbours in space: 1 where `veiled` is, and on each other finite point
+// more than half of whose `neighbours` nearest finite points are veiled. Mixed
+// pixels come in veils, sheets of points along the rays behind an edge; the ray test above misses
+// some of them (two neighbours on one ray line up as a surface), and those lie among the veil's
+// other points, where a surface point has its own surface's points nearest (gmm-sdp leaves them
+// out of its fits: a light component fitted to the leftovers of a dense veil explained a new
+// box, docs/reproduction.md). One pass: a point is judged by the filter's flags, not by grown ones.
+std::vector<std::uint8_t> grown_veil(std::span<const Eigen::Vector3f> points,
+                                     std::span<const std::uint8_t> veiled,
+                                     int neighbours,
+                                     int threads);
+
 // 1 on each point closer than range_m to `sensor` (returns from the scanner's own platform,
 // inside its minimum range); empty when range_m is 0, when no point is. Non-finite points: 0.
 std::vector<std::uint8_t> near_sensor(std::span<const Eigen::Vector3f> points,

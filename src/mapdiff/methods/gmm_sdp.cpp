@@ -50,6 +50,8 @@ const std::vector<Param<Config>>& params() {
          "veil filter: a neighbour within this angle of the nearer point's ray veils"},
         {"veil_surface", &Config::veil_surface, "",
          "veil filter: a mixed pixel is a change when the surface it lies nearer to is"},
+        {"veil_grow", &Config::veil_grow, "",
+         "veil filter: points most of whose 8 nearest are mixed pixels are left out of the fits"},
         {"field_of_view", &Config::field_of_view, "",
          "points in directions the other cloud's known sensor has no return in are not judged"},
         {"min_range_m", &Config::min_range_m, "m",
@@ -197,6 +199,15 @@ bool on_changed_surface(std::span<const std::int64_t> surface,
     return changed[static_cast<std::size_t>(surface[i])] != 0;
 }
 
+// The mixed pixels a fit leaves out: the filter's, grown by their neighbours with veil_grow.
+std::vector<std::uint8_t> fitted_without(const PointCloud& cloud,
+                                         std::span<const std::uint8_t> veiled,
+                                         const Config& c,
+                                         const RunContext& ctx) {
+    if (!c.veil_grow || veiled.empty()) return {veiled.begin(), veiled.end()};
+    return grown_veil(cloud.points, veiled, VeilConfig{}.neighbours, ctx.threads);
+}
+
 gmm::ScoreSettings score_settings(const Config& c, int threads) {
     gmm::ScoreSettings s;
     s.explain_probability = c.explain_probability;
@@ -218,8 +229,8 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
                                       : std::vector<std::int64_t>(veiled.size(), -1);
     }
     if (sensor) near = near_sensor(reference.points, *sensor, config.min_range_m);
-    const std::vector<Eigen::Vector3f> points =
-        preprocess_without(reference, either(veiled, near), config);
+    const std::vector<Eigen::Vector3f> points = preprocess_without(
+        reference, either(fitted_without(reference, veiled, config, ctx), near), config);
     auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
     if (!tiled) return tiled.error();
     gmm::SplitEmResult& fit = tiled->fit;
@@ -310,8 +321,8 @@ Expected<ChangeResult> detect(const Model& model,
     // Roles swapped: the scan's mixture explains the reference points.
     Stopwatch scan_model_clock;
     Config scan_config = model.built_with;
-    const std::vector<Eigen::Vector3f> scan_points =
-        preprocess_without(scan, either(scan_veiled, scan_near), scan_config);
+    const std::vector<Eigen::Vector3f> scan_points = preprocess_without(
+        scan, either(fitted_without(scan, scan_veiled, config, ctx), scan_near), scan_config);
     auto scan_fit =
         gmm::split_em_tiled(scan_points, split_settings(scan_config), scan_config.tile_size_m, ctx);
     if (!scan_fit) return scan_fit.error();

@@ -60,6 +60,12 @@ struct Config {
     // veil_surfaces): with veil_surface it is new (gone) when that surface's point is, so that a
     // new object keeps the mixed pixels of its own edges; without, no mixed pixel is ever a change.
     bool veil_surface = true;
+    // The filter's mixed pixels grown by their neighbours (core/veil.hpp, grown_veil: a point
+    // most of whose 8 nearest points are mixed pixels) are left out of the fits too; only the
+    // filter's own are never changes. Off: on the office it finds seed 2's box, but on a sparse
+    // Velodyne scan it takes whole stretches of grazing ground out of the scan's mixture
+    // (static street: 8.2 % of the reference gone instead of 0.9 %; docs/reproduction.md).
+    bool veil_grow = false;
     // Field of view (not in the paper): where one cloud's sensor is known, the other cloud's
     // points in directions it has no return in (none within the veil filter's neighbour angle,
     // 1 deg) lie outside what it saw: a scan point there is not new, a reference point there is
