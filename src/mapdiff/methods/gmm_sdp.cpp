@@ -50,6 +50,10 @@ const std::vector<Param<Config>>& params() {
          "veil filter: a neighbour within this angle of the nearer point's ray veils"},
         {"veil_surface", &Config::veil_surface, "",
          "veil filter: a mixed pixel is a change when the surface it lies nearer to is"},
+        {"veil_grow", &Config::veil_grow, "",
+         "veil filter: points most of whose 8 nearest are mixed pixels are left out of the fits"},
+        {"field_of_view", &Config::field_of_view, "",
+         "points in directions the other cloud's known sensor has no return in are not judged"},
         {"min_range_m", &Config::min_range_m, "m",
          "returns closer to their known sensor are the robot itself: left out (0: none)"},
         {"reference_origin", &Config::reference_origin, "m",
@@ -205,6 +209,15 @@ bool on_changed_surface(std::span<const std::int64_t> surface,
     return changed[static_cast<std::size_t>(surface[i])] != 0;
 }
 
+// The mixed pixels a fit leaves out: the filter's, grown by their neighbours with veil_grow.
+std::vector<std::uint8_t> fitted_without(const PointCloud& cloud,
+                                         std::span<const std::uint8_t> veiled,
+                                         const Config& c,
+                                         const RunContext& ctx) {
+    if (!c.veil_grow || veiled.empty()) return {veiled.begin(), veiled.end()};
+    return grown_veil(cloud.points, veiled, VeilConfig{}.neighbours, ctx.threads);
+}
+
 gmm::ScoreSettings score_settings(const Config& c, int threads) {
     gmm::ScoreSettings s;
     s.explain_probability = c.explain_probability;
@@ -226,8 +239,8 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
                                       : std::vector<std::int64_t>(veiled.size(), -1);
     }
     if (sensor) near = near_sensor(reference.points, *sensor, config.min_range_m);
-    const std::vector<Eigen::Vector3f> points =
-        preprocess_without(reference, either(veiled, near), config);
+    const std::vector<Eigen::Vector3f> points = preprocess_without(
+        reference, either(fitted_without(reference, veiled, config, ctx), near), config);
     auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
     if (!tiled) return tiled.error();
     gmm::SplitEmResult& fit = tiled->fit;
@@ -246,6 +259,10 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     m.reference_veiled = std::move(veiled);
     m.reference_surface = std::move(surface);
     m.reference_near = std::move(near);
+    if (sensor)
+        m.reference_view =
+            std::make_shared<SampledDirections>(without_flagged(reference.points, m.reference_near),
+                                                *sensor, VeilConfig{}.neighbour_deg);
     m.index = gmm::make_score_index(m.mixture, reach_d2(config));
     return m;
 }
@@ -274,6 +291,16 @@ Expected<ChangeResult> detect(const Model& model,
                          : std::vector<std::uint8_t>{};
     for (std::size_t i = 0; i < scan_near.size(); ++i)
         if (scan_near[i]) result.scan_change[i] = 0;
+    // Outside the reference's view (its sensor known): not judged, so not new.
+    if (config.field_of_view && model.reference_view) {
+        Field f("unseen", ScalarType::UInt8, scan.size());
+        auto flags = f.as<std::uint8_t>();
+        const std::vector<std::uint8_t> unseen =
+            unsampled(*model.reference_view, scan.points, result.scan_change);
+        for (std::size_t i = 0; i < scan.size(); ++i)
+            if ((flags[i] = unseen[i])) result.scan_change[i] = 0;
+        result.scan_fields.push_back(std::move(f));
+    }
     const bool veil = config.veil_filter && scan.sensor_pose.has_value();
     // The removed side leaves every mixed pixel out of the scan's mixture, so then all points
     // are tested at once; a point's flag does not depend on which others are tested.
@@ -305,8 +332,8 @@ Expected<ChangeResult> detect(const Model& model,
     // Roles swapped: the scan's mixture explains the reference points.
     Stopwatch scan_model_clock;
     Config scan_config = model.built_with;
-    const std::vector<Eigen::Vector3f> scan_points =
-        preprocess_without(scan, either(scan_veiled, scan_near), scan_config);
+    const std::vector<Eigen::Vector3f> scan_points = preprocess_without(
+        scan, either(fitted_without(scan, scan_veiled, config, ctx), scan_near), scan_config);
     auto scan_fit =
         gmm::split_em_tiled(scan_points, split_settings(scan_config), scan_config.tile_size_m, ctx);
     if (!scan_fit) return scan_fit.error();
@@ -320,6 +347,11 @@ Expected<ChangeResult> detect(const Model& model,
         scan_near.empty() ? observed_cells(scan.points, config.observed_radius_m, ctx.threads)
                           : observed_cells(without_flagged(scan.points, scan_near),
                                            config.observed_radius_m, ctx.threads);
+    // A reference point in a direction the scan's sensor has no return in was not observed.
+    std::optional<SampledDirections> scan_view;
+    if (config.field_of_view && scan.sensor_pose)
+        scan_view.emplace(without_flagged(scan.points, scan_near), sensor,
+                          VeilConfig{}.neighbour_deg);
     const std::size_t n = model.reference_points.size();
     result.reference_change.assign(n, 0);
     result.reference_observed.assign(n, 0);
@@ -331,7 +363,8 @@ Expected<ChangeResult> detect(const Model& model,
             continue;
         }
         const bool near = !model.reference_near.empty() && model.reference_near[i];
-        const bool observed = !near && seen.contains(seen.key_of(x));
+        const bool observed =
+            !near && seen.contains(seen.key_of(x)) && (!scan_view || scan_view->sampled(x));
         result.reference_observed[i] = observed;
         result.reference_score[i] = observed ? p[i] : 0.0f;
         result.reference_change[i] = observed && p[i] > threshold;
