@@ -233,28 +233,84 @@ TEST(OccupancyForest, DetectorLoadsTheShippedModelAndNamesAMissingOne) {
 
 TEST(ObjectMatch, MergesTouchingClustersAndCountsBothDirections) {
     using eval::ObjectBox;
-    auto box = [](double x0, double x1, bool appearing) {
-        return ObjectBox{Eigen::AlignedBox3d(Eigen::Vector3d(x0, 0, 0), Eigen::Vector3d(x1, 1, 1)),
-                         appearing, 0, 0};
+    // A box with `members` members, `on` of them on true change `id`.
+    auto box = [](double x0, double x1, bool appearing, int id = 0, std::size_t members = 0,
+                  std::size_t on = 0) {
+        ObjectBox b;
+        b.box = Eigen::AlignedBox3d(Eigen::Vector3d(x0, 0, 0), Eigen::Vector3d(x1, 1, 1));
+        b.appearing = appearing;
+        b.id = id;
+        b.members = members;
+        if (on) b.on_change = {{id, on}};
+        return b;
     };
-    // Two pieces of one appearing object, one gone object, one false alarm far away.
-    std::vector<ObjectBox> confirmed{box(0, 0.5, true), box(0.55, 1, true), box(5, 6, false),
-                                     box(20, 21, true)};
+    // Two pieces of one appearing object (id 1), one gone object (id 2), one false alarm far
+    // away.
+    std::vector<ObjectBox> confirmed{box(0, 0.5, true, 1, 10, 9), box(0.55, 1, true, 1, 10, 8),
+                                     box(5, 6, false, 2, 4, 4), box(20, 21, true, 0, 7)};
     const auto mapped = eval::merge_boxes(confirmed, 0.05);
     ASSERT_EQ(mapped.size(), 3u);
-    std::vector<ObjectBox> truth{box(0, 1, true), box(5, 6, false), box(5, 6, true),
-                                 box(10, 11, false)};
+    EXPECT_EQ(mapped[0].members, 20u);  // the two pieces' counts add up
+    ASSERT_EQ(mapped[0].on_change.size(), 1u);
+    EXPECT_EQ(mapped[0].on_change[0].second, 17u);
+    std::vector<ObjectBox> truth{box(0, 1, true, 1), box(5, 6, false, 2), box(5, 6, true, 2),
+                                 box(10, 11, false, 3)};
     truth[3].seen_in = 1;  // seen once only
     for (std::size_t k = 0; k < 3; ++k) truth[k].seen_in = 5;
-    const auto all = eval::score_objects(mapped, truth, 0.05);
-    EXPECT_EQ(all.mapped, 3u);
-    EXPECT_EQ(all.mapped_correct, 2u);
-    EXPECT_EQ(all.truth, 4u);
-    EXPECT_EQ(all.truth_found, 2u);  // the appearing one at 5..6 has no appearing cluster
-    EXPECT_EQ(all.found_appearing, 1u);
-    EXPECT_EQ(all.found_disappearing, 1u);
-    EXPECT_NEAR(all.precision(), 2.0 / 3.0, 1e-12);
-    const auto seen = eval::score_objects(mapped, truth, 0.05, 3);
+    for (const auto& all :
+         {eval::score_objects(mapped, truth), eval::score_objects_by_box(mapped, truth, 0.05)}) {
+        EXPECT_EQ(all.mapped, 3u);
+        EXPECT_EQ(all.mapped_correct, 2u);
+        EXPECT_EQ(all.truth, 4u);
+        EXPECT_EQ(all.truth_found, 2u);  // the appearing one at 5..6 has no appearing cluster
+        EXPECT_EQ(all.found_appearing, 1u);
+        EXPECT_EQ(all.found_disappearing, 1u);
+        EXPECT_NEAR(all.precision(), 2.0 / 3.0, 1e-12);
+    }
+    const auto seen = eval::score_objects(mapped, truth, 3);
     EXPECT_EQ(seen.truth, 3u);
     EXPECT_NEAR(seen.recall(), 2.0 / 3.0, 1e-12);
+}
+
+TEST(ObjectMatch, OneLargeObjectFindsAtMostTheChangeItMostlyLiesOn) {
+    using eval::ObjectBox;
+    // Ten true appearing changes along x, 1 m apart, and one mapped object spanning all of them
+    // (a wall, say) with 1000 members, of which a few lie on each change.
+    std::vector<ObjectBox> truth;
+    for (int k = 0; k < 10; ++k) {
+        ObjectBox t;
+        t.box =
+            Eigen::AlignedBox3d(Eigen::Vector3d(2.0 * k, 0, 0), Eigen::Vector3d(2.0 * k + 1, 1, 1));
+        t.id = k + 1;
+        t.seen_in = 5;
+        truth.push_back(t);
+    }
+    ObjectBox wall;
+    wall.box = Eigen::AlignedBox3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(20, 1, 1));
+    wall.members = 1000;
+    for (int k = 0; k < 10; ++k) wall.on_change.emplace_back(k + 1, k == 3 ? 30 : 5);
+    // The box rule counts ten finds from one object; by members it finds none (75 of 1000 on
+    // changes).
+    const std::vector<ObjectBox> mapped{wall};
+    const auto by_box = eval::score_objects_by_box(mapped, truth, 0.1);
+    EXPECT_EQ(by_box.mapped_correct, 1u);
+    EXPECT_EQ(by_box.truth_found, 10u);
+    const auto by_members = eval::score_objects(mapped, truth);
+    EXPECT_EQ(by_members.mapped_correct, 0u);
+    EXPECT_EQ(by_members.truth_found, 0u);
+    // Mostly on changes (600 of 1000, most on change 4): correct, and one find, change 4's.
+    wall.on_change = {{4, 400}, {5, 150}, {6, 50}};
+    const std::vector<ObjectBox> mostly{wall};
+    const auto m = eval::score_objects(mostly, truth);
+    EXPECT_EQ(m.mapped_correct, 1u);
+    EXPECT_EQ(m.truth_found, 1u);
+    // Exactly half is not more than half.
+    wall.on_change = {{4, 500}};
+    const std::vector<ObjectBox> half{wall};
+    EXPECT_EQ(eval::score_objects(half, truth).mapped_correct, 0u);
+    // Members on a change of the other kind do not count.
+    wall.on_change = {{4, 900}};
+    wall.appearing = false;
+    const std::vector<ObjectBox> gone{wall};
+    EXPECT_EQ(eval::score_objects(gone, truth).truth_found, 0u);
 }

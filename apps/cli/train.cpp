@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -43,7 +44,10 @@ namespace {
 
 struct TrainOptions {
     std::string scenario = "plant", seeds = "1-4", test_seeds = "5-6", output, curves, model;
-    std::string n_overlap = "2,3";
+    std::string n_overlap = "2,3", cache, dump;
+    double label_share = 0.5;
+    bool choose_on_train =
+        false;  // dynamic when more than this share of the members is on a change
     std::vector<std::string> sets, scenario_sets;
     int threads = 0;
     occupancy::ForestConfig forest;
@@ -82,6 +86,9 @@ std::vector<int> parse_ints(const std::string& text, const std::string& option) 
     return out;
 }
 
+// How many of a cluster's members lie on each true change of its kind: (object id, count).
+using OnChange = std::vector<std::pair<int, std::size_t>>;
+
 // One sortie's clusters, labelled, without their member lists.
 struct Sortie {
     std::uint64_t seed = 0;
@@ -89,15 +96,19 @@ struct Sortie {
     std::vector<eval::ObjectBox> truth;
     std::vector<std::vector<Cluster>> clusters;     // per scan
     std::vector<std::vector<std::uint8_t>> labels;  // per scan, per cluster: 1 dynamic
+    std::vector<std::vector<OnChange>> on_change;   // per scan, per cluster
     std::map<std::string, std::vector<double>> stage_ms;
 };
 
 std::vector<eval::ObjectBox> truth_boxes(const sim::Simulation& s) {
     std::vector<eval::ObjectBox> out;
     auto add = [&](const sim::Box3& b, bool appearing, int id) {
-        if (b.valid())
-            out.push_back(
-                {Eigen::AlignedBox3d(b.min.cast<double>(), b.max.cast<double>()), appearing, id});
+        if (!b.valid()) return;
+        eval::ObjectBox t;
+        t.box = Eigen::AlignedBox3d(b.min.cast<double>(), b.max.cast<double>());
+        t.appearing = appearing;
+        t.id = id;
+        out.push_back(std::move(t));
     };
     for (const sim::ObjectTruth& o : s.objects) {
         if (o.kind != sim::ChangeKind::Removed) add(o.current_box, true, o.id);
@@ -174,16 +185,26 @@ Sortie run_sortie(const TrainOptions& o,
                     ++hits[{*id, false}];
         for (const auto& [key, n] : hits) seen[key] += n >= (key.second ? 10u : 5u);
         std::vector<std::uint8_t> labels;
+        std::vector<OnChange> on;
+        const Field* ids = scan.cloud.field("object_id");
         for (Cluster& c : result->clusters) {
+            std::map<int, std::size_t> per_object;
+            for (std::uint32_t m : c.members) {
+                if (c.appeared) {
+                    if (scan_truth[m]) ++per_object[ids ? ids->as<std::int32_t>()[m] : 0];
+                } else if (const auto* id =
+                               gone.find(voxel_key(result->reference_points[m], inv))) {
+                    ++per_object[*id];
+                }
+            }
             std::size_t on_change = 0;
-            for (std::uint32_t m : c.members)
-                on_change +=
-                    c.appeared ? scan_truth[m] != 0
-                               : gone.find(voxel_key(result->reference_points[m], inv)) != nullptr;
-            labels.push_back(2 * on_change > c.members.size());
+            for (const auto& [id, n] : per_object) on_change += n;
+            labels.push_back(double(on_change) > o.label_share * double(c.members.size()));
+            on.emplace_back(per_object.begin(), per_object.end());
             c.members.clear();
             c.members.shrink_to_fit();
         }
+        out.on_change.push_back(std::move(on));
         for (const StageTime& t : result->timings) out.stage_ms[t.stage].push_back(t.ms);
         out.clusters.push_back(std::move(result->clusters));
         out.labels.push_back(std::move(labels));
@@ -193,6 +214,177 @@ Sortie run_sortie(const TrainOptions& o,
         t.seen_in = it == seen.end() ? 0 : it->second;
     }
     return out;
+}
+
+// Labels from the members on changes: dynamic when more than `share` of them are.
+std::vector<std::vector<std::uint8_t>> labels_of(const Sortie& r, double share) {
+    std::vector<std::vector<std::uint8_t>> out(r.clusters.size());
+    for (std::size_t i = 0; i < r.clusters.size(); ++i)
+        for (std::size_t k = 0; k < r.clusters[i].size(); ++k) {
+            std::size_t on = 0;
+            for (const auto& [id, n] : r.on_change[i][k]) on += n;
+            out[i].push_back(double(on) > share * double(r.clusters[i][k].num_points));
+        }
+    return out;
+}
+
+// --cache: a sortie's clusters (features, boxes, members on changes), truth and stage times in
+// a binary file, reused when the scenario, seed and every setting are the same (the key is
+// stored and compared). Labels are derived on load, so --label-share needs no new simulation.
+class Binary {
+  public:
+    explicit Binary(std::fstream& f) : f_(f) {}
+    template <class T>
+    void put(const T& v) {
+        f_.write(reinterpret_cast<const char*>(&v), sizeof v);
+    }
+    template <class T>
+    T get() {
+        T v{};
+        f_.read(reinterpret_cast<char*>(&v), sizeof v);
+        if (!f_) throw Failure("--cache: a cached sortie file is truncated; delete it");
+        return v;
+    }
+    void put_string(const std::string& t) {
+        put<std::uint64_t>(t.size());
+        f_.write(t.data(), static_cast<std::streamsize>(t.size()));
+    }
+    std::string get_string() {
+        std::string t(get<std::uint64_t>(), '\0');
+        f_.read(t.data(), static_cast<std::streamsize>(t.size()));
+        return t;
+    }
+
+  private:
+    std::fstream& f_;
+};
+
+constexpr std::uint32_t kCacheVersion = 1;
+
+std::string cache_key(const TrainOptions& o, std::uint64_t seed) {
+    std::string key = "mapdiff train cache v" + std::to_string(kCacheVersion) + "\n" + o.scenario +
+                      "\nseed " + std::to_string(seed);
+    for (const std::string& kv : o.scenario_sets) key += "\nscenario " + kv;
+    for (const std::string& kv : o.sets) key += "\nset " + kv;
+    return key;
+}
+
+fs::path cache_file(const TrainOptions& o, std::uint64_t seed) {
+    std::uint64_t h = 1469598103934665603ull;  // FNV-1a: stable across builds
+    for (unsigned char ch : cache_key(o, seed)) h = (h ^ ch) * 1099511628211ull;
+    char name[96];
+    std::snprintf(name, sizeof name, "%s-seed%llu-%016llx.bin", o.scenario.c_str(),
+                  static_cast<unsigned long long>(seed), static_cast<unsigned long long>(h));
+    return fs::path(o.cache) / name;
+}
+
+void save_sortie(const TrainOptions& o, const Sortie& r) {
+    const fs::path file = cache_file(o, r.seed);
+    fs::path tmp = file;
+    tmp += ".tmp";
+    {
+        std::fstream f(tmp, std::ios::out | std::ios::binary | std::ios::trunc);
+        if (!f) throw Failure(tmp.string() + ": cannot write the cached sortie");
+        Binary b(f);
+        b.put_string(cache_key(o, r.seed));
+        for (int k = 0; k < 3; ++k) b.put(r.origin[k]);
+        b.put<std::uint64_t>(r.truth.size());
+        for (const eval::ObjectBox& t : r.truth) {
+            for (int k = 0; k < 3; ++k) b.put(t.box.min()[k]), b.put(t.box.max()[k]);
+            b.put<std::uint8_t>(t.appearing);
+            b.put<std::int32_t>(t.id);
+            b.put<std::uint64_t>(t.seen_in);
+        }
+        b.put<std::uint64_t>(r.clusters.size());
+        for (std::size_t i = 0; i < r.clusters.size(); ++i) {
+            b.put<std::uint64_t>(r.clusters[i].size());
+            for (std::size_t k = 0; k < r.clusters[i].size(); ++k) {
+                const Cluster& c = r.clusters[i][k];
+                b.put(c.id);
+                b.put<std::uint8_t>(c.appeared);
+                for (int d = 0; d < 3; ++d) b.put(c.box_min[d]), b.put(c.box_max[d]);
+                b.put(c.num_points);
+                b.put<std::uint64_t>(c.features.size());
+                for (float v : c.features) b.put(v);
+                b.put<std::uint64_t>(r.on_change[i][k].size());
+                for (const auto& [id, n] : r.on_change[i][k])
+                    b.put<std::int32_t>(id), b.put<std::uint64_t>(n);
+            }
+        }
+        b.put<std::uint64_t>(r.stage_ms.size());
+        for (const auto& [stage, ms] : r.stage_ms) {
+            b.put_string(stage);
+            b.put<std::uint64_t>(ms.size());
+            for (double v : ms) b.put(v);
+        }
+        if (!f) throw Failure(tmp.string() + ": cannot write the cached sortie");
+    }
+    std::error_code ec;
+    fs::rename(tmp, file, ec);
+    if (ec) throw Failure(file.string() + ": " + ec.message());
+}
+
+std::optional<Sortie> load_sortie(const TrainOptions& o, std::uint64_t seed) {
+    const fs::path file = cache_file(o, seed);
+    std::fstream f(file, std::ios::in | std::ios::binary);
+    if (!f) return std::nullopt;
+    Binary b(f);
+    if (b.get_string() != cache_key(o, seed)) return std::nullopt;  // a hash collision
+    Sortie r;
+    r.seed = seed;
+    for (int k = 0; k < 3; ++k) r.origin[k] = b.get<double>();
+    r.truth.resize(b.get<std::uint64_t>());
+    for (eval::ObjectBox& t : r.truth) {
+        Eigen::Vector3d lo, hi;
+        for (int k = 0; k < 3; ++k) lo[k] = b.get<double>(), hi[k] = b.get<double>();
+        t.box = Eigen::AlignedBox3d(lo, hi);
+        t.appearing = b.get<std::uint8_t>() != 0;
+        t.id = b.get<std::int32_t>();
+        t.seen_in = b.get<std::uint64_t>();
+    }
+    r.clusters.resize(b.get<std::uint64_t>());
+    r.on_change.resize(r.clusters.size());
+    for (std::size_t i = 0; i < r.clusters.size(); ++i) {
+        r.clusters[i].resize(b.get<std::uint64_t>());
+        for (Cluster& c : r.clusters[i]) {
+            c.id = b.get<std::uint32_t>();
+            c.appeared = b.get<std::uint8_t>() != 0;
+            for (int d = 0; d < 3; ++d)
+                c.box_min[d] = b.get<float>(), c.box_max[d] = b.get<float>();
+            c.num_points = b.get<std::uint32_t>();
+            c.features.resize(b.get<std::uint64_t>());
+            for (float& v : c.features) v = b.get<float>();
+            OnChange on(b.get<std::uint64_t>());
+            for (auto& [id, n] : on) id = b.get<std::int32_t>(), n = b.get<std::uint64_t>();
+            r.on_change[i].push_back(std::move(on));
+        }
+    }
+    for (std::uint64_t n = b.get<std::uint64_t>(); n > 0; --n) {
+        const std::string stage = b.get_string();
+        std::vector<double>& ms = r.stage_ms[stage];
+        ms.resize(b.get<std::uint64_t>());
+        for (double& v : ms) v = b.get<double>();
+    }
+    r.labels = labels_of(r, o.label_share);
+    return r;
+}
+
+// A sortie from the cache when there, else simulated and detected (and cached).
+Sortie sortie(const TrainOptions& o,
+              std::uint64_t seed,
+              const sim::ScenarioSettings& settings,
+              const Detector& detector,
+              const RunContext& ctx,
+              Progress& progress) {
+    if (!o.cache.empty())
+        if (auto cached = load_sortie(o, seed)) {
+            std::printf("%s seed %llu: clusters from %s\n", o.scenario.c_str(),
+                        static_cast<unsigned long long>(seed), cache_file(o, seed).c_str());
+            return std::move(*cached);
+        }
+    Sortie r = run_sortie(o, seed, settings, detector, ctx, progress);
+    if (!o.cache.empty()) save_sortie(o, r);
+    return r;
 }
 
 struct Samples {
@@ -250,29 +442,50 @@ void write_curve(const fs::path& file, const Curve& c) {
     save_text(file, text);
 }
 
-// A sortie's confirmed changes with one classifier and n_overlap, scored against its truth.
-eval::ObjectScore map_sortie(const Sortie& r,
-                             occupancy::Rule rule,
-                             double classify_threshold,
-                             const occupancy::Forest* forest,
-                             int n_overlap,
-                             double margin_m,
-                             std::size_t min_seen) {
+// A sortie's confirmed changes with one classifier and n_overlap: the mapped objects, and (when
+// `confirmed_out` is given) per scan and cluster whether change mapping confirmed it.
+std::vector<eval::ObjectBox> map_sortie(
+    const Sortie& r,
+    occupancy::Rule rule,
+    double classify_threshold,
+    const occupancy::Forest* forest,
+    int n_overlap,
+    double margin_m,
+    std::vector<std::vector<std::uint8_t>>* confirmed_out = nullptr) {
     change_map::ChangeMap map;
     change_map::Config cfg;
     cfg.n_overlap = n_overlap;
-    for (const std::vector<Cluster>& scan : r.clusters) {
-        std::vector<Cluster> judged = scan;
+    std::vector<std::pair<std::size_t, std::size_t>> where;  // map cluster -> (scan, cluster)
+    for (std::size_t i = 0; i < r.clusters.size(); ++i) {
+        std::vector<Cluster> judged = r.clusters[i];
         if (auto ok = occupancy::classify(judged, rule, classify_threshold, forest); !ok)
             throw Failure(ok.error().message);
-        change_map::update(map, change_map::observations_from_clusters(judged, r.origin), cfg);
+        std::vector<std::size_t> taken;
+        const auto obs = change_map::observations_from_clusters(judged, r.origin, &taken);
+        const std::size_t before = map.clusters.size();
+        change_map::update(map, obs, cfg);
+        for (std::size_t j = before; j < map.clusters.size(); ++j)
+            where.emplace_back(i, taken[map.clusters[j].index_in_scan]);
+    }
+    if (confirmed_out) {
+        confirmed_out->assign(r.clusters.size(), {});
+        for (std::size_t i = 0; i < r.clusters.size(); ++i)
+            (*confirmed_out)[i].assign(r.clusters[i].size(), 0);
     }
     std::vector<eval::ObjectBox> confirmed;
-    for (const change_map::Cluster& c : map.clusters)
-        if (c.status != change_map::Status::Candidate)
-            confirmed.push_back({Eigen::AlignedBox3d(c.observation.box.min, c.observation.box.max),
-                                 c.observation.kind == change_map::Kind::Appearing, 0});
-    return eval::score_objects(eval::merge_boxes(confirmed, margin_m), r.truth, margin_m, min_seen);
+    for (std::size_t j = 0; j < map.clusters.size(); ++j) {
+        const change_map::Cluster& c = map.clusters[j];
+        if (c.status == change_map::Status::Candidate) continue;
+        const auto [scan, k] = where[j];
+        if (confirmed_out) (*confirmed_out)[scan][k] = 1;
+        eval::ObjectBox b;
+        b.box = Eigen::AlignedBox3d(c.observation.box.min, c.observation.box.max);
+        b.appearing = c.observation.kind == change_map::Kind::Appearing;
+        b.members = r.clusters[scan][k].num_points;
+        b.on_change = r.on_change[scan][k];
+        confirmed.push_back(std::move(b));
+    }
+    return eval::merge_boxes(confirmed, margin_m);
 }
 
 void add(eval::ObjectScore& a, const eval::ObjectScore& b) {
@@ -310,6 +523,87 @@ void print_timings(const std::vector<Sortie>& runs) {
     std::printf("%-16s %10.1f\n", "sum of medians", sum_median);
 }
 
+// --dump: clusters.csv (every cluster of every sortie) and truth.csv (the true changes).
+void dump_clusters(const fs::path& dir,
+                   const std::vector<std::pair<std::string, const Sortie*>>& runs,
+                   occupancy::Forest& forest,
+                   double classify_threshold,
+                   const std::vector<double>& operating,
+                   double margin_m) {
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec) throw Failure(dir.string() + ": cannot create the folder: " + ec.message());
+    std::string csv =
+        "set,seed,scan,cluster,appeared,members,label,on_change,top_object,top_members,"
+        "score,box_min_x,box_min_y,box_min_z,box_max_x,box_max_y,box_max_z";
+    char cell[512];
+    for (double t : operating) {
+        std::snprintf(cell, sizeof cell, ",confirmed_%.3f", t);
+        csv += cell;
+    }
+    for (auto n : occupancy::kFeatureNames) csv += "," + std::string(n);
+    csv += "\n";
+    std::string truth = "set,seed,object,appearing,seen_in,min_x,min_y,min_z,max_x,max_y,max_z\n";
+    const double saved = forest.threshold;
+    for (const auto& [set, r] : runs) {
+        std::vector<std::vector<std::vector<std::uint8_t>>> confirmed(operating.size());
+        for (std::size_t t = 0; t < operating.size(); ++t) {
+            forest.threshold = operating[t];
+            map_sortie(*r, occupancy::Rule::Forest, classify_threshold, &forest, 2, margin_m,
+                       &confirmed[t]);
+        }
+        for (std::size_t i = 0; i < r->clusters.size(); ++i) {
+            std::vector<float> x;
+            for (const Cluster& c : r->clusters[i])
+                x.insert(x.end(), c.features.begin(), c.features.end());
+            auto score = forest.predict(x, occupancy::kFeatureCount);
+            if (!score) throw Failure(score.error().message);
+            for (std::size_t k = 0; k < r->clusters[i].size(); ++k) {
+                const Cluster& c = r->clusters[i][k];
+                std::size_t on = 0, top_n = 0;
+                int top = -1;
+                for (const auto& [id, n] : r->on_change[i][k]) {
+                    on += n;
+                    if (n > top_n) top_n = n, top = id;
+                }
+                std::snprintf(cell, sizeof cell, "%s,%llu,%zu,%zu,%d,%u,%d,%zu,%d,%zu,%.5f",
+                              set.c_str(), static_cast<unsigned long long>(r->seed), i, k,
+                              int(c.appeared), c.num_points, int(r->labels[i][k]), on, top, top_n,
+                              double((*score)[k]));
+                csv += cell;
+                const Eigen::Vector3d lo = r->origin + c.box_min.cast<double>();
+                const Eigen::Vector3d hi = r->origin + c.box_max.cast<double>();
+                for (double v : {lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z()}) {
+                    std::snprintf(cell, sizeof cell, ",%.3f", v);
+                    csv += cell;
+                }
+                for (std::size_t t = 0; t < operating.size(); ++t)
+                    csv += confirmed[t][i][k] ? ",1" : ",0";
+                for (float v : c.features) {
+                    std::snprintf(cell, sizeof cell, ",%.6g", double(v));
+                    csv += cell;
+                }
+                csv += "\n";
+            }
+        }
+        for (const eval::ObjectBox& t : r->truth) {
+            std::snprintf(cell, sizeof cell, "%s,%llu,%d,%d,%zu", set.c_str(),
+                          static_cast<unsigned long long>(r->seed), t.id, int(t.appearing),
+                          t.seen_in);
+            truth += cell;
+            for (double v : {t.box.min().x(), t.box.min().y(), t.box.min().z(), t.box.max().x(),
+                             t.box.max().y(), t.box.max().z()}) {
+                std::snprintf(cell, sizeof cell, ",%.3f", v);
+                truth += cell;
+            }
+            truth += "\n";
+        }
+    }
+    forest.threshold = saved;
+    save_text(dir / "clusters.csv", csv);
+    save_text(dir / "truth.csv", truth);
+}
+
 Expected<occupancy::Forest> train_forest(const TrainOptions& o,
                                          const Samples& tr,
                                          const RunContext& ctx,
@@ -325,6 +619,51 @@ Expected<occupancy::Forest> train_forest(const TrainOptions& o,
     auto forest = occupancy::Forest::train(tr.x, occupancy::kFeatureCount, tr.y, names, fc);
     if (!forest) throw Failure(forest.error().message);
     return forest;
+}
+
+// --choose-on-train: the forest's operating point from the training sorties alone. Each training
+// sortie is scored by a forest fit on the other training sorties (its own clusters would score
+// too well), mapped at n_overlap, and the threshold of a grid with the highest mapped-object F1
+// (precision and recall summed over the sorties) is taken; ties go to the higher threshold.
+double choose_operating_point(const TrainOptions& o,
+                              const std::vector<Sortie>& train,
+                              int n_overlap,
+                              double classify_threshold,
+                              const RunContext& ctx,
+                              Progress& progress) {
+    if (train.size() < 2) throw Failure("--choose-on-train: needs at least two training seeds");
+    std::vector<occupancy::Forest> folds;
+    for (std::size_t k = 0; k < train.size(); ++k) {
+        std::vector<Sortie> others;
+        for (std::size_t j = 0; j < train.size(); ++j)
+            if (j != k) others.push_back(train[j]);
+        progress.stage("operating point: forest without seed " + std::to_string(train[k].seed));
+        auto fold = train_forest(o, samples(others), ctx, progress);
+        folds.push_back(std::move(fold).value());
+    }
+    std::printf(
+        "\noperating point on the training seeds (each scored by a forest fit on the "
+        "others), n_overlap %d:\n%9s %6s %7s %9s %7s %7s\n",
+        n_overlap, "threshold", "mapped", "correct", "precision", "recall", "F1");
+    double best_t = 0.5, best_f1 = -1;
+    for (int step = 1; step < 20; ++step) {
+        const double t = 0.05 * step;
+        eval::ObjectScore sum;
+        for (std::size_t k = 0; k < train.size(); ++k) {
+            folds[k].threshold = t;
+            add(sum, eval::score_objects(
+                         map_sortie(train[k], occupancy::Rule::Forest, classify_threshold,
+                                    &folds[k], n_overlap, o.object_margin_m),
+                         train[k].truth));
+        }
+        const double p = sum.mapped ? sum.precision() : 0.0, r = sum.truth ? sum.recall() : 0.0;
+        const double f1 = p + r > 0 ? 2 * p * r / (p + r) : 0.0;
+        std::printf("%9.2f %6zu %7zu %9.3f %7.3f %7.3f\n", t, sum.mapped, sum.mapped_correct, p, r,
+                    f1);
+        if (f1 >= best_f1) best_f1 = f1, best_t = t;
+    }
+    std::printf("chosen: %.2f (F1 %.3f)\n", best_t, best_f1);
+    return best_t;
 }
 
 Expected<occupancy::Forest> load_forest(const std::string& path) {
@@ -362,6 +701,15 @@ int run_train(const TrainOptions& o) {
     }
     if (!o.model.empty() && !o.output.empty())
         throw Failure("train: --model scores a saved forest; it cannot be written with --output");
+    if (!(o.label_share >= 0 && o.label_share < 1))
+        throw Failure("--label-share: must be in [0, 1)");
+    if (!(o.forest.pos_weight > 0) || !std::isfinite(o.forest.pos_weight))
+        throw Failure("--pos-weight: must be a positive number");
+    if (!o.cache.empty()) {
+        std::error_code ec;
+        fs::create_directories(o.cache, ec);
+        if (ec) throw Failure(o.cache + ": cannot create the cache folder: " + ec.message());
+    }
     if (!o.output.empty() && fs::path(o.output).has_parent_path() &&
         !fs::is_directory(fs::path(o.output).parent_path()))
         throw Failure(o.output + ": its folder does not exist");
@@ -372,9 +720,9 @@ int run_train(const TrainOptions& o) {
     const RunContext ctx = progress.context(o.threads);
     std::vector<Sortie> train, test;
     for (auto s : train_seeds)
-        train.push_back(run_sortie(o, s, scenario_settings, **detector, ctx, progress));
+        train.push_back(sortie(o, s, scenario_settings, **detector, ctx, progress));
     for (auto s : test_seeds)
-        test.push_back(run_sortie(o, s, scenario_settings, **detector, ctx, progress));
+        test.push_back(sortie(o, s, scenario_settings, **detector, ctx, progress));
 
     const Samples tr = samples(train), te = samples(test);
     auto count = [](const std::vector<float>& y) {
@@ -384,6 +732,10 @@ int run_train(const TrainOptions& o) {
                 count(tr.y), te.y.size(), count(te.y));
     auto forest = loaded ? std::move(*loaded) : train_forest(o, tr, ctx, progress);
     const double model_threshold = forest->threshold;
+    std::optional<double> chosen;
+    if (o.choose_on_train && o.model.empty())
+        chosen =
+            choose_operating_point(o, train, overlaps.front(), classify_threshold, ctx, progress);
     auto predicted = forest->predict(te.x, occupancy::kFeatureCount);
     if (!predicted) throw Failure(predicted.error().message);
 
@@ -414,8 +766,12 @@ int run_train(const TrainOptions& o) {
     std::printf(
         "recall over all true changes, and over those observed (10 new points or 5 crossed "
         "voxels) in at least n_overlap + 1 scans\n");
-    std::printf("%-16s %3s %6s %7s %9s %7s %10s %10s %9s %12s\n", "classifier", "n", "mapped",
-                "correct", "precision", "recall", "appear", "gone", "observed", "obs. recall");
+    std::printf(
+        "a mapped object is correct when more than half its members are on true changes, and "
+        "finds the one holding most; box P/R: the earlier rule (box touches a change)\n");
+    std::printf("%-16s %3s %6s %7s %9s %7s %10s %10s %9s %12s %7s %7s\n", "classifier", "n",
+                "mapped", "correct", "precision", "recall", "appear", "gone", "observed",
+                "obs. recall", "box P", "box R");
     nlohmann::json mapping = nlohmann::json::array();
     // The forest at its Youden point and at stricter operating points: with few dynamic clusters
     // among many, the Youden point lets many false ones into the map.
@@ -428,6 +784,11 @@ int run_train(const TrainOptions& o) {
         std::snprintf(name, sizeof name, "forest@%.3f", model_threshold);
         variants.emplace_back(name, occupancy::Rule::Forest, model_threshold);
     }
+    if (chosen) {
+        char name[32];
+        std::snprintf(name, sizeof name, "forest@train%.2f", *chosen);
+        variants.emplace_back(name, occupancy::Rule::Forest, *chosen);
+    }
     for (double t : {0.3, 0.5, 0.7})
         if (t > youden) {
             char name[32];
@@ -437,22 +798,24 @@ int run_train(const TrainOptions& o) {
     for (const auto& [label, rule, operating] : variants) {
         forest->threshold = operating;
         for (int n : overlaps) {
-            eval::ObjectScore all, observed;
+            eval::ObjectScore all, observed, box;
             for (const Sortie& r : test) {
-                add(all,
-                    map_sortie(r, rule, classify_threshold, &*forest, n, o.object_margin_m, 0));
-                add(observed, map_sortie(r, rule, classify_threshold, &*forest, n,
-                                         o.object_margin_m, static_cast<std::size_t>(n) + 1));
+                const auto mapped =
+                    map_sortie(r, rule, classify_threshold, &*forest, n, o.object_margin_m);
+                add(all, eval::score_objects(mapped, r.truth));
+                add(observed,
+                    eval::score_objects(mapped, r.truth, static_cast<std::size_t>(n) + 1));
+                add(box, eval::score_objects_by_box(mapped, r.truth, o.object_margin_m));
             }
             char appear[32], gone[32];
             std::snprintf(appear, sizeof appear, "%zu/%zu", all.found_appearing,
                           all.truth_appearing);
             std::snprintf(gone, sizeof gone, "%zu/%zu", all.found_disappearing,
                           all.truth_disappearing);
-            std::printf("%-16s %3d %6zu %7zu %9.3f %7.3f %10s %10s %4zu/%-4zu %12.3f\n",
+            std::printf("%-16s %3d %6zu %7zu %9.3f %7.3f %10s %10s %4zu/%-4zu %12.3f %7.3f %7.3f\n",
                         label.c_str(), n, all.mapped, all.mapped_correct, all.precision(),
                         all.recall(), appear, gone, observed.truth_found, observed.truth,
-                        observed.recall());
+                        observed.recall(), box.precision(), box.recall());
             mapping.push_back({{"classifier", label},
                                {"n_overlap", n},
                                {"mapped", all.mapped},
@@ -462,11 +825,24 @@ int run_train(const TrainOptions& o) {
                                {"appearing", {all.found_appearing, all.truth_appearing}},
                                {"disappearing", {all.found_disappearing, all.truth_disappearing}},
                                {"observed_truth", observed.truth},
-                               {"observed_found", observed.truth_found}});
+                               {"observed_found", observed.truth_found},
+                               {"box_correct", box.mapped_correct},
+                               {"box_found", box.truth_found}});
         }
     }
-    forest->threshold = youden;
+    // The saved operating point: the training seeds' choice when made, else the Youden point of
+    // the test sorties' ROC.
+    forest->threshold = chosen ? *chosen : youden;
     print_timings(test);
+    if (!o.dump.empty()) {
+        std::vector<std::pair<std::string, const Sortie*>> runs;
+        for (const Sortie& r : train) runs.emplace_back("train", &r);
+        for (const Sortie& r : test) runs.emplace_back("test", &r);
+        std::vector<double> operating{youden, 0.5};
+        if (chosen) operating.insert(operating.begin() + 1, *chosen);
+        if (!o.model.empty()) operating.insert(operating.begin() + 1, model_threshold);
+        dump_clusters(o.dump, runs, *forest, classify_threshold, operating, o.object_margin_m);
+    }
 
     if (!o.curves.empty()) {
         std::error_code ec;
@@ -517,7 +893,22 @@ std::function<int()> add_train(CLI::App& app) {
     cmd->add_option("--trees", o->forest.trees, "trees in the forest")->check(CLI::Range(1, 5000));
     cmd->add_option("--max-depth", o->forest.max_depth, "tree depth")->check(CLI::Range(1, 30));
     cmd->add_option("--forest-seed", o->forest.seed, "random seed of the forest");
-    cmd->add_option("--object-margin", o->object_margin_m, "m: box margin for object matching");
+    cmd->add_option("--object-margin", o->object_margin_m,
+                    "m: boxes closer than twice this are one mapped object");
+    cmd->add_option("--pos-weight", o->forest.pos_weight,
+                    "weight of a dynamic cluster against a static one in training");
+    cmd->add_option("--label-share", o->label_share,
+                    "a cluster is dynamic when more than this share of its members is on a "
+                    "change (default 0.5)");
+    cmd->add_flag("--choose-on-train", o->choose_on_train,
+                  "choose the saved operating point on the training seeds (mapped-object F1 at "
+                  "the first --n-overlap, each seed scored by a forest fit on the others)");
+    cmd->add_option("--cache", o->cache,
+                    "folder: keep each sortie's clusters there and reuse them when the scenario, "
+                    "seed and settings are the same");
+    cmd->add_option("--dump", o->dump,
+                    "folder: every cluster of every sortie (features, label, members on changes, "
+                    "forest score, confirmed or not) and the true changes, as CSV");
     cmd->add_option("--threads", o->threads, "worker threads (0 = all cores)")
         ->check(CLI::Range(0, 1024));
     return [o] { return run_train(*o); };

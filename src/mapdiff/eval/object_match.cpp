@@ -20,6 +20,38 @@ double ratio(std::size_t a, std::size_t b) {
     return b ? double(a) / double(b) : std::numeric_limits<double>::quiet_NaN();
 }
 
+void add_count(std::vector<std::pair<int, std::size_t>>& counts, int id, std::size_t n) {
+    for (auto& [k, m] : counts)
+        if (k == id) {
+            m += n;
+            return;
+        }
+    counts.emplace_back(id, n);
+}
+
+// The true change (index into truth) a mapped object finds, or -1: more than half of its
+// members on changes of its kind, and the change holding most of them.
+std::ptrdiff_t found_change(const ObjectBox& m, std::span<const ObjectBox> truth) {
+    std::size_t on = 0, best = 0;
+    std::ptrdiff_t which = -1;
+    for (std::size_t t = 0; t < truth.size(); ++t) {
+        if (truth[t].appearing != m.appearing) continue;
+        for (const auto& [id, n] : m.on_change)
+            if (id == truth[t].id) {
+                on += n;
+                if (n > best) best = n, which = std::ptrdiff_t(t);
+            }
+    }
+    return 2 * on > m.members ? which : -1;
+}
+
+void count_truth(ObjectScore& s, const ObjectBox& t, bool found) {
+    ++s.truth;
+    s.truth_found += found;
+    (t.appearing ? s.truth_appearing : s.truth_disappearing)++;
+    (t.appearing ? s.found_appearing : s.found_disappearing) += found;
+}
+
 }  // namespace
 
 double ObjectScore::precision() const {
@@ -52,7 +84,10 @@ std::vector<ObjectBox> merge_boxes(std::span<const ObjectBox> clusters, double m
             slot[r] = out.size();
             out.push_back(clusters[i]);
         } else {
-            out[slot[r]].box.extend(clusters[i].box);
+            ObjectBox& o = out[slot[r]];
+            o.box.extend(clusters[i].box);
+            o.members += clusters[i].members;
+            for (const auto& [id, n] : clusters[i].on_change) add_count(o.on_change, id, n);
         }
     }
     return out;
@@ -60,8 +95,25 @@ std::vector<ObjectBox> merge_boxes(std::span<const ObjectBox> clusters, double m
 
 ObjectScore score_objects(std::span<const ObjectBox> mapped,
                           std::span<const ObjectBox> truth,
-                          double margin_m,
                           std::size_t min_seen) {
+    ObjectScore s;
+    s.mapped = mapped.size();
+    std::vector<char> found(truth.size(), 0);
+    for (const ObjectBox& m : mapped) {
+        const std::ptrdiff_t t = found_change(m, truth);
+        if (t < 0) continue;
+        ++s.mapped_correct;
+        found[std::size_t(t)] = 1;
+    }
+    for (std::size_t t = 0; t < truth.size(); ++t)
+        if (truth[t].seen_in >= min_seen) count_truth(s, truth[t], found[t] != 0);
+    return s;
+}
+
+ObjectScore score_objects_by_box(std::span<const ObjectBox> mapped,
+                                 std::span<const ObjectBox> truth,
+                                 double margin_m,
+                                 std::size_t min_seen) {
     ObjectScore s;
     s.mapped = mapped.size();
     for (const ObjectBox& m : mapped)
@@ -72,12 +124,9 @@ ObjectScore score_objects(std::span<const ObjectBox> mapped,
             }
     for (const ObjectBox& t : truth) {
         if (t.seen_in < min_seen) continue;
-        ++s.truth;
         bool found = false;
         for (const ObjectBox& m : mapped) found = found || touch(m, t, margin_m);
-        s.truth_found += found;
-        (t.appearing ? s.truth_appearing : s.truth_disappearing)++;
-        (t.appearing ? s.found_appearing : s.found_disappearing) += found;
+        count_truth(s, t, found);
     }
     return s;
 }

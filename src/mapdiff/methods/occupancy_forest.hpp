@@ -27,6 +27,10 @@ struct ForestConfig {
     double subsample = 0.632;       // rows per tree, as a bootstrap keeps about 63 %
     double colsample_bynode = 0.5;  // features tried per split
     double min_child_weight = 1.0;
+    // Weight of a dynamic sample against a static one (XGBoost scale_pos_weight): dynamic
+    // clusters are about 2 % of the plant scenes', so a forest left at 1 learns mostly the
+    // static side.
+    double pos_weight = 1.0;
     std::uint64_t seed = 1;
     int threads = 1;  // results do not depend on it (histogram method)
 };
