@@ -261,7 +261,7 @@ class Binary {
     std::fstream& f_;
 };
 
-constexpr std::uint32_t kCacheVersion = 1;
+constexpr std::uint32_t kCacheVersion = 2;  // 2: scans cast from their own sensor (main 9d9c4e2)
 
 std::string cache_key(const TrainOptions& o, std::uint64_t seed) {
     std::string key = "mapdiff train cache v" + std::to_string(kCacheVersion) + "\n" + o.scenario +
