@@ -657,13 +657,17 @@ TEST(GmmModelFile, RecordsTheReferenceFiltersThatApplied) {
     off.veil_filter = false;
     off.veil_angle_deg = 30;  // the angle of a filter that is off is not compared
     EXPECT_EQ(gmm_sdp::build_settings_differ(*back, off), "veil_filter=true (now false)");
+    gmm_sdp::Config grow = same;
+    grow.veil_grow = true;  // grown mixed pixels left out of the fit: another mixture
+    EXPECT_EQ(gmm_sdp::build_settings_differ(*back, grow), "veil_grow=false (now true)");
     back->reference_sensor = false;
     EXPECT_EQ(gmm_sdp::build_settings_differ(*back, off), "");
 
     // A version 2 file has no filter lines and reads as built without a known sensor.
     std::string v2 = text;
     v2.replace(0, v2.find('\n'), "mapdiff-gmm-model 2");
-    for (const char* key : {"reference_sensor", "veil_filter", "veil_angle_deg", "min_range_m"}) {
+    for (const char* key :
+         {"reference_sensor", "veil_filter", "veil_grow", "veil_angle_deg", "min_range_m"}) {
         const std::size_t at = v2.find(std::string("\n") + key + " ");
         ASSERT_NE(at, std::string::npos) << key;
         v2.erase(at + 1, v2.find('\n', at + 1) - at);

@@ -85,14 +85,16 @@ struct Reader {
 
 // Version 3's lines on how the reference's points were filtered before the fit.
 bool read_filters(Reader& in, gmm_sdp::Model& m) {
-    double sensor = 0, veil = 0;
+    double sensor = 0, veil = 0, grow = 0;
     gmm_sdp::Config& c = m.built_with;
     if (!in.integer("reference_sensor", 0, 1, sensor) || !in.integer("veil_filter", 0, 1, veil) ||
+        !in.integer("veil_grow", 0, 1, grow) ||
         !in.numbers("veil_angle_deg", 1, &c.veil_angle_deg) ||
         !in.numbers("min_range_m", 1, &c.min_range_m))
         return false;
     m.reference_sensor = sensor == 1;
     c.veil_filter = veil == 1;
+    c.veil_grow = grow == 1;
     if (!(c.veil_angle_deg > 0 && c.veil_angle_deg < 90))
         return in.fail("veil_angle_deg must be in (0, 90)");
     if (!(c.min_range_m >= 0)) return in.fail("min_range_m must be >= 0");
@@ -115,6 +117,7 @@ std::string serialize(const gmm_sdp::Model& m) {
     line(out, "em_tolerance", {c.em_tolerance});
     line(out, "reference_sensor", {m.reference_sensor ? 1.0 : 0.0});
     line(out, "veil_filter", {c.veil_filter ? 1.0 : 0.0});
+    line(out, "veil_grow", {c.veil_grow ? 1.0 : 0.0});
     line(out, "veil_angle_deg", {c.veil_angle_deg});
     line(out, "min_range_m", {c.min_range_m});
     line(out, "origin", {m.origin.x(), m.origin.y(), m.origin.z()});

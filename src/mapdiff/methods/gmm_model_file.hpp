@@ -6,8 +6,8 @@
 //     mapdiff-gmm-model 2
 //     voxel_size_m V / tile_size_m T / max_points N / min_sigma_m S / max_components K /
 //     split_attempts A / max_em_iterations I / em_tolerance T          (the build settings, one a
-//     line) reference_sensor S / veil_filter F / veil_angle_deg A / min_range_m R    (S 1: the
-//     reference's sensor was known, so the filters of its points, F and R, shaped the fit)
+//     line) reference_sensor S / veil_filter F / veil_grow G / veil_angle_deg A / min_range_m R
+//     (S 1: the reference's sensor was known, so the filters of its points shaped the fit)
 //     origin X Y Z reference_points N / em_points N / tiles N / cost C / log_likelihood L /
 //     em_iterations I components K W MX MY MZ CXX CXY CXZ CYY CYZ CZZ            (K lines: weight,
 //     mean, covariance) end

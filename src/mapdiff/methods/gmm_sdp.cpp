@@ -109,8 +109,13 @@ std::string build_settings_differ(const Model& model, const Config& b) {
             d.append(d.empty() ? "" : ", ")
                 .append(a.veil_filter ? "veil_filter=true (now false)"
                                       : "veil_filter=false (now true)");
-        if (a.veil_filter && b.veil_filter)
+        if (a.veil_filter && b.veil_filter) {
             differs("veil_angle_deg", a.veil_angle_deg, b.veil_angle_deg);
+            if (a.veil_grow != b.veil_grow)
+                d.append(d.empty() ? "" : ", ")
+                    .append(a.veil_grow ? "veil_grow=true (now false)"
+                                        : "veil_grow=false (now true)");
+        }
         differs("min_range_m", a.min_range_m, b.min_range_m);
     }
     return d;
