@@ -13,6 +13,7 @@
 
 #include "mapdiff/eval/curves.hpp"
 #include "mapdiff/eval/object_match.hpp"
+#include "mapdiff/methods/occupancy.hpp"
 #include "mapdiff/methods/occupancy_clusters.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
 #include "mapdiff/methods/occupancy_forest.hpp"
@@ -175,12 +176,20 @@ TEST(OccupancyForest, RecoversASeparableRuleAndRoundTrips) {
     EXPECT_EQ(*again->predict(xs, kFeatureCount), *p);
 
     forest->threshold = 0.37;
+    forest->trained_with = "k=4 threshold=16";
     const fs::path file = temp("forest.json");
     ASSERT_TRUE(forest->save(file).ok());
     auto loaded = Forest::load(file);
     ASSERT_TRUE(loaded.ok()) << loaded.error().message;
     EXPECT_EQ(loaded->feature_names(), names);
     EXPECT_NEAR(loaded->threshold, 0.37, 1e-9);
+    EXPECT_EQ(loaded->trained_with, "k=4 threshold=16");
+    EXPECT_EQ(forest_settings_differ(*loaded, "f", "k=4 threshold=16"), "");
+    EXPECT_EQ(forest_settings_differ(*loaded, "f", "k=8 threshold=16"),
+              "forest model f: trained with k=4 (now k=8); set them the same, or train a forest "
+              "for these settings (mapdiff train)");
+    loaded->trained_with.clear();  // a file from before the settings were recorded
+    EXPECT_EQ(forest_settings_differ(*loaded, "f", "k=8 threshold=16"), "");
     auto q = loaded->predict(xs, kFeatureCount);
     ASSERT_TRUE(q.ok());
     EXPECT_EQ(*q, *p);  // bit for bit
@@ -215,11 +224,26 @@ TEST(OccupancyForest, DetectorLoadsTheShippedModelAndNamesAMissingOne) {
     for (int i = 0; i < 40; ++i)
         for (int j = 0; j < 40; ++j) floor.points.emplace_back(0.05f * i, 0.05f * j, 0.0f);
     floor.width = static_cast<std::uint32_t>(floor.size());
-    auto shipped =
-        make_detector("occupancy", {{"classifier", "forest"}, {"reference_origin", "1 1 1"}});
+    // The shipped forest was trained with the plant scanner's angular noise and says so: with
+    // those settings it loads, with the defaults (1 deg) it is an error naming both values.
+    auto shipped = make_detector("occupancy", {{"classifier", "forest"},
+                                               {"reference_origin", "1 1 1"},
+                                               {"sigma_azimuth_deg", "0.25"},
+                                               {"sigma_elevation_deg", "0.25"}});
     ASSERT_TRUE(shipped.ok()) << shipped.error().message;
     auto model = (*shipped)->build(floor, {});
     ASSERT_TRUE(model.ok()) << model.error().message;
+    auto defaults =
+        make_detector("occupancy", {{"classifier", "forest"}, {"reference_origin", "1 1 1"}});
+    ASSERT_TRUE(defaults.ok());
+    auto refused = (*defaults)->build(floor, {});
+    ASSERT_FALSE(refused.ok());
+    EXPECT_NE(refused.error().message.find(
+                  "trained with sigma_azimuth_deg=0.25 sigma_elevation_deg=0.25 (now "
+                  "sigma_azimuth_deg=1 sigma_elevation_deg=1)"),
+              std::string::npos)
+        << refused.error().message;
+    EXPECT_EQ(refused.error().message.find('\n'), std::string::npos);
     const fs::path missing = temp("missing_forest.json");
     auto other = make_detector("occupancy", {{"classifier", "forest"},
                                              {"reference_origin", "1 1 1"},

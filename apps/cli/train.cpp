@@ -30,6 +30,7 @@
 #include "mapdiff/eval/curves.hpp"
 #include "mapdiff/eval/object_match.hpp"
 #include "mapdiff/methods/change_map.hpp"
+#include "mapdiff/methods/occupancy.hpp"
 #include "mapdiff/methods/occupancy_clusters.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
 #include "mapdiff/methods/online.hpp"
@@ -718,7 +719,12 @@ int run_train(const TrainOptions& o) {
 
     // A saved forest is read first, so a bad file fails before the sorties are simulated.
     std::optional<Expected<occupancy::Forest>> loaded;
-    if (!o.model.empty()) loaded = load_forest(o.model);
+    const std::string features = occupancy::feature_settings((*detector)->parameters());
+    if (!o.model.empty()) {
+        loaded = load_forest(o.model);
+        const std::string differ = occupancy::forest_settings_differ(**loaded, o.model, features);
+        if (!differ.empty()) throw Failure(differ);
+    }
     const RunContext ctx = progress.context(o.threads);
     std::vector<Sortie> train, test;
     for (auto s : train_seeds)
@@ -733,6 +739,7 @@ int run_train(const TrainOptions& o) {
     std::printf("clusters: train %zu (%zu dynamic), test %zu (%zu dynamic)\n", tr.y.size(),
                 count(tr.y), te.y.size(), count(te.y));
     auto forest = loaded ? std::move(*loaded) : train_forest(o, tr, ctx, progress);
+    if (!loaded) forest->trained_with = features;
     const double model_threshold = forest->threshold;
     std::optional<double> chosen;
     if (o.choose_on_train && o.model.empty())

@@ -1,5 +1,6 @@
 #include "mapdiff/methods/occupancy.hpp"
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -146,6 +147,14 @@ std::vector<Eigen::Vector3f> map_points(std::span<const Eigen::Vector3f> points,
     return without_flagged(kept, veiled_points(kept, sensor, veil_config(c), threads));
 }
 
+// What a cluster's features depend on: the noise of its D^2 (eq. 1), the candidates' test, the
+// voxels and Algorithm 2's neighbours, the clusters, and the points set aside before.
+constexpr std::array kFeatureSettings{
+    "resolution_m",        "sigma_range_m",    "sigma_azimuth_deg",
+    "sigma_elevation_deg", "threshold",        "k",
+    "voxel_correction",    "ground",           "veil_filter",
+    "veil_angle_deg",      "min_cluster_size", "min_samples"};
+
 // The last step of every build: number the occupied voxels (a map with none is an error) and
 // load the forest the classifier needs.
 Expected<Model> indexed(Model m, const Config& c) {
@@ -158,11 +167,38 @@ Expected<Model> indexed(Model m, const Config& c) {
             return make_error("forest model " + forest_model_path(c).string() + ": it takes " +
                               std::to_string(forest->columns()) + " features, this build " +
                               std::to_string(kFeatureCount));
+        const std::string differ = forest_settings_differ(*forest, forest_model_path(c).string(),
+                                                          feature_settings(describe(params(), c)));
+        if (!differ.empty()) return make_error(differ);
         m.forest = std::make_shared<const Forest>(std::move(forest).value());
     }
     return m;
 }
 }  // namespace
+
+std::string feature_settings(std::span<const ParamInfo> parameters) {
+    std::string out;
+    for (const char* key : kFeatureSettings)
+        for (const ParamInfo& p : parameters)
+            if (p.key == key)
+                out.append(out.empty() ? "" : " ").append(key).append("=").append(p.value);
+    return out;
+}
+
+std::string forest_settings_differ(const Forest& forest,
+                                   const std::string& name,
+                                   const std::string& settings) {
+    if (forest.trained_with.empty() || forest.trained_with == settings) return "";
+    std::istringstream was(forest.trained_with), now(settings);
+    std::string a, b, trained, current;
+    while (was >> a && now >> b)
+        if (a != b) {
+            trained.append(trained.empty() ? "" : " ").append(a);
+            current.append(current.empty() ? "" : " ").append(b);
+        }
+    return "forest model " + name + ": trained with " + trained + " (now " + current +
+           "); set them the same, or train a forest for these settings (mapdiff train)";
+}
 
 Expected<Model> build(const PointCloud& reference, const Config& c, const RunContext& ctx) {
     Model m;

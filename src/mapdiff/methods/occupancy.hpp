@@ -86,9 +86,9 @@ struct Config {
     int veil_neighbours = 8;
     // Sections III-D and III-E (occupancy_clusters.hpp). min_cluster_size 5: a 20 cm object at
     // 10 m gives a UTM-30LX a few dozen points, its face a handful of 7.5 cm voxels. The rules'
-    // threshold is not tuned: on plant no threshold of T_min/T_max/T_med separates the clusters
-    // (ROC AUC < 0.5, docs/reproduction.md); the forest does (AUC 0.98), but the shipped model
-    // was trained with plant's 0.25 deg angular noise, so it is not the default.
+    // threshold is not tuned. On plant the forest maps objects far better than the rules
+    // (docs/reproduction.md), but the shipped model was trained with plant's 0.25 deg angular
+    // noise (the model records it, and refuses other values), so it is not the default.
     bool clusters = true;
     int min_cluster_size = 5;           // HDBSCAN m_clSize: smaller groups of candidates are noise
     int min_samples = 0;                // HDBSCAN m_pts (0: min_cluster_size)
@@ -107,6 +107,16 @@ struct Model {
 
 // The forest model file a config names: forest_model, else the shipped default.
 std::filesystem::path forest_model_path(const Config& config);
+
+// The settings a cluster's features depend on (its distances, candidates and members), as
+// "key=value" words in describe()'s formatting, from a detector's parameters: `mapdiff train`
+// records them in the forest it saves, and a forest used with other values is an error.
+std::string feature_settings(std::span<const ParamInfo> parameters);
+// Empty when the forest was trained with these settings (or is an older file that does not
+// say), else "forest model FILE: trained with ... (now ...)".
+std::string forest_settings_differ(const Forest& forest,
+                                   const std::string& name,
+                                   const std::string& settings);
 
 const std::vector<Param<Config>>& params();
 std::string validate(const Config& config);

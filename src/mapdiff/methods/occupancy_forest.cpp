@@ -13,6 +13,7 @@ namespace {
 
 constexpr const char* kFeaturesKey = "mapdiff_features";
 constexpr const char* kThresholdKey = "mapdiff_threshold";
+constexpr const char* kTrainedWithKey = "mapdiff_trained_with";
 
 Error xgb_error(const std::string& what) {
     std::string m(what);
@@ -135,6 +136,12 @@ Expected<Forest> Forest::load(const std::filesystem::path& path) {
     f.threshold = std::strtod(threshold, &end);
     if (end == threshold || !(f.threshold >= 0 && f.threshold <= 1))
         return make_error(where + ": " + kThresholdKey + " is not a number in [0, 1]");
+    // Read after the threshold: XGBoost returns each attribute in the same buffer.
+    const char* trained_with = nullptr;
+    int found_trained_with = 0;
+    if (XGBoosterGetAttr(f.booster_->h, kTrainedWithKey, &trained_with, &found_trained_with) != 0)
+        return xgb_error(where);
+    if (found_trained_with) f.trained_with = trained_with;
     return f;
 }
 
@@ -144,7 +151,9 @@ Expected<void> Forest::save(const std::filesystem::path& path) const {
     char number[32];
     std::snprintf(number, sizeof number, "%.6g", threshold);
     if (XGBoosterSetAttr(booster_->h, kFeaturesKey, join(feature_names_).c_str()) != 0 ||
-        XGBoosterSetAttr(booster_->h, kThresholdKey, number) != 0)
+        XGBoosterSetAttr(booster_->h, kThresholdKey, number) != 0 ||
+        (!trained_with.empty() &&
+         XGBoosterSetAttr(booster_->h, kTrainedWithKey, trained_with.c_str()) != 0))
         return xgb_error(where);
     bst_ulong size = 0;
     const char* bytes = nullptr;

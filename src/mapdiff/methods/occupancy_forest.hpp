@@ -7,8 +7,8 @@
 // average of independent trees rather than a boosted sum.
 //
 // A model file is XGBoost's own JSON model (so XGBoost's tools can read it), with our metadata in
-// its attributes: the feature names in order (must match occupancy_features.hpp's) and the
-// operating threshold on the score (the Youden point found when it was trained).
+// its attributes: the feature names in order (must match occupancy_features.hpp's), the
+// operating threshold on the score, and the detector settings the features were computed with.
 
 #include <cstddef>
 #include <filesystem>
@@ -60,6 +60,9 @@ class Forest {
     std::size_t columns() const { return feature_names_.size(); }
     const std::vector<std::string>& feature_names() const { return feature_names_; }
     double threshold = 0.5;  // a cluster is dynamic when its score is at least this
+    // The detector settings its features were computed with (occupancy::feature_settings);
+    // empty in files from before they were recorded.
+    std::string trained_with;
 
   private:
     struct Booster;
