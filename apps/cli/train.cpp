@@ -268,7 +268,9 @@ std::string cache_key(const TrainOptions& o, std::uint64_t seed) {
     std::string key = "mapdiff train cache v" + std::to_string(kCacheVersion) + "\n" + o.scenario +
                       "\nseed " + std::to_string(seed);
     for (const std::string& kv : o.scenario_sets) key += "\nscenario " + kv;
-    for (const std::string& kv : o.sets) key += "\nset " + kv;
+    // The rules' classify_threshold is applied to cached clusters, not used to make them.
+    for (const std::string& kv : o.sets)
+        if (kv.rfind("classify_threshold=", 0) != 0) key += "\nset " + kv;
     return key;
 }
 
