@@ -53,6 +53,7 @@ struct TrainOptions {
     int threads = 0;
     occupancy::ForestConfig forest;
     double object_margin_m = 0.1;
+    double box_padding_m = change_map::Config{}.box_padding_m;  // change mapping's box growth
 };
 
 // "1-4", "1,3,5" or a mix ("1-3,7").
@@ -455,11 +456,13 @@ std::vector<eval::ObjectBox> map_sortie(
     double classify_threshold,
     const occupancy::Forest* forest,
     int n_overlap,
+    double box_padding_m,
     double margin_m,
     std::vector<std::vector<std::uint8_t>>* confirmed_out = nullptr) {
     change_map::ChangeMap map;
     change_map::Config cfg;
     cfg.n_overlap = n_overlap;
+    cfg.box_padding_m = box_padding_m;
     std::vector<std::pair<std::size_t, std::size_t>> where;  // map cluster -> (scan, cluster)
     for (std::size_t i = 0; i < r.clusters.size(); ++i) {
         std::vector<Cluster> judged = r.clusters[i];
@@ -534,6 +537,7 @@ void dump_clusters(const fs::path& dir,
                    occupancy::Forest& forest,
                    double classify_threshold,
                    const std::vector<double>& operating,
+                   double box_padding_m,
                    double margin_m) {
     std::error_code ec;
     fs::create_directories(dir, ec);
@@ -554,8 +558,8 @@ void dump_clusters(const fs::path& dir,
         std::vector<std::vector<std::vector<std::uint8_t>>> confirmed(operating.size());
         for (std::size_t t = 0; t < operating.size(); ++t) {
             forest.threshold = operating[t];
-            map_sortie(*r, occupancy::Rule::Forest, classify_threshold, &forest, 2, margin_m,
-                       &confirmed[t]);
+            map_sortie(*r, occupancy::Rule::Forest, classify_threshold, &forest, 2, box_padding_m,
+                       margin_m, &confirmed[t]);
         }
         for (std::size_t i = 0; i < r->clusters.size(); ++i) {
             std::vector<float> x;
@@ -658,7 +662,7 @@ double choose_operating_point(const TrainOptions& o,
             folds[k].threshold = t;
             add(sum, eval::score_objects(
                          map_sortie(train[k], occupancy::Rule::Forest, classify_threshold,
-                                    &folds[k], n_overlap, o.object_margin_m),
+                                    &folds[k], n_overlap, o.box_padding_m, o.object_margin_m),
                          train[k].truth));
         }
         const double p = sum.mapped ? sum.precision() : 0.0, r = sum.truth ? sum.recall() : 0.0;
@@ -811,8 +815,8 @@ int run_train(const TrainOptions& o) {
         for (int n : overlaps) {
             eval::ObjectScore all, observed, box;
             for (const Sortie& r : test) {
-                const auto mapped =
-                    map_sortie(r, rule, classify_threshold, &*forest, n, o.object_margin_m);
+                const auto mapped = map_sortie(r, rule, classify_threshold, &*forest, n,
+                                               o.box_padding_m, o.object_margin_m);
                 add(all, eval::score_objects(mapped, r.truth));
                 add(observed,
                     eval::score_objects(mapped, r.truth, static_cast<std::size_t>(n) + 1));
@@ -852,7 +856,8 @@ int run_train(const TrainOptions& o) {
         std::vector<double> operating{youden, 0.5};
         if (chosen) operating.insert(operating.begin() + 1, *chosen);
         if (!o.model.empty()) operating.insert(operating.begin() + 1, model_threshold);
-        dump_clusters(o.dump, runs, *forest, classify_threshold, operating, o.object_margin_m);
+        dump_clusters(o.dump, runs, *forest, classify_threshold, operating, o.box_padding_m,
+                      o.object_margin_m);
     }
 
     if (!o.curves.empty()) {
@@ -906,6 +911,9 @@ std::function<int()> add_train(CLI::App& app) {
     cmd->add_option("--forest-seed", o->forest.seed, "random seed of the forest");
     cmd->add_option("--object-margin", o->object_margin_m,
                     "m: boxes closer than twice this are one mapped object");
+    cmd->add_option("--box-padding", o->box_padding_m,
+                    "change mapping: metres each cluster box grows on every side (default 0.0375)")
+        ->check(CLI::Range(0.0, 10.0));
     cmd->add_option("--pos-weight", o->forest.pos_weight,
                     "weight of a dynamic cluster against a static one in training");
     cmd->add_option("--label-share", o->label_share,
