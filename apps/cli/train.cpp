@@ -46,9 +46,8 @@ namespace {
 struct TrainOptions {
     std::string scenario = "plant", seeds = "1-4", test_seeds = "5-6", output, curves, model;
     std::string n_overlap = "2,3", cache, dump;
-    double label_share = 0.5;
-    bool choose_on_train =
-        false;  // dynamic when more than this share of the members is on a change
+    double label_share = 0.5;  // dynamic when more than this share of the members is on a change
+    bool choose_on_train = false;
     std::vector<std::string> sets, scenario_sets;
     int threads = 0;
     occupancy::ForestConfig forest;
@@ -91,6 +90,12 @@ std::vector<int> parse_ints(const std::string& text, const std::string& option) 
 // How many of a cluster's members lie on each true change of its kind: (object id, count).
 using OnChange = std::vector<std::pair<int, std::size_t>>;
 
+std::size_t members_on_changes(const OnChange& on) {
+    std::size_t total = 0;
+    for (const auto& [id, n] : on) total += n;
+    return total;
+}
+
 // One sortie's clusters, labelled, without their member lists.
 struct Sortie {
     std::uint64_t seed = 0;
@@ -116,6 +121,17 @@ std::vector<eval::ObjectBox> truth_boxes(const sim::Simulation& s) {
         if (o.kind != sim::ChangeKind::Removed) add(o.current_box, true, o.id);
         if (o.kind != sim::ChangeKind::Appeared) add(o.reference_box, false, o.id);
     }
+    return out;
+}
+
+// Labels from the members on changes: dynamic when more than `share` of them are (a fresh
+// sortie and a cached one alike).
+std::vector<std::vector<std::uint8_t>> labels_of(const Sortie& r, double share) {
+    std::vector<std::vector<std::uint8_t>> out(r.clusters.size());
+    for (std::size_t i = 0; i < r.clusters.size(); ++i)
+        for (std::size_t k = 0; k < r.clusters[i].size(); ++k)
+            out[i].push_back(double(members_on_changes(r.on_change[i][k])) >
+                             share * double(r.clusters[i][k].num_points));
     return out;
 }
 
@@ -188,7 +204,6 @@ Sortie run_sortie(const TrainOptions& o,
                 if (const auto* id = gone.find(voxel_key(result->reference_points[v], inv)))
                     ++hits[{*id, false}];
         for (const auto& [key, n] : hits) seen[key] += n >= (key.second ? 10u : 5u);
-        std::vector<std::uint8_t> labels;
         std::vector<OnChange> on;
         const Field* ids = scan.cloud.field("object_id");
         for (Cluster& c : result->clusters) {
@@ -201,9 +216,6 @@ Sortie run_sortie(const TrainOptions& o,
                     ++per_object[*id];
                 }
             }
-            std::size_t on_change = 0;
-            for (const auto& [id, n] : per_object) on_change += n;
-            labels.push_back(double(on_change) > o.label_share * double(c.members.size()));
             on.emplace_back(per_object.begin(), per_object.end());
             c.members.clear();
             c.members.shrink_to_fit();
@@ -211,24 +223,12 @@ Sortie run_sortie(const TrainOptions& o,
         out.on_change.push_back(std::move(on));
         for (const StageTime& t : result->timings) out.stage_ms[t.stage].push_back(t.ms);
         out.clusters.push_back(std::move(result->clusters));
-        out.labels.push_back(std::move(labels));
     }
+    out.labels = labels_of(out, o.label_share);
     for (eval::ObjectBox& t : out.truth) {
         auto it = seen.find({t.id, t.appearing});
         t.seen_in = it == seen.end() ? 0 : it->second;
     }
-    return out;
-}
-
-// Labels from the members on changes: dynamic when more than `share` of them are.
-std::vector<std::vector<std::uint8_t>> labels_of(const Sortie& r, double share) {
-    std::vector<std::vector<std::uint8_t>> out(r.clusters.size());
-    for (std::size_t i = 0; i < r.clusters.size(); ++i)
-        for (std::size_t k = 0; k < r.clusters[i].size(); ++k) {
-            std::size_t on = 0;
-            for (const auto& [id, n] : r.on_change[i][k]) on += n;
-            out[i].push_back(double(on) > share * double(r.clusters[i][k].num_points));
-        }
     return out;
 }
 
@@ -569,12 +569,11 @@ void dump_clusters(const fs::path& dir,
             if (!score) throw Failure(score.error().message);
             for (std::size_t k = 0; k < r->clusters[i].size(); ++k) {
                 const Cluster& c = r->clusters[i][k];
-                std::size_t on = 0, top_n = 0;
+                const std::size_t on = members_on_changes(r->on_change[i][k]);
+                std::size_t top_n = 0;
                 int top = -1;
-                for (const auto& [id, n] : r->on_change[i][k]) {
-                    on += n;
+                for (const auto& [id, n] : r->on_change[i][k])
                     if (n > top_n) top_n = n, top = id;
-                }
                 std::snprintf(cell, sizeof cell, "%s,%llu,%zu,%zu,%d,%u,%d,%zu,%d,%zu,%.5f",
                               set.c_str(), static_cast<unsigned long long>(r->seed), i, k,
                               int(c.appeared), c.num_points, int(r->labels[i][k]), on, top, top_n,

@@ -19,14 +19,6 @@ struct Ray {
     float range;
 };
 
-// Cells of the grid over unit directions, packed 21 bits a coordinate (|coordinate| <= 1 / cell,
-// far inside 2^20 for any allowed neighbour_deg).
-std::uint64_t cell_key(const VoxelKey& k) {
-    constexpr std::int32_t kBias = 1 << 20;
-    auto part = [](std::int32_t v) { return static_cast<std::uint64_t>(v + kBias) & 0x1fffff; };
-    return part(k.x) << 42 | part(k.y) << 21 | part(k.z);
-}
-
 // Whether the pair (a, b) veils: the line between them is within the angle of the nearer one's
 // ray (cos_min = cos(min_angle)).
 bool veils(const Ray& a, const Ray& b, float cos_min) {
@@ -60,7 +52,7 @@ class RayGrid {
             const float r = d.norm();
             if (!(r > 0)) continue;
             rays_[i] = {d / r, r};
-            keyed_.emplace_back(cell_key(voxel_key(rays_[i].dir, inv_cell_)),
+            keyed_.emplace_back(packed_key21(voxel_key(rays_[i].dir, inv_cell_)),
                                 static_cast<std::uint32_t>(i));
         }
         std::sort(keyed_.begin(), keyed_.end());
@@ -90,7 +82,7 @@ class RayGrid {
         for (int dx = -1; dx <= 1; ++dx)
             for (int dy = -1; dy <= 1; ++dy)
                 for (int dz = -1; dz <= 1; ++dz) {
-                    const auto [lo, hi] = cell_range(cell_key(c + VoxelKey{dx, dy, dz}));
+                    const auto [lo, hi] = cell_range(packed_key21(c + VoxelKey{dx, dy, dz}));
                     for (auto s = lo; s != hi; ++s) {
                         const float dot = ri.dir.dot(rays_[s->second].dir);
                         if (s->second != i && dot >= cos_neighbour_)

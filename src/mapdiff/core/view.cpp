@@ -10,13 +10,6 @@ namespace mapdiff {
 
 namespace {
 
-// Grid cells over unit directions, 21 bits a coordinate (as core/veil.cpp's).
-std::uint64_t direction_key(const VoxelKey& k) {
-    constexpr std::int32_t kBias = 1 << 20;
-    auto part = [](std::int32_t v) { return static_cast<std::uint64_t>(v + kBias) & 0x1fffff; };
-    return part(k.x) << 42 | part(k.y) << 21 | part(k.z);
-}
-
 bool less_key(const std::pair<std::uint64_t, Eigen::Vector3f>& a, std::uint64_t key) {
     return a.first < key;
 }
@@ -39,7 +32,7 @@ SampledDirections::SampledDirections(std::span<const Eigen::Vector3f> points,
         const float r = d.norm();
         if (!(r > 0)) continue;
         const Eigen::Vector3f u = d / r;
-        keyed_.emplace_back(direction_key(voxel_key(u, inv_cell_)), u);
+        keyed_.emplace_back(packed_key21(voxel_key(u, inv_cell_)), u);
     }
     std::sort(keyed_.begin(), keyed_.end(),
               [](const auto& a, const auto& b) { return a.first < b.first; });
@@ -55,7 +48,7 @@ bool SampledDirections::sampled(const Eigen::Vector3f& x) const {
     for (int dx = -1; dx <= 1; ++dx)
         for (int dy = -1; dy <= 1; ++dy)
             for (int dz = -1; dz <= 1; ++dz) {
-                const std::uint64_t key = direction_key(c + VoxelKey{dx, dy, dz});
+                const std::uint64_t key = packed_key21(c + VoxelKey{dx, dy, dz});
                 for (auto s = std::lower_bound(keyed_.begin(), keyed_.end(), key, less_key);
                      s != keyed_.end() && s->first == key; ++s)
                     if (u.dot(s->second) >= cos_angle_) return true;

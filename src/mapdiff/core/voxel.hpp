@@ -45,6 +45,14 @@ inline Eigen::Vector3f voxel_center(const VoxelKey& k, float voxel_size) {
             (static_cast<float>(k.z) + 0.5f) * voxel_size};
 }
 
+// A key packed into 64 bits, 21 a coordinate: exact for |coordinate| < 2^20, as the keys of the
+// grids over unit directions (core/veil.cpp, core/view.cpp) are for any cell of 1e-6 rad or more.
+inline std::uint64_t packed_key21(const VoxelKey& k) {
+    constexpr std::int32_t kBias = 1 << 20;
+    auto part = [](std::int32_t v) { return static_cast<std::uint64_t>(v + kBias) & 0x1fffff; };
+    return part(k.x) << 42 | part(k.y) << 21 | part(k.z);
+}
+
 // The 27 offsets of a voxel and its face, edge and corner neighbours, the voxel itself first.
 inline const std::vector<VoxelKey>& neighbourhood27() {
     static const std::vector<VoxelKey> offsets = [] {

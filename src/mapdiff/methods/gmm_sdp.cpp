@@ -96,6 +96,12 @@ std::string build_settings_differ(const Model& model, const Config& b) {
         d.append(d.empty() ? "" : ", ").append(key).append("=").append(detail::format_double(x));
         d.append(" (now ").append(detail::format_double(y)).append(")");
     };
+    const auto flag_differs = [&](const char* key, bool x, bool y) {
+        if (x == y) return;
+        d.append(d.empty() ? "" : ", ")
+            .append(key)
+            .append(x ? "=true (now false)" : "=false (now true)");
+    };
     differs("voxel_size_m", a.voxel_size_m, b.voxel_size_m);
     differs("tile_size_m", a.tile_size_m, b.tile_size_m);
     differs("max_points", a.max_points, b.max_points);
@@ -105,16 +111,10 @@ std::string build_settings_differ(const Model& model, const Config& b) {
     differs("max_em_iterations", a.max_em_iterations, b.max_em_iterations);
     differs("em_tolerance", a.em_tolerance, b.em_tolerance);
     if (model.reference_sensor) {
-        if (a.veil_filter != b.veil_filter)
-            d.append(d.empty() ? "" : ", ")
-                .append(a.veil_filter ? "veil_filter=true (now false)"
-                                      : "veil_filter=false (now true)");
+        flag_differs("veil_filter", a.veil_filter, b.veil_filter);
         if (a.veil_filter && b.veil_filter) {
             differs("veil_angle_deg", a.veil_angle_deg, b.veil_angle_deg);
-            if (a.veil_grow != b.veil_grow)
-                d.append(d.empty() ? "" : ", ")
-                    .append(a.veil_grow ? "veil_grow=true (now false)"
-                                        : "veil_grow=false (now true)");
+            flag_differs("veil_grow", a.veil_grow, b.veil_grow);
         }
         differs("min_range_m", a.min_range_m, b.min_range_m);
     }

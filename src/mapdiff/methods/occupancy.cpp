@@ -161,14 +161,15 @@ Expected<Model> indexed(Model m, const Config& c) {
     index_occupied(m);
     if (m.centres.empty()) return make_error("the reference map has no occupied voxels");
     if (c.clusters && c.classifier == "forest") {
-        auto forest = Forest::load(forest_model_path(c));
+        const std::filesystem::path path = forest_model_path(c);
+        auto forest = Forest::load(path);
         if (!forest) return forest.error();
         if (forest->columns() != kFeatureCount)
-            return make_error("forest model " + forest_model_path(c).string() + ": it takes " +
+            return make_error("forest model " + path.string() + ": it takes " +
                               std::to_string(forest->columns()) + " features, this build " +
                               std::to_string(kFeatureCount));
-        const std::string differ = forest_settings_differ(*forest, forest_model_path(c).string(),
-                                                          feature_settings(describe(params(), c)));
+        const std::string differ =
+            forest_settings_differ(*forest, path.string(), feature_settings(describe(params(), c)));
         if (!differ.empty()) return make_error(differ);
         m.forest = std::make_shared<const Forest>(std::move(forest).value());
     }
