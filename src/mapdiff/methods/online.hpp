@@ -1,9 +1,9 @@
 #pragma once
 // A method run online over a sequence of scans, as `mapdiff sequence`, `mapdiff bench`,
 // mapdiff_node and the bindings' Sequence run it: the model is built once from the reference,
-// then each scan (already in the reference's frame and origin) is judged in turn. ndt-class with `voting` runs
-// its stages itself so that each scan votes into the sequence's grid before it is judged
-// (ndt_class.hpp, stage 3); every other method is its detector's build and detect.
+// then each scan (already in the reference's frame and origin) is judged in turn. ndt-class with
+// `voting` runs its stages itself so that each scan votes into the sequence's grid before it is
+// judged (ndt_class.hpp, stage 3); every other method is its detector's build and detect.
 
 #include <Eigen/Geometry>
 #include <memory>
