@@ -16,6 +16,7 @@
 #include "mapdiff/core/expected.hpp"
 #include "mapdiff/core/point_cloud.hpp"
 #include "mapdiff/methods/params.hpp"
+#include "mapdiff/methods/platform.hpp"
 
 namespace mapdiff {
 
@@ -91,18 +92,40 @@ class Detector {
 // M::validate(cfg) -> std::string (empty when fine), M::build(ref, cfg, ctx), M::detect(model,
 // scan, cfg, ctx), and optionally M::detect_at(model, scan, cores, cfg, ctx), and model files:
 // M::save_model(path, model) -> Expected<void>, M::load_model(path, cfg) -> Expected<M::Model>
-// (which rejects a file built with other parameters than cfg), M::origin(model).
+// (which rejects a file built with other parameters than cfg), M::origin(model). A method with
+// M::kCropsPlatform gets platform.hpp's min_range_m and reference_origin, applied here around it.
 template <class M>
 class MethodDetector final : public Detector {
+    static constexpr bool kCrop = requires { M::kCropsPlatform; };
+
   public:
-    explicit MethodDetector(typename M::Config config) : config_(std::move(config)) {}
+    explicit MethodDetector(typename M::Config config, PlatformCrop crop = {})
+        : config_(std::move(config)), crop_(std::move(crop)) {}
     std::string_view name() const override { return M::kName; }
-    std::vector<ParamInfo> parameters() const override { return describe(M::params(), config_); }
+    std::vector<ParamInfo> parameters() const override {
+        std::vector<ParamInfo> out = describe(M::params(), config_);
+        if constexpr (kCrop) {
+            auto more = describe(platform_crop_params(), crop_);
+            out.insert(out.end(), more.begin(), more.end());
+        }
+        return out;
+    }
     Expected<std::shared_ptr<const Model>> build(const PointCloud& reference,
                                                  const RunContext& ctx) const override {
-        auto model = M::build(reference, config_, ctx);
+        std::optional<Eigen::Vector3f> sensor;
+        std::vector<std::uint8_t> platform;
+        if constexpr (kCrop) {
+            sensor = reference_sensor(reference, crop_.reference_origin);
+            platform = platform_points(reference.points, sensor, crop_.min_range_m);
+        }
+        auto model = platform.empty()
+                         ? M::build(reference, config_, ctx)
+                         : M::build(without_platform(reference, platform), config_, ctx);
         if (!model) return model.error();
-        return hold(std::move(model).value(), reference.origin);
+        auto held = hold(std::move(model).value(), reference.origin);
+        held->reference_platform = std::move(platform);
+        held->reference_sensor = sensor;
+        return std::shared_ptr<const Model>(std::move(held));
     }
     bool builds_from_scans() const override {
         return requires(std::span<const PointCloud> scans, const RunContext& ctx) {
@@ -115,7 +138,8 @@ class MethodDetector final : public Detector {
             if (scans.empty()) return make_error("no reference scans");
             auto model = M::build_scans(scans, config_, ctx);
             if (!model) return model.error();
-            return hold(std::move(model).value(), scans.front().origin);
+            return std::shared_ptr<const Model>(
+                hold(std::move(model).value(), scans.front().origin));
         } else {
             return Detector::build_from_scans(scans, ctx);
         }
@@ -125,7 +149,9 @@ class MethodDetector final : public Detector {
                                   const RunContext& ctx) const override {
         const auto* held = dynamic_cast<const Held*>(&model);
         if (!held) return make_error(std::string("model was not built by method ") + M::kName);
-        return M::detect(held->value, scan, config_, ctx);
+        return cropped(*held, scan, [&](const PointCloud& s) {
+            return M::detect(held->value, s, config_, ctx);
+        });
     }
     Expected<ChangeResult> detect_at(const Model& model,
                                      const PointCloud& scan,
@@ -136,7 +162,9 @@ class MethodDetector final : public Detector {
                       }) {
             const auto* held = dynamic_cast<const Held*>(&model);
             if (!held) return make_error(std::string("model was not built by method ") + M::kName);
-            return M::detect_at(held->value, scan, cores, config_, ctx);
+            return cropped(*held, scan, [&](const PointCloud& s) {
+                return M::detect_at(held->value, s, cores, config_, ctx);
+            });
         } else {
             return Detector::detect_at(model, scan, cores, ctx);
         }
@@ -162,26 +190,48 @@ class MethodDetector final : public Detector {
             auto loaded = M::load_model(path, config_);
             if (!loaded) return loaded.error();
             const Eigen::Vector3d origin = M::origin(*loaded);
-            return hold(std::move(loaded).value(), origin);
+            auto held = hold(std::move(loaded).value(), origin);
+            // No reference points in a file: only a given reference_origin places its platform.
+            if (auto given = parse_position(crop_.reference_origin))
+                held->reference_sensor = Eigen::Vector3f((*given - origin).cast<float>());
+            return std::shared_ptr<const Model>(std::move(held));
         } else {
             return Detector::load_model(path);
         }
     }
     const typename M::Config& config() const { return config_; }
+    const PlatformCrop& crop() const { return crop_; }
 
   private:
     // The method's own model type needs no base class; it is wrapped here.
     struct Held final : Model {
         explicit Held(typename M::Model m) : value(std::move(m)) {}
         typename M::Model value;
+        std::vector<std::uint8_t> reference_platform;  // empty: none left out
+        std::optional<Eigen::Vector3f> reference_sensor;
     };
-    static std::shared_ptr<const Model> hold(typename M::Model model,
-                                             const Eigen::Vector3d& origin) {
+    static std::shared_ptr<Held> hold(typename M::Model model, const Eigen::Vector3d& origin) {
         auto held = std::make_shared<Held>(std::move(model));
         held->origin = origin;
         return held;
     }
+    // `run` on the scan without its platform, whose entries (and the reference's) then say
+    // "no change".
+    template <class Run>
+    Expected<ChangeResult> cropped(const Held& held, const PointCloud& scan, Run run) const {
+        if (!kCrop || crop_.min_range_m <= 0) return run(scan);
+        std::optional<Eigen::Vector3f> sensor;
+        if (scan.sensor_pose) sensor = sensor_position(scan);
+        const std::vector<std::uint8_t> platform =
+            platform_points(scan.points, sensor, crop_.min_range_m);
+        auto result = platform.empty() ? run(scan) : run(without_platform(scan, platform));
+        if (result)
+            clear_platform(*result, platform, held.reference_platform, sensor,
+                           held.reference_sensor, crop_.min_range_m);
+        return result;
+    }
     typename M::Config config_;
+    PlatformCrop crop_;
 };
 
 }  // namespace mapdiff

@@ -10,6 +10,7 @@ namespace mapdiff::ndt {
 
 template <class Cfg, class Mdl, auto& kParams, auto kValidate, auto kBuild, auto kDetect>
 struct Traits {
+    static constexpr bool kCropsPlatform = true;  // platform.hpp
     using Config = Cfg;
     using Model = Mdl;
     static Config defaults() { return {}; }

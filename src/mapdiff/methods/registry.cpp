@@ -15,6 +15,7 @@ namespace {
 
 // Adapts a method namespace to MethodDetector. Each trait names the method and its defaults.
 struct C2CMethod {
+    static constexpr bool kCropsPlatform = true;
     using Config = c2c::Config;
     using Model = c2c::Model;
     static constexpr const char* kName = "c2c";
@@ -31,6 +32,7 @@ struct C2CMethod {
 
 template <bool kOverlap>
 struct XorMethod {
+    static constexpr bool kCropsPlatform = true;
     using Config = xor_::Config;
     using Model = xor_::Model;
     static constexpr const char* kName = kOverlap ? "xor-overlap" : "xor";
@@ -50,6 +52,7 @@ struct XorMethod {
 };
 
 struct M3C2Method {
+    static constexpr bool kCropsPlatform = true;
     using Config = m3c2::Config;
     using Model = m3c2::Model;
     static constexpr const char* kName = "m3c2";
@@ -90,20 +93,38 @@ struct OccupancyMethod {
     }
 };
 
+// The settings for platform.hpp's keys, of a method that takes them, and the rest.
+template <class M>
+std::pair<Settings, Settings> split_platform(const Settings& settings) {
+    std::pair<Settings, Settings> out;
+    for (const auto& kv : settings) {
+        bool platform = false;
+        if constexpr (requires { M::kCropsPlatform; })
+            for (const auto& p : platform_crop_params()) platform = platform || p.key == kv.first;
+        (platform ? out.first : out.second).push_back(kv);
+    }
+    return out;
+}
+
 template <class M>
 MethodEntry entry(std::string summary, std::string source) {
     MethodEntry e;
     e.name = M::kName;
     e.summary = std::move(summary);
     e.source = std::move(source);
-    e.defaults = describe(M::params(), M::defaults());
+    e.defaults = MethodDetector<M>(M::defaults()).parameters();
     if constexpr (requires { M::kReadsFreeSpace; }) e.reads_free_space = M::kReadsFreeSpace;
     e.make = [](const Settings& settings) -> Expected<std::unique_ptr<Detector>> {
-        auto config = configure(M::params(), settings, M::kName, M::defaults());
+        const auto [platform, own] = split_platform<M>(settings);
+        auto config = configure(M::params(), own, M::kName, M::defaults());
         if (!config) return config.error();
         if (std::string problem = M::validate(*config); !problem.empty())
             return make_error(std::string("method ") + M::kName + ": " + problem);
-        return std::unique_ptr<Detector>(std::make_unique<MethodDetector<M>>(*config));
+        auto crop = configure(platform_crop_params(), platform, M::kName, PlatformCrop{});
+        if (!crop) return crop.error();
+        if (std::string problem = validate(*crop); !problem.empty())
+            return make_error(std::string("method ") + M::kName + ": " + problem);
+        return std::unique_ptr<Detector>(std::make_unique<MethodDetector<M>>(*config, *crop));
     };
     return e;
 }
