@@ -128,6 +128,10 @@ TEST(Platform, IsListedAndCheckedForEachPointMethod) {
         auto bad = make_detector(method, {{"min_range_m", "-1"}});
         ASSERT_FALSE(bad.ok()) << method;
         EXPECT_NE(bad.error().message.find("min_range_m must be >= 0"), std::string::npos);
+        auto unknown = make_detector(method, {{"min_range", "1"}});
+        ASSERT_FALSE(unknown.ok()) << method;
+        EXPECT_NE(unknown.error().message.find("min_range_m, reference_origin)"), std::string::npos)
+            << unknown.error().message;
         auto two = make_detector(method, {{"reference_origin", "1 2"}});
         ASSERT_FALSE(two.ok()) << method;
         EXPECT_NE(two.error().message.find("reference_origin"), std::string::npos);

@@ -79,12 +79,14 @@ std::vector<ParamInfo> describe(const std::vector<Param<Config>>& table, const C
     return out;
 }
 
-// Applies settings over the defaults; an unknown key or a malformed value is an error naming it.
+// Applies settings over the defaults; an unknown key or a malformed value is an error naming it
+// (`more_known`: keys the caller takes itself, listed among the known ones).
 template <class Config>
 Expected<Config> configure(const std::vector<Param<Config>>& table,
                            const Settings& settings,
                            std::string_view method,
-                           Config config = {}) {
+                           Config config = {},
+                           std::string_view more_known = {}) {
     for (const auto& [key, text] : settings) {
         const Param<Config>* param = nullptr;
         for (const auto& p : table)
@@ -92,6 +94,7 @@ Expected<Config> configure(const std::vector<Param<Config>>& table,
         if (!param) {
             std::string known;
             for (const auto& p : table) known += (known.empty() ? "" : ", ") + p.key;
+            if (!more_known.empty()) known.append(known.empty() ? "" : ", ").append(more_known);
             return make_error("unknown parameter '" + key + "' for method " + std::string(method) +
                               " (known: " + (known.empty() ? "none" : known) + ")");
         }

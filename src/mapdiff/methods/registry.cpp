@@ -116,7 +116,11 @@ MethodEntry entry(std::string summary, std::string source) {
     if constexpr (requires { M::kReadsFreeSpace; }) e.reads_free_space = M::kReadsFreeSpace;
     e.make = [](const Settings& settings) -> Expected<std::unique_ptr<Detector>> {
         const auto [platform, own] = split_platform<M>(settings);
-        auto config = configure(M::params(), own, M::kName, M::defaults());
+        std::string platform_keys;
+        if constexpr (requires { M::kCropsPlatform; })
+            for (const auto& p : platform_crop_params())
+                platform_keys.append(platform_keys.empty() ? "" : ", ").append(p.key);
+        auto config = configure(M::params(), own, M::kName, M::defaults(), platform_keys);
         if (!config) return config.error();
         if (std::string problem = M::validate(*config); !problem.empty())
             return make_error(std::string("method ") + M::kName + ": " + problem);
