@@ -179,3 +179,27 @@ TEST(Platform, NdtClassVotingLeavesItOutOfTheVotes) {
         }
     }
 }
+
+// A driver's 0 0 0 (a beam with no return) lies at its sensor: never the scene, even with the
+// default min_range_m of 0, in every method, and the other points are judged as without them.
+TEST(Platform, PointsAtTheSensorAreNoReturnsByDefault) {
+    PointCloud scan = scan_cloud();
+    const std::size_t n = scan.size();
+    PointCloud with_zeros = scan;
+    with_zeros.points.insert(with_zeros.points.end(), 50, kScanSensor);
+    with_zeros.width = static_cast<std::uint32_t>(with_zeros.points.size());
+    const PointCloud reference = cloud_of(floor_and_platform(0, kReferenceSensor));
+    for (const std::string& method : kMethods) {
+        SCOPED_TRACE(method);
+        Settings s;
+        if (method == "m3c2") s = {{"normal_radius_m", "0.3"}, {"cylinder_radius_m", "0.3"}};
+        auto detector = make_detector(method, s);
+        ASSERT_TRUE(detector.ok());
+        auto plain = detect_change(**detector, reference, scan, Eigen::Isometry3d::Identity(), {});
+        auto zeros =
+            detect_change(**detector, reference, with_zeros, Eigen::Isometry3d::Identity(), {});
+        ASSERT_TRUE(plain.ok() && zeros.ok());
+        for (std::size_t i = 0; i < n; ++i) EXPECT_EQ(zeros->scan_change[i], plain->scan_change[i]);
+        for (std::size_t i = n; i < with_zeros.size(); ++i) EXPECT_EQ(zeros->scan_change[i], 0);
+    }
+}

@@ -219,7 +219,7 @@ class MethodDetector final : public Detector {
     // "no change".
     template <class Run>
     Expected<ChangeResult> cropped(const Held& held, const PointCloud& scan, Run run) const {
-        if (!kCrop || crop_.min_range_m <= 0) return run(scan);
+        if (!kCrop) return run(scan);
         std::optional<Eigen::Vector3f> sensor;
         if (scan.sensor_pose) sensor = sensor_position(scan);
         const std::vector<std::uint8_t> platform =

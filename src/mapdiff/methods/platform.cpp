@@ -1,15 +1,26 @@
 #include "mapdiff/methods/platform.hpp"
 
+#include <algorithm>
+
 #include "mapdiff/core/veil.hpp"
 
 namespace mapdiff {
+
+namespace {
+
+// A point at its own sensor is no return: drivers write a beam that came back with nothing as
+// 0 0 0 in the sensor's frame (the real Velodyne pair: 5,032 and 5,107 of 69,088 and 69,792
+// points). 1 mm: nearer than any scanner's minimum range, farther than a pose's float rounding.
+constexpr double kAtSensor_m = 1e-3;
+
+}  // namespace
 
 const std::vector<Param<PlatformCrop>>& platform_crop_params() {
     static const std::vector<Param<PlatformCrop>> table{
         {"min_range_m", &PlatformCrop::min_range_m, "m",
          "returns closer than this to their own cloud's sensor (the scan's pose, the reference's "
          "reference_origin or viewpoint) are the scanner's platform: left out, never changes; "
-         "0: off"},
+         "0: only those at the sensor (no return)"},
         {"reference_origin", &PlatformCrop::reference_origin, "m",
          "'x y z': where a one-scan reference was taken (for min_range_m; else its viewpoint)"},
     };
@@ -34,8 +45,9 @@ std::optional<Eigen::Vector3f> reference_sensor(const PointCloud& reference,
 std::vector<std::uint8_t> platform_points(const std::vector<Eigen::Vector3f>& points,
                                           const std::optional<Eigen::Vector3f>& sensor,
                                           double min_range_m) {
-    if (!sensor || min_range_m <= 0) return {};
-    std::vector<std::uint8_t> near = near_sensor(points, *sensor, min_range_m);
+    if (!sensor) return {};
+    std::vector<std::uint8_t> near =
+        near_sensor(points, *sensor, std::max(min_range_m, kAtSensor_m));
     for (std::uint8_t f : near)
         if (f) return near;
     return {};

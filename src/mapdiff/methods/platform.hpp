@@ -5,7 +5,8 @@
 // frame they stand where that cloud saw free space, so a method that compares points alone
 // reports them new on one side and gone on the other (pcl-room: 20 % of each scan,
 // docs/real-data.md). They are left out of the model and of the comparison (made NaN, which every
-// method skips), and reported as no change, in place: outputs keep every input point.
+// method skips), and reported as no change, in place: outputs keep every input point. Points at
+// the sensor itself are never the scene, whatever min_range_m.
 // gmm-sdp and occupancy take the same two settings in their own configs, where they also shape
 // the fit and the ray casting.
 
@@ -22,7 +23,7 @@
 namespace mapdiff {
 
 struct PlatformCrop {
-    double min_range_m = 0.0;      // 0: off
+    double min_range_m = 0.0;      // 0: only the points at the sensor (no return)
     std::string reference_origin;  // "x y z" (world, m): where a one-scan reference was taken
 };
 
@@ -34,8 +35,9 @@ std::string validate(const PlatformCrop& crop);
 std::optional<Eigen::Vector3f> reference_sensor(const PointCloud& reference,
                                                 const std::string& reference_origin);
 
-// 1 on each point within min_range_m of `sensor`; empty when off, without a sensor, or when no
-// point is that close.
+// 1 on each point within min_range_m of `sensor`, and always on those at it (within 1 mm: a
+// driver's 0 0 0 for a beam with no return); empty without a sensor or when no point is that
+// close.
 std::vector<std::uint8_t> platform_points(const std::vector<Eigen::Vector3f>& points,
                                           const std::optional<Eigen::Vector3f>& sensor,
                                           double min_range_m);
