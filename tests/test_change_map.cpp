@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 
 #include "mapdiff/methods/change_map.hpp"
@@ -358,4 +359,52 @@ TEST(ChangeMapClusters, DynamicClustersOfASortieAreConfirmedWhenSeenOftenEnough)
             EXPECT_EQ(c.status, Status::Candidate);
         }
     }
+}
+
+// The evidence rule: a cluster with its n_overlap supports is confirmed only once its own score
+// plus the best supporting score of each supporting scan reaches evidence_min.
+TEST(ChangeMap, EvidenceWaitsForEnoughAgreeingScores) {
+    ChangeMap map;
+    auto cfg = exact(2);
+    cfg.evidence_min = 1.5;
+    // Three identical boxes at 0.4 (Equation 4 holds: overlap 1 > 0.6): 0.4 * 3 = 1.2 < 1.5.
+    for (int s = 0; s < 3; ++s) EXPECT_TRUE(update(map, std::vector{unit(0, 0.4)}, cfg).empty());
+    EXPECT_EQ(map.clusters[0].supporting_scans, 2u);
+    EXPECT_NEAR(map.clusters[0].evidence, 1.2, 1e-12);
+    // A fourth gives every one of them 1.6: all four confirmed now.
+    EXPECT_EQ(ids(update(map, std::vector{unit(0, 0.4)}, cfg)),
+              (std::vector<std::size_t>{0, 1, 2, 3}));
+    // Without the rule the paper's one confirms on the third sighting.
+    ChangeMap paper;
+    for (int s = 0; s < 2; ++s) (void)update(paper, std::vector{unit(0, 0.4)}, exact(2));
+    EXPECT_EQ(update(paper, std::vector{unit(0, 0.4)}, exact(2)).size(), 3u);
+}
+
+TEST(ChangeMap, EvidenceTakesTheBestSupportOfEachScanOnce) {
+    // Scan 1 holds two supports of cluster 0 (0.3 and 0.9, in either order): it adds 0.9, not
+    // 1.2, so cluster 0 has 0.5 + 0.9 + 0.5 = 1.9 after scan 2.
+    for (const bool best_first : {false, true}) {
+        for (const double need : {1.9, 2.0}) {
+            ChangeMap map;
+            auto cfg = exact(2);
+            cfg.evidence_min = need;
+            (void)update(map, std::vector{unit(0, 0.5)}, cfg);
+            const auto a = unit(0, 0.3), b = unit(0, 0.9);
+            (void)update(map, best_first ? std::vector{b, a} : std::vector{a, b}, cfg);
+            (void)update(map, std::vector{unit(0, 0.5)}, cfg);
+            EXPECT_NEAR(map.clusters[0].evidence, 1.9, 1e-12);
+            EXPECT_EQ(map.clusters[0].supporting_scans, 2u);
+            EXPECT_EQ(map.clusters[0].status == Status::Support, need <= 1.9 + 1e-9)
+                << need << " " << best_first;
+        }
+    }
+}
+
+TEST(ChangeMap, ValidateNamesABadEvidenceMinimum) {
+    Config c;
+    EXPECT_EQ(validate(c), "");
+    c.evidence_min = -1;
+    EXPECT_EQ(validate(c), "change_map: evidence_min must be finite and >= 0");
+    c.evidence_min = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_NE(validate(c), "");
 }

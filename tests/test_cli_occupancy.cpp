@@ -121,3 +121,23 @@ TEST(CliOccupancy, TrainWithASavedModelChecksItFirst) {
     EXPECT_NE(both.err.find("--model"), std::string::npos) << both.err;
     EXPECT_FALSE(fs::exists(dir / "out.json"));
 }
+
+// The forest and mapping options of mapdiff train are checked before any sortie is simulated.
+TEST(CliOccupancy, TrainRejectsBadBalanceAndEvidenceFirst) {
+    const fs::path dir = test::fresh_test_dir("mapdiff_cli_train_opts_");
+    const std::string common =
+        " --scenario plant --seeds 1-2 --test-seeds 3 --scenario-set frames=1";
+    struct Case {
+        std::string args, message;
+    };
+    for (const Case& c :
+         {Case{" --object-balance 2", "--object-balance: must be in [0, 1]"},
+          Case{" --evidence 1,x", "--evidence: '1,x' is not a list of numbers"},
+          Case{" --evidence -1", "evidence_min must be finite and >= 0"},
+          Case{" --evidence 0,1.5", "--evidence: several values need --choose-on-train"}}) {
+        const test::CliRun r = test::run_cli("train" + common + c.args, dir);
+        EXPECT_NE(r.exit_code, 0) << c.args;
+        EXPECT_NE(r.err.find(c.message), std::string::npos) << c.args << ": " << r.err;
+        EXPECT_EQ(r.out.find("clusters:"), std::string::npos) << r.out;
+    }
+}

@@ -12,6 +12,8 @@
 
 #include "cli_test_util.hpp"
 #include "mapdiff/io/cloud_io.hpp"
+#include "mapdiff/methods/occupancy.hpp"
+#include "mapdiff/methods/occupancy_forest.hpp"
 
 namespace fs = std::filesystem;
 using namespace mapdiff;
@@ -170,11 +172,29 @@ TEST_F(Sequence, OccupancyConfirmsTheCubeWhenSeenOftenEnough) {
     }
     EXPECT_NE(test::slurp(dir_ / "out" / "changes.log").find("confirmed"), std::string::npos);
 
+    EXPECT_EQ(s["changes"]["evidence_min"].get<double>(), 0.0);  // T_med: the paper's rule
+
     fs::remove_all(dir_ / "out");
     const test::CliRun three = test::run_cli(occ + " --n-overlap 3", dir_);
     ASSERT_EQ(three.exit_code, 0) << three.err;
     EXPECT_EQ(three.out.find("confirmed"), std::string::npos) << three.out;
     EXPECT_EQ(summary()["changes"]["confirmed"].size(), 0u);
+
+    // The evidence rule: three scores of at most 1 never reach 3.5, so nothing is confirmed.
+    fs::remove_all(dir_ / "out");
+    const test::CliRun strict = test::run_cli(occ + " --n-overlap 2 --evidence 3.5", dir_);
+    ASSERT_EQ(strict.exit_code, 0) << strict.err;
+    EXPECT_EQ(strict.out.find("confirmed"), std::string::npos) << strict.out;
+    EXPECT_EQ(summary()["changes"]["evidence_min"].get<double>(), 3.5);
+
+    // With the forest, the evidence minimum saved with its operating point is the default.
+    fs::remove_all(dir_ / "out");
+    const test::CliRun forest = test::run_cli(occ + " --set classifier=forest", dir_);
+    ASSERT_EQ(forest.exit_code, 0) << forest.err;
+    auto shipped = occupancy::Forest::load(occupancy::forest_model_path(occupancy::Config{}));
+    ASSERT_TRUE(shipped.ok()) << shipped.error().message;
+    ASSERT_TRUE(summary().contains("changes"));
+    EXPECT_EQ(summary()["changes"]["evidence_min"].get<double>(), shipped->evidence_min);
 }
 
 TEST_F(Sequence, PoseCountMismatchWritesNothing) {

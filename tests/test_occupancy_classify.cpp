@@ -175,7 +175,9 @@ TEST(OccupancyForest, RecoversASeparableRuleAndRoundTrips) {
     ASSERT_TRUE(again.ok());
     EXPECT_EQ(*again->predict(xs, kFeatureCount), *p);
 
+    EXPECT_EQ(forest->evidence_min, 0.0);  // the paper's rule unless chosen
     forest->threshold = 0.37;
+    forest->evidence_min = 1.5;
     forest->trained_with = "k=4 threshold=16";
     const fs::path file = temp("forest.json");
     ASSERT_TRUE(forest->save(file).ok());
@@ -183,6 +185,7 @@ TEST(OccupancyForest, RecoversASeparableRuleAndRoundTrips) {
     ASSERT_TRUE(loaded.ok()) << loaded.error().message;
     EXPECT_EQ(loaded->feature_names(), names);
     EXPECT_NEAR(loaded->threshold, 0.37, 1e-9);
+    EXPECT_EQ(loaded->evidence_min, 1.5);
     EXPECT_EQ(loaded->trained_with, "k=4 threshold=16");
     EXPECT_EQ(forest_settings_differ(*loaded, "f", "k=4 threshold=16"), "");
     EXPECT_EQ(forest_settings_differ(*loaded, "f", "k=8 threshold=16"),
@@ -195,6 +198,55 @@ TEST(OccupancyForest, RecoversASeparableRuleAndRoundTrips) {
     EXPECT_EQ(*q, *p);  // bit for bit
     EXPECT_FALSE(loaded->predict(xs, kFeatureCount - 1).ok());
     fs::remove(file);
+}
+
+// Sample weights: at one point in feature space 10 rows say dynamic and 90 static. Unweighted the
+// forest scores it low; weighing the dynamic rows 9 each (as many as the static ones) lifts the
+// score to about even; weights of 0 drop them. Bad weights are errors.
+TEST(OccupancyForest, SampleWeightsShiftTheScore) {
+    std::vector<float> x, y;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int r = 0; r < 400; ++r) {  // elsewhere: a separable rule, so the trees have splits
+        std::vector<float> f(kFeatureCount, 0.0f);
+        f[feature("d2_median")] = 200 + 100 * u(rng);
+        f[feature("var_z")] = u(rng);
+        y.push_back(f[feature("var_z")] > 0.5f);
+        x.insert(x.end(), f.begin(), f.end());
+    }
+    for (int r = 0; r < 100; ++r) {
+        std::vector<float> f(kFeatureCount, 0.0f);
+        f[feature("d2_median")] = 20;
+        y.push_back(r < 10);
+        x.insert(x.end(), f.begin(), f.end());
+    }
+    std::vector<float> probe(kFeatureCount, 0.0f);
+    probe[feature("d2_median")] = 20;
+    std::vector<std::string> names(kFeatureNames.begin(), kFeatureNames.end());
+    ForestConfig cfg;
+    cfg.trees = 20;
+    auto score = [&](const std::vector<float>& w) {
+        auto f = Forest::train(x, kFeatureCount, y, names, cfg, w);
+        EXPECT_TRUE(f.ok()) << f.error().message;
+        return f.ok() ? (*f->predict(probe, kFeatureCount))[0] : -1.0f;
+    };
+    std::vector<float> heavy(y.size(), 1.0f), none(y.size(), 1.0f);
+    for (std::size_t r = 400; r < 410; ++r) heavy[r] = 9.0f, none[r] = 0.0f;
+    const float plain = score({}), lifted = score(heavy), dropped = score(none);
+    EXPECT_LT(plain, 0.3f);
+    EXPECT_GT(lifted, 0.4f);
+    EXPECT_LT(lifted, 0.6f);
+    EXPECT_LT(dropped, plain);
+    EXPECT_EQ(score(std::vector<float>(y.size(), 1.0f)), plain);  // all 1 is no weighting
+
+    std::vector<float> negative(y.size(), 1.0f);
+    negative[3] = -1.0f;
+    auto bad = Forest::train(x, kFeatureCount, y, names, cfg, negative);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_EQ(bad.error().message, "forest: sample weights must be finite and >= 0");
+    auto short_w = Forest::train(x, kFeatureCount, y, names, cfg, std::vector<float>(3, 1.0f));
+    ASSERT_FALSE(short_w.ok());
+    EXPECT_EQ(short_w.error().message, "forest: one weight per feature row needed");
 }
 
 TEST(OccupancyForest, MissingOrCorruptModelFilesAreClearErrors) {

@@ -21,6 +21,8 @@
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/occupancy.hpp"
+#include "mapdiff/methods/occupancy_forest.hpp"
 #include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
 #include "report.hpp"
@@ -43,7 +45,24 @@ struct SequenceOptions {
     align::SequenceAlignConfig align_sequence;
     int threads = 0;
     int n_overlap = 2;
+    double evidence = -1;  // change mapping's evidence minimum; < 0: the forest's, else 0
 };
+
+// The evidence minimum change mapping uses: the given one, else, for occupancy's forest, the one
+// its operating point was chosen with (saved in the model file), else 0 (the paper's rule).
+double evidence_minimum(const SequenceOptions& o, const Detector& detector) {
+    if (o.evidence >= 0) return o.evidence;
+    if (o.method != "occupancy") return 0.0;
+    occupancy::Config c;
+    for (const ParamInfo& p : detector.parameters()) {
+        if (p.key == "classifier") c.classifier = p.value;
+        if (p.key == "forest_model") c.forest_model = p.value;
+    }
+    if (c.classifier != "forest") return 0.0;
+    auto forest = occupancy::Forest::load(occupancy::forest_model_path(c));
+    if (!forest) throw Failure(forest.error().message);
+    return forest->evidence_min;
+}
 
 std::string scan_name(std::size_t i, const std::string& extension) {
     char digits[24];
@@ -173,6 +192,7 @@ int run_sequence(const SequenceOptions& o) {
     std::size_t total_points = 0, total_changed = 0;
     change_map::Config tracking;
     tracking.n_overlap = o.n_overlap;
+    tracking.evidence_min = evidence_minimum(o, **detector);
     ChangeTracker tracker(tracking, reference.origin);
     bool tracks = false;  // some scan reported clusters
     // Confirmations are appended here as they happen (and printed on stdout).
@@ -257,7 +277,9 @@ int run_sequence(const SequenceOptions& o) {
         summary["totals"]["timings_ms"]["prepare_alignment"] = prepare_ms;
     }
     if (tracks) {
-        summary["changes"] = {{"n_overlap", o.n_overlap}, {"confirmed", tracker.json()}};
+        summary["changes"] = {{"n_overlap", o.n_overlap},
+                              {"evidence_min", tracking.evidence_min},
+                              {"confirmed", tracker.json()}};
         summary["change_map"]["confirmed_clusters"] = tracker.confirmed();
     }
     save_text(staging.path() / "summary.json", summary.dump(2) + "\n");
@@ -336,6 +358,10 @@ std::function<int()> add_sequence(CLI::App& app) {
     cmd->add_option("--n-overlap", o->n_overlap,
                     "methods with clusters (occupancy): scans that must support a cluster")
         ->check(CLI::Range(1, 1000));
+    cmd->add_option("--evidence", o->evidence,
+                    "change mapping's evidence minimum (its score plus the best supporting score "
+                    "of each supporting scan); default: occupancy's forest's saved one, else 0")
+        ->check(CLI::Range(0.0, 1000.0));
     return [o] {
         if (o->bag.bag.empty() && (o->scans.empty() || o->poses.empty()))
             throw Failure("sequence: give --scans and --poses, or --bag with --topic");

@@ -46,13 +46,18 @@ namespace {
 struct TrainOptions {
     std::string scenario = "plant", seeds = "1-4", test_seeds = "5-6", output, curves, model;
     std::string n_overlap = "2,3", cache, dump;
-    double label_share = 0.5;  // dynamic when more than this share of the members is on a change
+    double label_share = 0.5;     // dynamic when more than this share of the members is on a change
+    double object_balance = 0.0;  // exponent of the per-change weighting of dynamic clusters
     bool choose_on_train = false;
     std::vector<std::string> sets, scenario_sets;
     int threads = 0;
     occupancy::ForestConfig forest;
     double object_margin_m = 0.1;
     double box_padding_m = change_map::Config{}.box_padding_m;  // change mapping's box growth
+    // Change mapping's evidence minima (change_map.hpp; 0 off): --choose-on-train picks one with
+    // the threshold; else the first, or with --model the model's when not given.
+    std::string evidence;
+    std::vector<double> evidences{0.0};
 };
 
 // "1-4", "1,3,5" or a mix ("1-3,7").
@@ -84,6 +89,23 @@ std::vector<int> parse_ints(const std::string& text, const std::string& option) 
         }
         if (out.back() < 1) throw Failure(option + ": values must be >= 1");
     }
+    return out;
+}
+
+std::vector<double> parse_numbers(const std::string& text, const std::string& option) {
+    std::vector<double> out;
+    std::stringstream in(text);
+    for (std::string part; std::getline(in, part, ',');) {
+        std::size_t used = 0;
+        try {
+            out.push_back(std::stod(part, &used));
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used == 0 || used != part.size())
+            throw Failure(option + ": '" + text + "' is not a list of numbers");
+    }
+    if (out.empty()) throw Failure(option + ": '" + text + "' is not a list of numbers");
     return out;
 }
 
@@ -394,11 +416,47 @@ Sortie sortie(const TrainOptions& o,
 }
 
 struct Samples {
-    std::vector<float> x, y;
+    std::vector<float> x, y, w;  // w: per-row training weight (all 1 unless --object-balance)
     std::vector<const Cluster*> clusters;
 };
 
-Samples samples(const std::vector<Sortie>& runs) {
+// The true change holding most of a cluster's members, or -1.
+int top_change(const OnChange& on) {
+    std::size_t best = 0;
+    int id = -1;
+    for (const auto& [object, n] : on)
+        if (n > best) best = n, id = object;
+    return id;
+}
+
+// --object-balance: a dynamic cluster weighs (m / n)^balance, n the dynamic clusters of its true
+// change (the one holding most of its members) and m the mean of n over all changes, so a small
+// object seen in 5 clusters is not outvoted by a large one seen in 200 (balance 1: every change
+// weighs the same in all and the dynamic clusters together weigh what they did; 0: every
+// cluster weighs 1). Static clusters weigh 1.
+std::vector<float> object_weights(const std::vector<Sortie>& runs, double balance) {
+    using Key = std::tuple<std::uint64_t, bool, int>;  // seed, appearing, change id
+    std::map<Key, std::size_t> per_change;
+    std::size_t dynamic = 0;
+    auto key = [](const Sortie& r, std::size_t i, std::size_t k) {
+        return Key{r.seed, r.clusters[i][k].appeared, top_change(r.on_change[i][k])};
+    };
+    for (const Sortie& r : runs)
+        for (std::size_t i = 0; i < r.clusters.size(); ++i)
+            for (std::size_t k = 0; k < r.clusters[i].size(); ++k)
+                if (r.labels[i][k]) ++per_change[key(r, i, k)], ++dynamic;
+    const double mean = per_change.empty() ? 1.0 : double(dynamic) / double(per_change.size());
+    std::vector<float> w;
+    for (const Sortie& r : runs)
+        for (std::size_t i = 0; i < r.clusters.size(); ++i)
+            for (std::size_t k = 0; k < r.clusters[i].size(); ++k)
+                w.push_back(r.labels[i][k] ? static_cast<float>(std::pow(
+                                                 mean / double(per_change[key(r, i, k)]), balance))
+                                           : 1.0f);
+    return w;
+}
+
+Samples samples(const std::vector<Sortie>& runs, double object_balance = 0.0) {
     Samples s;
     for (const Sortie& r : runs)
         for (std::size_t i = 0; i < r.clusters.size(); ++i)
@@ -408,6 +466,7 @@ Samples samples(const std::vector<Sortie>& runs) {
                 s.y.push_back(r.labels[i][k]);
                 s.clusters.push_back(&c);
             }
+    if (object_balance > 0) s.w = object_weights(runs, object_balance);
     return s;
 }
 
@@ -448,6 +507,15 @@ void write_curve(const fs::path& file, const Curve& c) {
     save_text(file, text);
 }
 
+// Change mapping's settings from the options, at one n_overlap and evidence minimum.
+change_map::Config mapping_config(const TrainOptions& o, int n_overlap, double evidence_min) {
+    change_map::Config cfg;
+    cfg.n_overlap = n_overlap;
+    cfg.box_padding_m = o.box_padding_m;
+    cfg.evidence_min = evidence_min;
+    return cfg;
+}
+
 // A sortie's confirmed changes with one classifier and n_overlap: the mapped objects, and (when
 // `confirmed_out` is given) per scan and cluster whether change mapping confirmed it.
 std::vector<eval::ObjectBox> map_sortie(
@@ -455,14 +523,10 @@ std::vector<eval::ObjectBox> map_sortie(
     occupancy::Rule rule,
     double classify_threshold,
     const occupancy::Forest* forest,
-    int n_overlap,
-    double box_padding_m,
+    const change_map::Config& cfg,
     double margin_m,
     std::vector<std::vector<std::uint8_t>>* confirmed_out = nullptr) {
     change_map::ChangeMap map;
-    change_map::Config cfg;
-    cfg.n_overlap = n_overlap;
-    cfg.box_padding_m = box_padding_m;
     std::vector<std::pair<std::size_t, std::size_t>> where;  // map cluster -> (scan, cluster)
     for (std::size_t i = 0; i < r.clusters.size(); ++i) {
         std::vector<Cluster> judged = r.clusters[i];
@@ -537,7 +601,7 @@ void dump_clusters(const fs::path& dir,
                    occupancy::Forest& forest,
                    double classify_threshold,
                    const std::vector<double>& operating,
-                   double box_padding_m,
+                   const change_map::Config& mapping,
                    double margin_m) {
     std::error_code ec;
     fs::create_directories(dir, ec);
@@ -558,8 +622,8 @@ void dump_clusters(const fs::path& dir,
         std::vector<std::vector<std::vector<std::uint8_t>>> confirmed(operating.size());
         for (std::size_t t = 0; t < operating.size(); ++t) {
             forest.threshold = operating[t];
-            map_sortie(*r, occupancy::Rule::Forest, classify_threshold, &forest, 2, box_padding_m,
-                       margin_m, &confirmed[t]);
+            map_sortie(*r, occupancy::Rule::Forest, classify_threshold, &forest, mapping, margin_m,
+                       &confirmed[t]);
         }
         for (std::size_t i = 0; i < r->clusters.size(); ++i) {
             std::vector<float> x;
@@ -570,10 +634,10 @@ void dump_clusters(const fs::path& dir,
             for (std::size_t k = 0; k < r->clusters[i].size(); ++k) {
                 const Cluster& c = r->clusters[i][k];
                 const std::size_t on = members_on_changes(r->on_change[i][k]);
+                const int top = top_change(r->on_change[i][k]);
                 std::size_t top_n = 0;
-                int top = -1;
                 for (const auto& [id, n] : r->on_change[i][k])
-                    if (n > top_n) top_n = n, top = id;
+                    if (id == top) top_n = n;
                 std::snprintf(cell, sizeof cell, "%s,%llu,%zu,%zu,%d,%u,%d,%zu,%d,%zu,%.5f",
                               set.c_str(), static_cast<unsigned long long>(r->seed), i, k,
                               int(c.appeared), c.num_points, int(r->labels[i][k]), on, top, top_n,
@@ -624,7 +688,7 @@ Expected<occupancy::Forest> train_forest(const TrainOptions& o,
                                    occupancy::kFeatureNames.end());
     occupancy::ForestConfig fc = o.forest;
     fc.threads = ctx.threads > 0 ? ctx.threads : 1;
-    auto forest = occupancy::Forest::train(tr.x, occupancy::kFeatureCount, tr.y, names, fc);
+    auto forest = occupancy::Forest::train(tr.x, occupancy::kFeatureCount, tr.y, names, fc, tr.w);
     if (!forest) throw Failure(forest.error().message);
     return forest;
 }
@@ -633,12 +697,18 @@ Expected<occupancy::Forest> train_forest(const TrainOptions& o,
 // sortie is scored by a forest fit on the other training sorties (its own clusters would score
 // too well), mapped at n_overlap, and the threshold of a grid with the highest mapped-object F1
 // (precision and recall summed over the sorties) is taken; ties go to the higher threshold.
-double choose_operating_point(const TrainOptions& o,
-                              const std::vector<Sortie>& train,
-                              int n_overlap,
-                              double classify_threshold,
-                              const RunContext& ctx,
-                              Progress& progress) {
+// With several --evidence values, the pair of threshold and evidence minimum; ties go to the
+// earlier evidence value.
+struct OperatingPoint {
+    double threshold = 0.5, evidence_min = 0.0;
+};
+
+OperatingPoint choose_operating_point(const TrainOptions& o,
+                                      const std::vector<Sortie>& train,
+                                      int n_overlap,
+                                      double classify_threshold,
+                                      const RunContext& ctx,
+                                      Progress& progress) {
     if (train.size() < 2) throw Failure("--choose-on-train: needs at least two training seeds");
     std::vector<occupancy::Forest> folds;
     for (std::size_t k = 0; k < train.size(); ++k) {
@@ -646,32 +716,41 @@ double choose_operating_point(const TrainOptions& o,
         for (std::size_t j = 0; j < train.size(); ++j)
             if (j != k) others.push_back(train[j]);
         progress.stage("operating point: forest without seed " + std::to_string(train[k].seed));
-        auto fold = train_forest(o, samples(others), ctx, progress);
+        auto fold = train_forest(o, samples(others, o.object_balance), ctx, progress);
         folds.push_back(std::move(fold).value());
     }
     std::printf(
         "\noperating point on the training seeds (each scored by a forest fit on the "
-        "others), n_overlap %d:\n%9s %6s %7s %9s %7s %7s\n",
-        n_overlap, "threshold", "mapped", "correct", "precision", "recall", "F1");
-    double best_t = 0.5, best_f1 = -1;
-    for (int step = 1; step < 20; ++step) {
-        const double t = 0.05 * step;
-        eval::ObjectScore sum;
-        for (std::size_t k = 0; k < train.size(); ++k) {
-            folds[k].threshold = t;
-            add(sum, eval::score_objects(
-                         map_sortie(train[k], occupancy::Rule::Forest, classify_threshold,
-                                    &folds[k], n_overlap, o.box_padding_m, o.object_margin_m),
-                         train[k].truth));
+        "others), n_overlap %d:\n%9s %8s %6s %7s %9s %7s %7s\n",
+        n_overlap, "threshold", "evidence", "mapped", "correct", "precision", "recall", "F1");
+    OperatingPoint best;
+    double best_f1 = -1;
+    for (double e : o.evidences) {
+        double best_here = -1;  // ties at one evidence value go to the higher threshold
+        OperatingPoint here;
+        for (int step = 1; step < 20; ++step) {
+            const double t = 0.05 * step;
+            eval::ObjectScore sum;
+            for (std::size_t k = 0; k < train.size(); ++k) {
+                folds[k].threshold = t;
+                add(sum,
+                    eval::score_objects(
+                        map_sortie(train[k], occupancy::Rule::Forest, classify_threshold, &folds[k],
+                                   mapping_config(o, n_overlap, e), o.object_margin_m),
+                        train[k].truth));
+            }
+            const double p = sum.mapped ? sum.precision() : 0.0;
+            const double r = sum.truth ? sum.recall() : 0.0;
+            const double f1 = p + r > 0 ? 2 * p * r / (p + r) : 0.0;
+            std::printf("%9.2f %8.3g %6zu %7zu %9.3f %7.3f %7.3f\n", t, e, sum.mapped,
+                        sum.mapped_correct, p, r, f1);
+            if (f1 >= best_here) best_here = f1, here = {t, e};
         }
-        const double p = sum.mapped ? sum.precision() : 0.0, r = sum.truth ? sum.recall() : 0.0;
-        const double f1 = p + r > 0 ? 2 * p * r / (p + r) : 0.0;
-        std::printf("%9.2f %6zu %7zu %9.3f %7.3f %7.3f\n", t, sum.mapped, sum.mapped_correct, p, r,
-                    f1);
-        if (f1 >= best_f1) best_f1 = f1, best_t = t;
+        if (best_here > best_f1) best_f1 = best_here, best = here;
     }
-    std::printf("chosen: %.2f (F1 %.3f)\n", best_t, best_f1);
-    return best_t;
+    std::printf("chosen: %.2f, evidence %.3g (F1 %.3f)\n", best.threshold, best.evidence_min,
+                best_f1);
+    return best;
 }
 
 Expected<occupancy::Forest> load_forest(const std::string& path) {
@@ -683,7 +762,7 @@ Expected<occupancy::Forest> load_forest(const std::string& path) {
     return forest;
 }
 
-int run_train(const TrainOptions& o) {
+int run_train(TrainOptions o) {
     Progress progress;
     const std::vector<std::uint64_t> train_seeds =
         o.model.empty() ? parse_seeds(o.seeds, "--seeds") : std::vector<std::uint64_t>{};
@@ -711,6 +790,14 @@ int run_train(const TrainOptions& o) {
         throw Failure("train: --model scores a saved forest; it cannot be written with --output");
     if (!(o.label_share >= 0 && o.label_share < 1))
         throw Failure("--label-share: must be in [0, 1)");
+    if (!o.evidence.empty()) o.evidences = parse_numbers(o.evidence, "--evidence");
+    for (double e : o.evidences)
+        if (auto bad = change_map::validate(mapping_config(o, 2, e)); !bad.empty())
+            throw Failure("--evidence / --box-padding: " + bad);
+    if (o.evidences.size() > 1 && !(o.choose_on_train && o.model.empty()))
+        throw Failure("--evidence: several values need --choose-on-train (and no --model)");
+    if (!(o.object_balance >= 0 && o.object_balance <= 1))
+        throw Failure("--object-balance: must be in [0, 1]");
     if (!(o.forest.pos_weight > 0) || !std::isfinite(o.forest.pos_weight))
         throw Failure("--pos-weight: must be a positive number");
     if (!o.cache.empty()) {
@@ -737,7 +824,7 @@ int run_train(const TrainOptions& o) {
     for (auto s : test_seeds)
         test.push_back(sortie(o, s, scenario_settings, **detector, ctx, progress));
 
-    const Samples tr = samples(train), te = samples(test);
+    const Samples tr = samples(train, o.object_balance), te = samples(test);
     auto count = [](const std::vector<float>& y) {
         return std::size_t(std::count(y.begin(), y.end(), 1.0f));
     };
@@ -747,9 +834,16 @@ int run_train(const TrainOptions& o) {
     if (!loaded) forest->trained_with = features;
     const double model_threshold = forest->threshold;
     std::optional<double> chosen;
-    if (o.choose_on_train && o.model.empty())
-        chosen =
+    // The evidence minimum of the mapping below: chosen with the threshold, else the given one,
+    // else (--model) the model's.
+    double evidence = o.evidence.empty() && loaded ? forest->evidence_min : o.evidences.front();
+    if (o.choose_on_train && o.model.empty()) {
+        const OperatingPoint p =
             choose_operating_point(o, train, overlaps.front(), classify_threshold, ctx, progress);
+        chosen = p.threshold;
+        evidence = p.evidence_min;
+    }
+    if (!loaded) forest->evidence_min = evidence;
     auto predicted = forest->predict(te.x, occupancy::kFeatureCount);
     if (!predicted) throw Failure(predicted.error().message);
 
@@ -775,8 +869,8 @@ int run_train(const TrainOptions& o) {
         std::printf("  %.4f %.4f %.4f\n", double(curves[0].points[i].threshold),
                     curves[0].points[i].fpr, curves[0].points[i].tpr);
 
-    std::printf("\nchange mapping on the test sorties (objects, margin %.2f m):\n",
-                o.object_margin_m);
+    std::printf("\nchange mapping on the test sorties (objects, margin %.2f m, evidence %.3g):\n",
+                o.object_margin_m, evidence);
     std::printf(
         "recall over all true changes, and over those observed (10 new points or 5 crossed "
         "voxels) in at least n_overlap + 1 scans\n");
@@ -814,8 +908,8 @@ int run_train(const TrainOptions& o) {
         for (int n : overlaps) {
             eval::ObjectScore all, observed, box;
             for (const Sortie& r : test) {
-                const auto mapped = map_sortie(r, rule, classify_threshold, &*forest, n,
-                                               o.box_padding_m, o.object_margin_m);
+                const auto mapped = map_sortie(r, rule, classify_threshold, &*forest,
+                                               mapping_config(o, n, evidence), o.object_margin_m);
                 add(all, eval::score_objects(mapped, r.truth));
                 add(observed,
                     eval::score_objects(mapped, r.truth, static_cast<std::size_t>(n) + 1));
@@ -855,8 +949,8 @@ int run_train(const TrainOptions& o) {
         std::vector<double> operating{youden, 0.5};
         if (chosen) operating.insert(operating.begin() + 1, *chosen);
         if (!o.model.empty()) operating.insert(operating.begin() + 1, model_threshold);
-        dump_clusters(o.dump, runs, *forest, classify_threshold, operating, o.box_padding_m,
-                      o.object_margin_m);
+        dump_clusters(o.dump, runs, *forest, classify_threshold, operating,
+                      mapping_config(o, 2, evidence), o.object_margin_m);
     }
 
     if (!o.curves.empty()) {
@@ -868,6 +962,8 @@ int run_train(const TrainOptions& o) {
                          {"test_seeds", o.test_seeds},
                          {"model", o.model},
                          {"classify_threshold", classify_threshold},
+                         {"object_balance", o.object_balance},
+                         {"evidence_min", evidence},
                          {"mapping", mapping},
                          {"curves", nlohmann::json::array()}};
         for (const Curve& c : curves) {
@@ -915,6 +1011,13 @@ std::function<int()> add_train(CLI::App& app) {
         ->check(CLI::Range(0.0, 10.0));
     cmd->add_option("--pos-weight", o->forest.pos_weight,
                     "weight of a dynamic cluster against a static one in training");
+    cmd->add_option("--evidence", o->evidence,
+                    "change mapping: a cluster is confirmed only when its score plus the best "
+                    "supporting score of each supporting scan reaches this (default 0: off; "
+                    "with --model, the model's); a list, e.g. 0,1.5,2, with --choose-on-train");
+    cmd->add_option("--object-balance", o->object_balance,
+                    "weigh each dynamic cluster by (mean clusters per change / its change's)^B, "
+                    "0 to 1 (default 0: unweighted)");
     cmd->add_option("--label-share", o->label_share,
                     "a cluster is dynamic when more than this share of its members is on a "
                     "change (default 0.5)");

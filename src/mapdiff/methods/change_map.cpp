@@ -31,6 +31,21 @@ bool covers(const Cluster& a, double v_ab) {
     return a.volume > 0.0 && v_ab / a.volume > 1.0 - a.observation.score;
 }
 
+// Cluster a gets support from a cluster of `scan` with `score`. The clusters of one scan arrive
+// together and scans in order, so a scan is counted once and its best score kept by comparing
+// with the last one counted.
+void add_support(Cluster& a, std::size_t scan, double score) {
+    if (a.last_support_scan != scan) {
+        a.last_support_scan = scan;
+        a.last_support_score = score;
+        ++a.supporting_scans;
+        a.evidence += score;
+    } else if (score > a.last_support_score) {
+        a.evidence += score - a.last_support_score;
+        a.last_support_score = score;
+    }
+}
+
 }  // namespace
 
 std::string validate(const Config& config) {
@@ -38,6 +53,8 @@ std::string validate(const Config& config) {
     if (!(config.box_padding_m >= 0.0) || !std::isfinite(config.box_padding_m))
         return "change_map: box_padding_m must be finite and >= 0";
     if (!std::isfinite(config.min_score)) return "change_map: min_score must be finite";
+    if (!(config.evidence_min >= 0.0) || !std::isfinite(config.evidence_min))
+        return "change_map: evidence_min must be finite and >= 0";
     return "";
 }
 
@@ -104,6 +121,7 @@ std::vector<Confirmation> update(ChangeMap& map,
         Cluster c;
         c.observation = o;
         c.observation.score = std::clamp(o.score, 0.0, 1.0);
+        c.evidence = c.observation.score;
         c.padded = Box{o.box.min - pad, o.box.max + pad};
         c.volume = volume(c.padded);
         c.scan = scan;
@@ -123,21 +141,17 @@ std::vector<Confirmation> update(ChangeMap& map,
             if (ci.observation.kind != cj.observation.kind) continue;
             const double v = intersection_volume(ci.padded, cj.padded);
             if (v <= 0.0) continue;
-            if (covers(ci, v) && ci.last_support_scan != scan) {
-                ci.last_support_scan = scan;
-                ++ci.supporting_scans;
-            }
-            if (covers(cj, v) && cj.last_support_scan != ci.scan) {
-                cj.last_support_scan = ci.scan;
-                ++cj.supporting_scans;
-            }
+            if (covers(ci, v)) add_support(ci, scan, cj.observation.score);
+            if (covers(cj, v)) add_support(cj, ci.scan, ci.observation.score);
         }
     }
 
     std::vector<char> confirmed_now(n, 0);
     std::vector<std::size_t> new_support;
     for (std::size_t i = 0; i < n; ++i) {
-        if (cl[i].status == Status::Support || cl[i].supporting_scans < required) continue;
+        if (cl[i].status == Status::Support || cl[i].supporting_scans < required ||
+            cl[i].evidence < config.evidence_min)
+            continue;
         if (cl[i].status == Status::Candidate) confirmed_now[i] = 1;
         cl[i].status = Status::Support;  // a fringe cluster seen often enough is upgraded
         new_support.push_back(i);

@@ -15,6 +15,12 @@
 // Fringe clusters: a cluster, from any scan, that itself overlaps a support cluster by Equation 4
 // (its own volume and score) is a change too; it completes the object's outline. Fringe clusters
 // do not confirm further fringes.
+// Evidence (ours, off by default): with evidence_min > 0 a cluster with its n_overlap supports
+// becomes a support cluster only when its own score plus, for each supporting scan, the best
+// score among that scan's clusters that support it reaches evidence_min. A low operating point
+// then lets doubtful clusters into the map, and an object is confirmed once enough of them agree
+// (a small object seen in 4 scans at 0.3 to 0.5 each), while one confident cluster among doubtful
+// neighbours is not confirmed by them alone.
 //
 // The state is a plain struct the caller keeps; update() takes one scan's clusters and returns
 // the clusters confirmed by this scan, old or new, each once, so changes are reported while the
@@ -53,8 +59,9 @@ struct Config {
     // map voxel: a cluster of voxel centres then covers its voxels, and a flat cluster (one
     // layer of voxels, a wall seen edge-on) has a volume instead of 0.
     double box_padding_m = 0.0375;
-    double min_score = 0.0;  // clusters scoring below this are not mapped at all
-    bool fringe = true;      // also confirm clusters that overlap a support cluster
+    double min_score = 0.0;     // clusters scoring below this are not mapped at all
+    bool fringe = true;         // also confirm clusters that overlap a support cluster
+    double evidence_min = 0.0;  // own score + best support score per scan; 0: the paper's rule
 };
 
 enum class Status : std::uint8_t {
@@ -71,6 +78,8 @@ struct Cluster {
     std::size_t index_in_scan = 0;
     std::uint32_t supporting_scans = 0;  // distinct other scans that support it
     std::size_t last_support_scan = static_cast<std::size_t>(-1);
+    double last_support_score = 0.0;  // the best support from last_support_scan so far
+    double evidence = 0.0;            // own score + the best support score of each scan
     Status status = Status::Candidate;
 };
 

@@ -2,6 +2,7 @@
 
 #include <xgboost/c_api.h>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <limits>
@@ -14,6 +15,7 @@ namespace {
 constexpr const char* kFeaturesKey = "mapdiff_features";
 constexpr const char* kThresholdKey = "mapdiff_threshold";
 constexpr const char* kTrainedWithKey = "mapdiff_trained_with";
+constexpr const char* kEvidenceKey = "mapdiff_evidence";
 
 Error xgb_error(const std::string& what) {
     std::string m(what);
@@ -73,7 +75,8 @@ Expected<Forest> Forest::train(std::span<const float> features,
                                std::size_t columns,
                                std::span<const float> labels,
                                std::span<const std::string> feature_names,
-                               const ForestConfig& c) {
+                               const ForestConfig& c,
+                               std::span<const float> weights) {
     if (feature_names.size() != columns)
         return make_error("forest: one feature name per column needed");
     Matrix m;
@@ -83,6 +86,16 @@ Expected<Forest> Forest::train(std::span<const float> features,
     if (labels.empty()) return make_error("forest: no training samples");
     if (XGDMatrixSetFloatInfo(m.h, "label", labels.data(), static_cast<bst_ulong>(labels.size())))
         return xgb_error("forest: labels");
+    if (!weights.empty()) {
+        if (weights.size() != labels.size())
+            return make_error("forest: one weight per feature row needed");
+        for (float w : weights)
+            if (!(w >= 0.0f) || !std::isfinite(w))
+                return make_error("forest: sample weights must be finite and >= 0");
+        if (XGDMatrixSetFloatInfo(m.h, "weight", weights.data(),
+                                  static_cast<bst_ulong>(weights.size())))
+            return xgb_error("forest: weights");
+    }
     Forest f;
     f.booster_ = std::make_unique<Booster>();
     if (XGBoosterCreate(&m.h, 1, &f.booster_->h) != 0) return xgb_error("forest: booster");
@@ -142,16 +155,27 @@ Expected<Forest> Forest::load(const std::filesystem::path& path) {
     if (XGBoosterGetAttr(f.booster_->h, kTrainedWithKey, &trained_with, &found_trained_with) != 0)
         return xgb_error(where);
     if (found_trained_with) f.trained_with = trained_with;
+    const char* evidence = nullptr;
+    int found_evidence = 0;
+    if (XGBoosterGetAttr(f.booster_->h, kEvidenceKey, &evidence, &found_evidence) != 0)
+        return xgb_error(where);
+    if (found_evidence) {
+        f.evidence_min = std::strtod(evidence, &end);
+        if (end == evidence || !(f.evidence_min >= 0) || !std::isfinite(f.evidence_min))
+            return make_error(where + ": " + kEvidenceKey + " is not a number >= 0");
+    }
     return f;
 }
 
 Expected<void> Forest::save(const std::filesystem::path& path) const {
     const std::string where = "forest model " + path.string();
     if (!booster_) return make_error(where + ": no trained model");
-    char number[32];
+    char number[32], evidence[32];
     std::snprintf(number, sizeof number, "%.6g", threshold);
+    std::snprintf(evidence, sizeof evidence, "%.6g", evidence_min);
     if (XGBoosterSetAttr(booster_->h, kFeaturesKey, join(feature_names_).c_str()) != 0 ||
         XGBoosterSetAttr(booster_->h, kThresholdKey, number) != 0 ||
+        XGBoosterSetAttr(booster_->h, kEvidenceKey, evidence) != 0 ||
         (!trained_with.empty() &&
          XGBoosterSetAttr(booster_->h, kTrainedWithKey, trained_with.c_str()) != 0))
         return xgb_error(where);

@@ -8,7 +8,8 @@
 //
 // A model file is XGBoost's own JSON model (so XGBoost's tools can read it), with our metadata in
 // its attributes: the feature names in order (must match occupancy_features.hpp's), the
-// operating threshold on the score, and the detector settings the features were computed with.
+// operating threshold on the score, the change-mapping evidence minimum chosen with it, and the
+// detector settings the features were computed with.
 
 #include <cstddef>
 #include <filesystem>
@@ -42,12 +43,14 @@ class Forest {
     Forest(Forest&&) noexcept;
     Forest& operator=(Forest&&) noexcept;
 
-    // `features`: rows of `columns` values, row-major; `labels`: 1 dynamic, 0 static.
+    // `features`: rows of `columns` values, row-major; `labels`: 1 dynamic, 0 static;
+    // `weights`: one per row (finite, >= 0), or empty for all 1.
     static Expected<Forest> train(std::span<const float> features,
                                   std::size_t columns,
                                   std::span<const float> labels,
                                   std::span<const std::string> feature_names,
-                                  const ForestConfig& config);
+                                  const ForestConfig& config,
+                                  std::span<const float> weights = {});
     // A missing, unreadable or foreign file, or one without our attributes, is an error naming it.
     static Expected<Forest> load(const std::filesystem::path& path);
     Expected<void> save(const std::filesystem::path& path) const;  // temporary file, then rename
@@ -60,6 +63,9 @@ class Forest {
     std::size_t columns() const { return feature_names_.size(); }
     const std::vector<std::string>& feature_names() const { return feature_names_; }
     double threshold = 0.5;  // a cluster is dynamic when its score is at least this
+    // Change mapping's evidence minimum (change_map::Config::evidence_min) the operating point
+    // was chosen with; 0 (the paper's rule) in files from before it was recorded.
+    double evidence_min = 0.0;
     // The detector settings its features were computed with (occupancy::feature_settings);
     // empty in files from before they were recorded.
     std::string trained_with;
