@@ -187,9 +187,14 @@ TEST_F(Sequence, OccupancyConfirmsTheCubeWhenSeenOftenEnough) {
     EXPECT_EQ(strict.out.find("confirmed"), std::string::npos) << strict.out;
     EXPECT_EQ(summary()["changes"]["evidence_min"].get<double>(), 3.5);
 
-    // With the forest, the evidence minimum saved with its operating point is the default.
+    // With the forest, the evidence minimum saved with its operating point is the default (the
+    // shipped forest needs the ground and veil filters it was trained with).
     fs::remove_all(dir_ / "out");
-    const test::CliRun forest = test::run_cli(occ + " --set classifier=forest", dir_);
+    const test::CliRun forest =
+        test::run_cli(args("occupancy") +
+                          " --set reference_origin='1.5 1.5 1' --set sigma_azimuth_deg=0.25"
+                          " --set sigma_elevation_deg=0.25 --set classifier=forest",
+                      dir_);
     ASSERT_EQ(forest.exit_code, 0) << forest.err;
     auto shipped = occupancy::Forest::load(occupancy::forest_model_path(occupancy::Config{}));
     ASSERT_TRUE(shipped.ok()) << shipped.error().message;

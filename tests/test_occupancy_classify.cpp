@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 #include <random>
 
@@ -197,6 +198,32 @@ TEST(OccupancyForest, RecoversASeparableRuleAndRoundTrips) {
     ASSERT_TRUE(q.ok());
     EXPECT_EQ(*q, *p);  // bit for bit
     EXPECT_FALSE(loaded->predict(xs, kFeatureCount - 1).ok());
+
+    // A file from before the evidence minimum was saved loads with 0 (the paper's rule); a value
+    // that is not a number >= 0 is an error naming the file.
+    std::string text;
+    {
+        std::ifstream in(file);
+        text.assign(std::istreambuf_iterator<char>(in), {});
+    }
+    const std::string saved = R"("mapdiff_evidence":"1.5",)";
+    const auto at = text.find(saved);
+    ASSERT_NE(at, std::string::npos);
+    auto write = [&](const std::string& replacement) {
+        std::string t = text;
+        t.replace(at, saved.size(), replacement);
+        std::ofstream(file) << t;
+    };
+    write("");
+    auto older = Forest::load(file);
+    ASSERT_TRUE(older.ok()) << older.error().message;
+    EXPECT_EQ(older->evidence_min, 0.0);
+    EXPECT_NEAR(older->threshold, 0.37, 1e-9);
+    write(R"("mapdiff_evidence":"-2",)");
+    auto bad = Forest::load(file);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_EQ(bad.error().message,
+              "forest model " + file.string() + ": mapdiff_evidence is not a number >= 0");
     fs::remove(file);
 }
 
