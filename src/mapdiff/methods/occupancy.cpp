@@ -345,16 +345,14 @@ Expected<ChangeResult> detect(const Model& model,
     float reach = 0;
     for (const Eigen::Vector3f& p : scan.points)
         if (is_finite(p)) reach = std::max(reach, (p - sensor).norm());
-    reach += 1.0f;
-    std::vector<Eigen::Vector3f> near;
-    for (const Eigen::Vector3f& q : model.centres)
-        if ((q - sensor).squaredNorm() <= reach * reach) near.push_back(q);
+    DistanceConfig appear = dist;
+    appear.set_reach_m = reach + 1.0f;  // the voxels within reach, tested as they are indexed
     std::vector<std::uint8_t> candidate(n);
     for (std::size_t i = 0; i < n; ++i) candidate[i] = vis.point_observed[i] && !ground[i];
     // Only the voxels near the observed points' box in range and elevation are indexed; the
-    // scores are those of the index over all of `near` (culled_distances).
+    // scores are those of the index over all of the voxels within reach (culled_distances).
     result.scan_score =
-        culled_distances(near, scan.points, candidate, sensor, dist, seam, ctx.threads);
+        culled_distances(model.centres, scan.points, candidate, sensor, appear, seam, ctx.threads);
     result.scan_change.resize(n);
     for (std::size_t i = 0; i < n; ++i) result.scan_change[i] = result.scan_score[i] > threshold;
     result.timings.push_back({"appearing", appear_clock.ms()});

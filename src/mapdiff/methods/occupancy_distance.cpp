@@ -409,23 +409,47 @@ class OutsideTest {
     bool below_ = false, above_ = false;
 };
 
-// Points i with count[i] > 0 (main[i], and copy[i] when count[i] == 2) with their ids, in order.
-void compact(const std::vector<Eigen::Vector3f>& main,
-             const std::vector<Eigen::Vector3f>& copy,
-             const std::vector<std::uint8_t>& count,
-             std::vector<Eigen::Vector3f>& out,
-             std::vector<std::uint32_t>& ids) {
+// The set points `take(i, main, copy)` keeps (it whitens point i and returns 0, 1 or 2 points:
+// main, then its seam copy), with ids 2 i and 2 i + 1, in set order: blocks of points in parallel,
+// joined in order. No array over the whole set is whitened and then compacted (two 7.7 MB arrays
+// on the goal case, fresh pages on every detect).
+template <class Take>
+void gather(std::size_t n,
+            int threads,
+            Take&& take,
+            std::vector<Eigen::Vector3f>& out,
+            std::vector<std::uint32_t>& ids) {
+    constexpr std::size_t kBlock = 8192;
+    const std::size_t blocks = (n + kBlock - 1) / kBlock;
+    std::vector<std::vector<Eigen::Vector3f>> part(blocks);
+    std::vector<std::vector<std::uint32_t>> part_ids(blocks);
+    parallel_for_chunks(
+        blocks, threads,
+        [&](std::size_t b0, std::size_t b1) {
+            Eigen::Vector3f main, copy;
+            for (std::size_t b = b0; b < b1; ++b)
+                for (std::size_t i = b * kBlock; i < std::min(n, (b + 1) * kBlock); ++i) {
+                    const int c = take(i, main, copy);
+                    if (c == 0) continue;
+                    const auto id = static_cast<std::uint32_t>(2 * i);
+                    part[b].push_back(main);
+                    part_ids[b].push_back(id);
+                    if (c == 2) {
+                        part[b].push_back(copy);
+                        part_ids[b].push_back(id + 1);
+                    }
+                }
+        },
+        1);
+    std::size_t total = 0;
+    for (const auto& p : part) total += p.size();
     out.clear();
     ids.clear();
-    for (std::size_t i = 0; i < count.size(); ++i) {
-        if (count[i] == 0) continue;
-        const auto id = static_cast<std::uint32_t>(2 * i);
-        out.push_back(main[i]);
-        ids.push_back(id);
-        if (count[i] == 2) {
-            out.push_back(copy[i]);
-            ids.push_back(id + 1);
-        }
+    out.reserve(total);
+    ids.reserve(total);
+    for (std::size_t b = 0; b < blocks; ++b) {
+        out.insert(out.end(), part[b].begin(), part[b].end());
+        ids.insert(ids.end(), part_ids[b].begin(), part_ids[b].end());
     }
 }
 
@@ -461,6 +485,8 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
                                     int threads,
                                     CullStats* stats) {
     const std::size_t nq = queries.size(), n = set.size();
+    const float reach_sq = config.set_reach_m * config.set_reach_m;
+    auto in_set = [&](const Eigen::Vector3f& p) { return (p - sensor).squaredNorm() <= reach_sq; };
     std::vector<float> out(nq, 0.0f);
     const auto k = static_cast<std::size_t>(std::max(1, config.k));
     CullStats local;
@@ -502,22 +528,20 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     // 2. The set points in the box, whitened (with their seam copies), the others left out.
     const OutsideTest outside(box, config.noise);
     const auto margin = static_cast<float>(seam_margin_rad);
-    std::vector<Eigen::Vector3f> main(n), copy(n);
     std::vector<std::uint8_t> count(n, 0);
-    parallel_for_chunks(
-        n, threads,
-        [&](std::size_t begin, std::size_t end) {
-            for (std::size_t i = begin; i < end; ++i) {
-                if (!is_finite(set[i]) || outside(set[i], sensor)) continue;
-                const Eigen::Vector3f s = to_spherical(set[i], sensor);
-                const int c = whiten_with_copy(s, config.noise, margin, main[i], copy[i]);
-                if (box.contains(main[i])) count[i] = static_cast<std::uint8_t>(c);
-            }
-        },
-        4096);
     std::vector<Eigen::Vector3f> kept;
     std::vector<std::uint32_t> ids;
-    compact(main, copy, count, kept, ids);
+    gather(
+        n, threads,
+        [&](std::size_t i, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
+            if (!is_finite(set[i]) || outside(set[i], sensor) || !in_set(set[i])) return 0;
+            const Eigen::Vector3f s = to_spherical(set[i], sensor);
+            const int c = whiten_with_copy(s, config.noise, margin, main, copy);
+            if (!box.contains(main)) return 0;
+            count[i] = static_cast<std::uint8_t>(c);
+            return c;
+        },
+        kept, ids);
     local.indexed = static_cast<std::size_t>(n - std::count(count.begin(), count.end(), 0));
     const SphericalIndex index(kept, ids);
 
@@ -569,7 +593,10 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         second.e_hi = std::max(second.e_hi, w.z() + reach);
     }
     if (!bounded) {
-        const SphericalIndex full(set, sensor, config.noise, seam_margin_rad, threads);
+        std::vector<Eigen::Vector3f> within;  // the set within reach, in order (rarely needed)
+        for (const Eigen::Vector3f& p : set)
+            if (in_set(p)) within.push_back(p);
+        const SphericalIndex full(within, sensor, config.noise, seam_margin_rad, threads);
         const std::vector<float> again = distances(full, queries, redo, sensor, config, threads);
         for (std::size_t i = 0; i < nq; ++i)
             if (redo[i]) out[i] = again[i];
@@ -578,21 +605,19 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         return out;
     }
     const OutsideTest outside_second(second, config.noise);
-    std::vector<std::uint8_t> count_second(n, 0);
-    parallel_for_chunks(
+    gather(
         n, threads,
-        [&](std::size_t begin, std::size_t end) {
-            for (std::size_t i = begin; i < end; ++i) {
-                if (count[i] != 0 || !is_finite(set[i]) || outside_second(set[i], sensor)) continue;
-                const Eigen::Vector3f s = to_spherical(set[i], sensor);
-                const int c = whiten_with_copy(s, config.noise, margin, main[i], copy[i]);
-                if (second.contains(main[i])) count_second[i] = static_cast<std::uint8_t>(c);
-            }
+        [&](std::size_t i, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
+            if (count[i] != 0 || !is_finite(set[i]) || outside_second(set[i], sensor) ||
+                !in_set(set[i]))
+                return 0;
+            const Eigen::Vector3f s = to_spherical(set[i], sensor);
+            const int c = whiten_with_copy(s, config.noise, margin, main, copy);
+            return second.contains(main) ? c : 0;
         },
-        4096);
-    compact(main, copy, count_second, kept, ids);
-    local.indexed_second =
-        static_cast<std::size_t>(n - std::count(count_second.begin(), count_second.end(), 0));
+        kept, ids);
+    local.indexed_second = static_cast<std::size_t>(
+        std::count_if(ids.begin(), ids.end(), [](std::uint32_t id) { return id % 2 == 0; }));
     const SphericalIndex more(kept, ids);
     parallel_for_chunks(
         nq, threads,

@@ -186,6 +186,10 @@ struct DistanceConfig {
     // culled_distances: set points farther than this (whitened units, i.e. sigmas) outside the
     // queries' box of whitened range and elevation are left out of the index.
     float cull_margin = 8.0f;
+    // culled_distances: only the set points within this distance of the sensor (m; the test
+    // (p - sensor).squaredNorm() <= reach^2 in float) are the set, as if the caller had copied
+    // them out in order (the scores are the same); infinity: all.
+    float set_reach_m = std::numeric_limits<float>::infinity();
 };
 
 // Algorithm 1: D^2 from each query point (model frame) to the indexed set, with the voxel
