@@ -264,10 +264,12 @@ const GoalScene& goal_scene() {
         GoalScene g;
         g.model.map = goal_map(0.075f);
         g.model.occupied = VoxelMap<std::uint8_t>(0.075);
+        std::vector<Eigen::Vector3f> centres;
         for (const VoxelKey& k : g.model.map.occupied_keys()) {
             g.model.occupied.insert(k);
-            g.model.centres.push_back(g.model.map.centre(k));
+            centres.push_back(g.model.map.centre(k));
         }
+        g.model.centres = std::make_shared<const std::vector<Eigen::Vector3f>>(std::move(centres));
         g.scan = goal_scan();
         return g;
     }();
@@ -277,7 +279,7 @@ const GoalScene& goal_scene() {
 void goal_counters(benchmark::State& state) {
     const GoalScene& g = goal_scene();
     state.counters["points"] = static_cast<double>(g.scan.size());
-    state.counters["map_occupied"] = static_cast<double>(g.model.centres.size());
+    state.counters["map_occupied"] = static_cast<double>(g.model.centres->size());
     state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(g.scan.size()));
 }
 

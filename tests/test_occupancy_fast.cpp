@@ -12,9 +12,11 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <memory>
 #include <numbers>
 #include <numeric>
 #include <random>
+#include <span>
 #include <tuple>
 #include <utility>
 #include <vector>
@@ -800,6 +802,57 @@ TEST(OccupancyCullFast, SameScoresAsTheFullIndexOnRandomRooms) {
     compare_culled({}, q, {}, Eigen::Vector3f::Zero(), config, 0.0, 1, "empty set");
 }
 
+TEST(OccupancyCullFast, SetReachScoresAsTheSetCopiedOut) {
+    // culled_distances over the whole set with set_reach_m against the full index over the set
+    // points within reach copied out in order (what the detector did before): the same scores,
+    // bit for bit, also where the reach cuts into the queries' neighbours, leaves fewer than k
+    // (the full index decides) or none.
+    std::mt19937 rng(43);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::normal_distribution<float> noise(0.0f, 0.02f);
+    const float res = 0.1f;
+    bool cut_some = false, full_pass = false, second_pass = false;
+    for (int trial = 0; trial < 8; ++trial) {
+        const std::vector<Eigen::Vector3f> set = room_voxels(rng, res);
+        const Eigen::Vector3f sensor(u(rng) * 4 - 2, u(rng) * 3 - 1.5f, 0.5f + u(rng) * 2.5f);
+        std::vector<Eigen::Vector3f> queries;
+        for (int i = 0; i < 800; ++i) {
+            // Near a random voxel, or in free space.
+            const Eigen::Vector3f& v = set[rng() % set.size()];
+            const Eigen::Vector3f off(noise(rng), noise(rng), noise(rng));
+            queries.push_back(i % 8 == 0 ? Eigen::Vector3f(sensor + (v - sensor) * u(rng))
+                                          : Eigen::Vector3f(v + off));
+        }
+        // Reaches from beyond the room to a few voxels only (fewer than k: the full index).
+        const float reach[8] = {1e4f, 8.0f, 5.0f, 3.0f, 2.0f, 1.2f, 0.7f, 0.0f};
+        DistanceConfig config;
+        config.noise = {0.05, 0.0175, 0.0175};
+        config.k = trial % 2 ? 4 : 1;
+        config.half_voxel_m = trial % 3 ? res / 2 : 0.0f;
+        config.set_reach_m = reach[trial];
+        config.cull_margin = trial % 4 == 3 ? 0.0f : 8.0f;
+        std::vector<Eigen::Vector3f> within;
+        for (const Eigen::Vector3f& p : set)
+            if ((p - sensor).squaredNorm() <= config.set_reach_m * config.set_reach_m)
+                within.push_back(p);
+        cut_some = cut_some || (within.size() < set.size() && !within.empty());
+        const double seam = trial % 2 ? 0.7 : 0.0;
+        DistanceConfig plain = config;
+        plain.set_reach_m = std::numeric_limits<float>::infinity();
+        const SphericalIndex full(within, sensor, config.noise, seam, 1);
+        const std::vector<float> want = distances(full, queries, {}, sensor, plain, 1);
+        CullStats st;
+        const std::vector<float> got =
+            culled_distances(set, queries, {}, sensor, config, seam, 1 + trial % 2, &st);
+        expect_same_scores(got, want, "reach trial " + std::to_string(trial));
+        full_pass = full_pass || st.full_index;
+        second_pass = second_pass || (st.fallback > 0 && !st.full_index);
+    }
+    EXPECT_TRUE(cut_some);
+    EXPECT_TRUE(full_pass);
+    EXPECT_TRUE(second_pass);
+}
+
 namespace {
 
 // Scenario check: a map from the reference scans (each cast from its station), the first scan's
@@ -858,4 +911,44 @@ TEST(OccupancyCullFast, SameScoresAsTheFullIndexOnTheOfficeAndPlant) {
     expect_culled_on_scenario("office", {}, 1.0);
     expect_culled_on_scenario(
         "plant", {{"reference_spacing_m", "30"}, {"frames", "2"}, {"sweep_period_s", "1"}}, 1.0);
+}
+
+TEST(OccupancyFast, ResultSharesTheModelsCentres) {
+    // The reference side's entries are the model's occupied voxel centres, in the model's order:
+    // shared with the result (no copy per detect), and kept alive by it after the model is gone.
+    PointCloud reference;
+    for (int y = -20; y <= 20; ++y)
+        for (int z = -10; z <= 10; ++z)
+            reference.points.emplace_back(3.0f, 0.05f * static_cast<float>(y),
+                                          0.05f * static_cast<float>(z));
+    PointCloud scan = reference;
+    for (Eigen::Vector3f& p : scan.points)  // a part of the wall gone: beams to a wall behind
+        if (std::abs(p.y()) < 0.3f && std::abs(p.z()) < 0.3f) p *= 5.0f / 3.0f;
+    Config config;
+    config.reference_origin = "0 0 0";
+    config.ground = false;
+    auto model =
+        std::make_unique<occupancy::Model>(build(reference, config, RunContext{}).value());
+    auto result = detect(*model, scan, config, RunContext{});
+    ASSERT_TRUE(result.ok()) << result.error().message;
+    ASSERT_EQ(result->reference_points.size(), model->centres->size());
+    EXPECT_EQ(result->reference_points.data(), model->centres->data());
+    const std::vector<Eigen::Vector3f> centres = *model->centres;
+    model.reset();
+    ASSERT_EQ(result->reference_points.size(), centres.size());
+    for (std::size_t v = 0; v < centres.size(); ++v)
+        ASSERT_EQ(result->reference_points[v], centres[v]) << v;
+    // It reads as a span and copies into a vector as before.
+    const std::span<const Eigen::Vector3f> view = result->reference_points;
+    const std::vector<Eigen::Vector3f> copy = result->reference_points;
+    EXPECT_EQ(view.size(), centres.size());
+    EXPECT_EQ(copy, centres);
+    EXPECT_GT(result->reference_changed_count(), 0u);
+    // A result's own points (assigned) and none.
+    SharedPoints own;
+    EXPECT_TRUE(own.empty());
+    EXPECT_EQ(own.begin(), own.end());
+    own = std::vector<Eigen::Vector3f>{{1, 2, 3}};
+    ASSERT_EQ(own.size(), 1u);
+    EXPECT_EQ(own[0], Eigen::Vector3f(1, 2, 3));
 }

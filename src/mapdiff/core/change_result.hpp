@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -26,6 +27,37 @@ struct Cluster {
     std::vector<float> features;  // the classifier's inputs (occupancy_features.hpp); may be empty
 };
 
+// Points a result shares with the model that made it instead of holding a copy (occupancy's
+// occupied voxel centres: 640k points, 7.7 MB, on bench_occupancy's goal case, copied on every
+// detect before). Read-only; reads like a std::vector (a contiguous range, so it converts to a
+// std::span), and the model's points stay alive while a result holds them.
+class SharedPoints {
+  public:
+    SharedPoints() = default;
+    explicit SharedPoints(std::shared_ptr<const std::vector<Eigen::Vector3f>> points)
+        : points_(std::move(points)) {}
+    // A result's own points (a copy).
+    SharedPoints& operator=(std::vector<Eigen::Vector3f> points) {
+        points_ = std::make_shared<const std::vector<Eigen::Vector3f>>(std::move(points));
+        return *this;
+    }
+    const std::vector<Eigen::Vector3f>& vector() const { return points_ ? *points_ : none(); }
+    operator const std::vector<Eigen::Vector3f>&() const { return vector(); }
+    bool empty() const { return vector().empty(); }
+    std::size_t size() const { return vector().size(); }
+    const Eigen::Vector3f* data() const { return vector().data(); }
+    const Eigen::Vector3f* begin() const { return data(); }
+    const Eigen::Vector3f* end() const { return data() + size(); }
+    const Eigen::Vector3f& operator[](std::size_t i) const { return vector()[i]; }
+
+  private:
+    static const std::vector<Eigen::Vector3f>& none() {
+        static const std::vector<Eigen::Vector3f> empty;
+        return empty;
+    }
+    std::shared_ptr<const std::vector<Eigen::Vector3f>> points_;
+};
+
 struct StageTime {
     std::string stage;
     double ms = 0.0;
@@ -43,7 +75,7 @@ struct ChangeResult {
     std::vector<std::uint8_t> reference_change;     // 1: gone from the reference
     std::vector<float> reference_score;             // higher: more likely gone
     std::vector<std::uint8_t> reference_observed;   // 1: the scan saw that place, so it can say
-    std::vector<Eigen::Vector3f> reference_points;  // empty: entries are the reference's points
+    SharedPoints reference_points;  // empty: entries are the reference's points
 
     std::vector<Field> scan_fields;  // extra per-scan-point outputs of a method (e.g. distances)
     // The points the scan-side arrays describe when they are not the scan itself (e.g. m3c2's

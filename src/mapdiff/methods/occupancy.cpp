@@ -28,11 +28,13 @@ void index_occupied(Model& m) {
     const std::vector<VoxelKey> keys = m.map.occupied_keys();
     m.occupied = VoxelMap<std::uint8_t>(m.map.resolution_m());
     m.occupied.reserve(keys.size());
-    m.centres.reserve(keys.size());
+    std::vector<Eigen::Vector3f> centres;
+    centres.reserve(keys.size());
     for (const VoxelKey& k : keys) {
         m.occupied.insert(k);
-        m.centres.push_back(m.map.centre(k));
+        centres.push_back(m.map.centre(k));
     }
+    m.centres = std::make_shared<const std::vector<Eigen::Vector3f>>(std::move(centres));
 }
 
 Field byte_field(const std::string& name, const std::vector<std::uint8_t>& v) {
@@ -159,7 +161,7 @@ constexpr std::array kFeatureSettings{
 // load the forest the classifier needs.
 Expected<Model> indexed(Model m, const Config& c) {
     index_occupied(m);
-    if (m.centres.empty()) return make_error("the reference map has no occupied voxels");
+    if (m.centres->empty()) return make_error("the reference map has no occupied voxels");
     if (c.clusters && c.classifier == "forest") {
         const std::filesystem::path path = forest_model_path(c);
         auto forest = Forest::load(path);
@@ -272,7 +274,7 @@ Expected<ChangeResult> finish(const Model& model,
     if (!appeared) return appeared.error();
     std::vector<Cluster> clusters = std::move(appeared).value();
     if (!result.reference_change.empty()) {
-        auto gone = cluster_candidates(model.centres, result.reference_score,
+        auto gone = cluster_candidates(*model.centres, result.reference_score,
                                        result.reference_change, sensor, false, h);
         if (!gone) return gone.error();
         clusters.insert(clusters.end(), std::make_move_iterator(gone->begin()),
@@ -352,7 +354,7 @@ Expected<ChangeResult> detect(const Model& model,
     // Only the voxels near the observed points' box in range and elevation are indexed; the
     // scores are those of the index over all of the voxels within reach (culled_distances).
     result.scan_score =
-        culled_distances(model.centres, scan.points, candidate, sensor, appear, seam, ctx.threads);
+        culled_distances(*model.centres, scan.points, candidate, sensor, appear, seam, ctx.threads);
     result.scan_change.resize(n);
     for (std::size_t i = 0; i < n; ++i) result.scan_change[i] = result.scan_score[i] > threshold;
     result.timings.push_back({"appearing", appear_clock.ms()});
@@ -374,17 +376,18 @@ Expected<ChangeResult> detect(const Model& model,
 
     // Disappearing: crossed occupied voxels against every scan point.
     Stopwatch gone_clock;
+    const std::vector<Eigen::Vector3f>& centres = *model.centres;
     std::vector<Eigen::Vector3f> crossed;
     std::vector<std::uint32_t> crossed_index;
-    for (std::size_t v = 0; v < model.centres.size(); ++v)
+    for (std::size_t v = 0; v < centres.size(); ++v)
         if (vis.voxel_crossed[v]) {
-            crossed.push_back(model.centres[v]);
+            crossed.push_back(centres[v]);
             crossed_index.push_back(static_cast<std::uint32_t>(v));
         }
     const SphericalIndex scan_index(scan.points, sensor, noise, seam, ctx.threads);
     const std::vector<float> gone = distances(scan_index, crossed, {}, sensor, dist, ctx.threads);
-    const std::size_t m = model.centres.size();
-    result.reference_points = model.centres;
+    const std::size_t m = centres.size();
+    result.reference_points = SharedPoints(model.centres);  // shared, not copied
     result.reference_observed = vis.voxel_crossed;
     result.reference_score.assign(m, 0.0f);
     result.reference_change.assign(m, 0);

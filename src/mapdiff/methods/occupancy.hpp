@@ -100,7 +100,9 @@ struct Config {
 struct Model {
     OccupancyMap map;
     VoxelMap<std::uint8_t> occupied{0.075};  // numbering of the occupied voxels
-    std::vector<Eigen::Vector3f> centres;    // their centres, in that order
+    // Their centres, in that order; shared with every result (ChangeResult::reference_points).
+    std::shared_ptr<const std::vector<Eigen::Vector3f>> centres =
+        std::make_shared<const std::vector<Eigen::Vector3f>>();
     bool from_octomap = false;
     std::shared_ptr<const Forest> forest;  // loaded when classifier = forest
 };

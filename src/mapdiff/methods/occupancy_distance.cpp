@@ -258,10 +258,13 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
         std::size_t count = 0;
         const bool sorted = ring <= kSortedRings;
         auto visit = [&](std::int32_t iu, std::int32_t ie) {
+            // A cell beyond the k-th found now stays beyond it (it only shrinks): skipped
+            // before its bounds are read or it is sorted.
+            const float gap_sq = cell_gap_sq(iu, ie, q);
+            if (beyond(gap_sq, best.worst())) return;
             const std::size_t c = static_cast<std::size_t>(ie) * static_cast<std::size_t>(g.nu) +
                                   static_cast<std::size_t>(iu);
             if (grid_.start[c] == grid_.start[c + 1]) return;
-            const float gap_sq = cell_gap_sq(iu, ie, q);
             if (sorted)
                 cells[count++] = {gap_sq, c};
             else
