@@ -821,7 +821,7 @@ TEST(OccupancyCullFast, SetReachScoresAsTheSetCopiedOut) {
             const Eigen::Vector3f& v = set[rng() % set.size()];
             const Eigen::Vector3f off(noise(rng), noise(rng), noise(rng));
             queries.push_back(i % 8 == 0 ? Eigen::Vector3f(sensor + (v - sensor) * u(rng))
-                                          : Eigen::Vector3f(v + off));
+                                         : Eigen::Vector3f(v + off));
         }
         // Reaches from beyond the room to a few voxels only (fewer than k: the full index).
         const float reach[8] = {1e4f, 8.0f, 5.0f, 3.0f, 2.0f, 1.2f, 0.7f, 0.0f};
@@ -923,12 +923,12 @@ TEST(OccupancyFast, ResultSharesTheModelsCentres) {
                                           0.05f * static_cast<float>(z));
     PointCloud scan = reference;
     for (Eigen::Vector3f& p : scan.points)  // a part of the wall gone: beams to a wall behind
-        if (std::abs(p.y()) < 0.3f && std::abs(p.z()) < 0.3f) p *= 5.0f / 3.0f;
+        if (std::abs(p.y()) < 0.45f && std::abs(p.z()) < 0.45f) p *= 5.0f / 3.0f;
     Config config;
     config.reference_origin = "0 0 0";
     config.ground = false;
-    auto model =
-        std::make_unique<occupancy::Model>(build(reference, config, RunContext{}).value());
+    config.clusters = false;  // the gone voxels are those with D^2 > threshold
+    auto model = std::make_unique<occupancy::Model>(build(reference, config, RunContext{}).value());
     auto result = detect(*model, scan, config, RunContext{});
     ASSERT_TRUE(result.ok()) << result.error().message;
     ASSERT_EQ(result->reference_points.size(), model->centres->size());

@@ -72,10 +72,10 @@ struct ChangeResult {
     std::vector<std::uint8_t> scan_change;  // 1: new in the scan
     std::vector<float> scan_score;          // higher: more likely changed; NaN for NaN points
 
-    std::vector<std::uint8_t> reference_change;     // 1: gone from the reference
-    std::vector<float> reference_score;             // higher: more likely gone
-    std::vector<std::uint8_t> reference_observed;   // 1: the scan saw that place, so it can say
-    SharedPoints reference_points;  // empty: entries are the reference's points
+    std::vector<std::uint8_t> reference_change;    // 1: gone from the reference
+    std::vector<float> reference_score;            // higher: more likely gone
+    std::vector<std::uint8_t> reference_observed;  // 1: the scan saw that place, so it can say
+    SharedPoints reference_points;                 // empty: entries are the reference's points
 
     std::vector<Field> scan_fields;  // extra per-scan-point outputs of a method (e.g. distances)
     // The points the scan-side arrays describe when they are not the scan itself (e.g. m3c2's

@@ -338,8 +338,8 @@ Expected<ChangeResult> detect(const Model& model,
     // Returns within min_range_m cast no beam (an empty `use` keeps every point).
     std::vector<std::uint8_t> use = near_sensor(scan.points, sensor, c.min_range_m);
     for (auto& u : use) u = !u;
-    const Visibility vis = cast_visibility(model.map, model.occupied, scan.points, use, sensor,
-                                           c.max_range_m, ctx.threads);
+    Visibility vis = cast_visibility(model.map, model.occupied, scan.points, use, sensor,
+                                     c.max_range_m, ctx.threads);
     result.timings.push_back({"raycast", ray_clock.ms()});
 
     // Appearing: observed, non-ground scan points against the occupied voxels within reach.
@@ -387,8 +387,8 @@ Expected<ChangeResult> detect(const Model& model,
     const SphericalIndex scan_index(scan.points, sensor, noise, seam, ctx.threads);
     const std::vector<float> gone = distances(scan_index, crossed, {}, sensor, dist, ctx.threads);
     const std::size_t m = centres.size();
-    result.reference_points = SharedPoints(model.centres);  // shared, not copied
-    result.reference_observed = vis.voxel_crossed;
+    result.reference_points = SharedPoints(model.centres);     // shared, not copied
+    result.reference_observed = std::move(vis.voxel_crossed);  // read above, not after
     result.reference_score.assign(m, 0.0f);
     result.reference_change.assign(m, 0);
     for (std::size_t j = 0; j < crossed.size(); ++j) {
