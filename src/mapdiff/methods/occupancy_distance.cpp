@@ -205,19 +205,27 @@ void SphericalIndex::search_cell(std::size_t c,
     if (beyond(gap_sq, bound)) return;
     // From the query's range outwards, while the range difference alone cannot exceed the k-th.
     const float* r = ranges_.data();
-    auto outside = [&](std::uint32_t i) {
+    // Point i if its range difference alone leaves it a chance; false ends the walk. Its
+    // squared distance reuses the range term: (q - p).x()^2 is dr^2 bit for bit (a float
+    // difference only changes sign when swapped, and 0 + dr^2 is dr^2), so the sum is
+    // distance_sq's, in its order.
+    auto visit = [&](std::uint32_t i) {
         const float dr = r[i] - q.x();
-        return beyond(dr * dr + gap_sq, bound);
-    };
-    auto take = [&](std::uint32_t i, float d) {
-        if (d > bound) return;  // cannot make the k nearest, whatever its id
+        const float dr_sq = dr * dr;
+        if (beyond(dr_sq + gap_sq, bound)) return false;
+        const Eigen::Vector3f& p = whitened_[i];
+        const float du = q.y() - p.y(), de = q.z() - p.z();
+        const float d = (dr_sq + du * du) + de * de;
+        if (d > bound) return true;  // cannot make the k nearest, whatever its id
         best.offer({i, ids_[i], d});
         bound = best.worst();
+        return true;
     };
     const auto mid = static_cast<std::uint32_t>(std::lower_bound(r + begin, r + end, q.x()) - r);
-    for (std::uint32_t i = mid; i < end && !outside(i); ++i) take(i, distance_sq(q, whitened_[i]));
-    for (std::uint32_t i = mid; i > begin && !outside(i - 1); --i)
-        take(i - 1, distance_sq(q, whitened_[i - 1]));
+    for (std::uint32_t i = mid; i < end && visit(i); ++i) {
+    }
+    for (std::uint32_t i = mid; i > begin && visit(i - 1); --i) {
+    }
 }
 
 void SphericalIndex::knn(const Eigen::Vector3f& q,
