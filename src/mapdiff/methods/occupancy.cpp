@@ -28,11 +28,13 @@ void index_occupied(Model& m) {
     const std::vector<VoxelKey> keys = m.map.occupied_keys();
     m.occupied = VoxelMap<std::uint8_t>(m.map.resolution_m());
     m.occupied.reserve(keys.size());
-    m.centres.reserve(keys.size());
+    std::vector<Eigen::Vector3f> centres;
+    centres.reserve(keys.size());
     for (const VoxelKey& k : keys) {
         m.occupied.insert(k);
-        m.centres.push_back(m.map.centre(k));
+        centres.push_back(m.map.centre(k));
     }
+    m.centres = std::make_shared<const std::vector<Eigen::Vector3f>>(std::move(centres));
 }
 
 Field byte_field(const std::string& name, const std::vector<std::uint8_t>& v) {
@@ -159,7 +161,7 @@ constexpr std::array kFeatureSettings{
 // load the forest the classifier needs.
 Expected<Model> indexed(Model m, const Config& c) {
     index_occupied(m);
-    if (m.centres.empty()) return make_error("the reference map has no occupied voxels");
+    if (m.centres->empty()) return make_error("the reference map has no occupied voxels");
     if (c.clusters && c.classifier == "forest") {
         const std::filesystem::path path = forest_model_path(c);
         auto forest = Forest::load(path);
@@ -272,7 +274,7 @@ Expected<ChangeResult> finish(const Model& model,
     if (!appeared) return appeared.error();
     std::vector<Cluster> clusters = std::move(appeared).value();
     if (!result.reference_change.empty()) {
-        auto gone = cluster_candidates(model.centres, result.reference_score,
+        auto gone = cluster_candidates(*model.centres, result.reference_score,
                                        result.reference_change, sensor, false, h);
         if (!gone) return gone.error();
         clusters.insert(clusters.end(), std::make_move_iterator(gone->begin()),
@@ -336,8 +338,8 @@ Expected<ChangeResult> detect(const Model& model,
     // Returns within min_range_m cast no beam (an empty `use` keeps every point).
     std::vector<std::uint8_t> use = near_sensor(scan.points, sensor, c.min_range_m);
     for (auto& u : use) u = !u;
-    const Visibility vis = cast_visibility(model.map, model.occupied, scan.points, use, sensor,
-                                           c.max_range_m, ctx.threads);
+    Visibility vis = cast_visibility(model.map, model.occupied, scan.points, use, sensor,
+                                     c.max_range_m, ctx.threads);
     result.timings.push_back({"raycast", ray_clock.ms()});
 
     // Appearing: observed, non-ground scan points against the occupied voxels within reach.
@@ -345,16 +347,14 @@ Expected<ChangeResult> detect(const Model& model,
     float reach = 0;
     for (const Eigen::Vector3f& p : scan.points)
         if (is_finite(p)) reach = std::max(reach, (p - sensor).norm());
-    reach += 1.0f;
-    std::vector<Eigen::Vector3f> near;
-    for (const Eigen::Vector3f& q : model.centres)
-        if ((q - sensor).squaredNorm() <= reach * reach) near.push_back(q);
+    DistanceConfig appear = dist;
+    appear.set_reach_m = reach + 1.0f;  // the voxels within reach, tested as they are indexed
     std::vector<std::uint8_t> candidate(n);
     for (std::size_t i = 0; i < n; ++i) candidate[i] = vis.point_observed[i] && !ground[i];
     // Only the voxels near the observed points' box in range and elevation are indexed; the
-    // scores are those of the index over all of `near` (culled_distances).
+    // scores are those of the index over all of the voxels within reach (culled_distances).
     result.scan_score =
-        culled_distances(near, scan.points, candidate, sensor, dist, seam, ctx.threads);
+        culled_distances(*model.centres, scan.points, candidate, sensor, appear, seam, ctx.threads);
     result.scan_change.resize(n);
     for (std::size_t i = 0; i < n; ++i) result.scan_change[i] = result.scan_score[i] > threshold;
     result.timings.push_back({"appearing", appear_clock.ms()});
@@ -376,18 +376,19 @@ Expected<ChangeResult> detect(const Model& model,
 
     // Disappearing: crossed occupied voxels against every scan point.
     Stopwatch gone_clock;
+    const std::vector<Eigen::Vector3f>& centres = *model.centres;
     std::vector<Eigen::Vector3f> crossed;
     std::vector<std::uint32_t> crossed_index;
-    for (std::size_t v = 0; v < model.centres.size(); ++v)
+    for (std::size_t v = 0; v < centres.size(); ++v)
         if (vis.voxel_crossed[v]) {
-            crossed.push_back(model.centres[v]);
+            crossed.push_back(centres[v]);
             crossed_index.push_back(static_cast<std::uint32_t>(v));
         }
     const SphericalIndex scan_index(scan.points, sensor, noise, seam, ctx.threads);
     const std::vector<float> gone = distances(scan_index, crossed, {}, sensor, dist, ctx.threads);
-    const std::size_t m = model.centres.size();
-    result.reference_points = model.centres;
-    result.reference_observed = vis.voxel_crossed;
+    const std::size_t m = centres.size();
+    result.reference_points = SharedPoints(model.centres);     // shared, not copied
+    result.reference_observed = std::move(vis.voxel_crossed);  // read above, not after
     result.reference_score.assign(m, 0.0f);
     result.reference_change.assign(m, 0);
     for (std::size_t j = 0; j < crossed.size(); ++j) {

@@ -205,19 +205,27 @@ void SphericalIndex::search_cell(std::size_t c,
     if (beyond(gap_sq, bound)) return;
     // From the query's range outwards, while the range difference alone cannot exceed the k-th.
     const float* r = ranges_.data();
-    auto outside = [&](std::uint32_t i) {
+    // Point i if its range difference alone leaves it a chance; false ends the walk. Its
+    // squared distance reuses the range term: (q - p).x()^2 is dr^2 bit for bit (a float
+    // difference only changes sign when swapped, and 0 + dr^2 is dr^2), so the sum is
+    // distance_sq's, in its order.
+    auto visit = [&](std::uint32_t i) {
         const float dr = r[i] - q.x();
-        return beyond(dr * dr + gap_sq, bound);
-    };
-    auto take = [&](std::uint32_t i, float d) {
-        if (d > bound) return;  // cannot make the k nearest, whatever its id
+        const float dr_sq = dr * dr;
+        if (beyond(dr_sq + gap_sq, bound)) return false;
+        const Eigen::Vector3f& p = whitened_[i];
+        const float du = q.y() - p.y(), de = q.z() - p.z();
+        const float d = (dr_sq + du * du) + de * de;
+        if (d > bound) return true;  // cannot make the k nearest, whatever its id
         best.offer({i, ids_[i], d});
         bound = best.worst();
+        return true;
     };
     const auto mid = static_cast<std::uint32_t>(std::lower_bound(r + begin, r + end, q.x()) - r);
-    for (std::uint32_t i = mid; i < end && !outside(i); ++i) take(i, distance_sq(q, whitened_[i]));
-    for (std::uint32_t i = mid; i > begin && !outside(i - 1); --i)
-        take(i - 1, distance_sq(q, whitened_[i - 1]));
+    for (std::uint32_t i = mid; i < end && visit(i); ++i) {
+    }
+    for (std::uint32_t i = mid; i > begin && visit(i - 1); --i) {
+    }
 }
 
 void SphericalIndex::knn(const Eigen::Vector3f& q,
@@ -258,10 +266,13 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
         std::size_t count = 0;
         const bool sorted = ring <= kSortedRings;
         auto visit = [&](std::int32_t iu, std::int32_t ie) {
+            // A cell beyond the k-th found now stays beyond it (it only shrinks): skipped
+            // before its bounds are read or it is sorted.
+            const float gap_sq = cell_gap_sq(iu, ie, q);
+            if (beyond(gap_sq, best.worst())) return;
             const std::size_t c = static_cast<std::size_t>(ie) * static_cast<std::size_t>(g.nu) +
                                   static_cast<std::size_t>(iu);
             if (grid_.start[c] == grid_.start[c + 1]) return;
-            const float gap_sq = cell_gap_sq(iu, ie, q);
             if (sorted)
                 cells[count++] = {gap_sq, c};
             else
@@ -409,23 +420,47 @@ class OutsideTest {
     bool below_ = false, above_ = false;
 };
 
-// Points i with count[i] > 0 (main[i], and copy[i] when count[i] == 2) with their ids, in order.
-void compact(const std::vector<Eigen::Vector3f>& main,
-             const std::vector<Eigen::Vector3f>& copy,
-             const std::vector<std::uint8_t>& count,
-             std::vector<Eigen::Vector3f>& out,
-             std::vector<std::uint32_t>& ids) {
+// The set points `take(i, main, copy)` keeps (it whitens point i and returns 0, 1 or 2 points:
+// main, then its seam copy), with ids 2 i and 2 i + 1, in set order: blocks of points in parallel,
+// joined in order. No array over the whole set is whitened and then compacted (two 7.7 MB arrays
+// on the goal case, fresh pages on every detect).
+template <class Take>
+void gather(std::size_t n,
+            int threads,
+            Take&& take,
+            std::vector<Eigen::Vector3f>& out,
+            std::vector<std::uint32_t>& ids) {
+    constexpr std::size_t kBlock = 8192;
+    const std::size_t blocks = (n + kBlock - 1) / kBlock;
+    std::vector<std::vector<Eigen::Vector3f>> part(blocks);
+    std::vector<std::vector<std::uint32_t>> part_ids(blocks);
+    parallel_for_chunks(
+        blocks, threads,
+        [&](std::size_t b0, std::size_t b1) {
+            Eigen::Vector3f main, copy;
+            for (std::size_t b = b0; b < b1; ++b)
+                for (std::size_t i = b * kBlock; i < std::min(n, (b + 1) * kBlock); ++i) {
+                    const int c = take(i, main, copy);
+                    if (c == 0) continue;
+                    const auto id = static_cast<std::uint32_t>(2 * i);
+                    part[b].push_back(main);
+                    part_ids[b].push_back(id);
+                    if (c == 2) {
+                        part[b].push_back(copy);
+                        part_ids[b].push_back(id + 1);
+                    }
+                }
+        },
+        1);
+    std::size_t total = 0;
+    for (const auto& p : part) total += p.size();
     out.clear();
     ids.clear();
-    for (std::size_t i = 0; i < count.size(); ++i) {
-        if (count[i] == 0) continue;
-        const auto id = static_cast<std::uint32_t>(2 * i);
-        out.push_back(main[i]);
-        ids.push_back(id);
-        if (count[i] == 2) {
-            out.push_back(copy[i]);
-            ids.push_back(id + 1);
-        }
+    out.reserve(total);
+    ids.reserve(total);
+    for (std::size_t b = 0; b < blocks; ++b) {
+        out.insert(out.end(), part[b].begin(), part[b].end());
+        ids.insert(ids.end(), part_ids[b].begin(), part_ids[b].end());
     }
 }
 
@@ -461,6 +496,8 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
                                     int threads,
                                     CullStats* stats) {
     const std::size_t nq = queries.size(), n = set.size();
+    const float reach_sq = config.set_reach_m * config.set_reach_m;
+    auto in_set = [&](const Eigen::Vector3f& p) { return (p - sensor).squaredNorm() <= reach_sq; };
     std::vector<float> out(nq, 0.0f);
     const auto k = static_cast<std::size_t>(std::max(1, config.k));
     CullStats local;
@@ -502,22 +539,20 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     // 2. The set points in the box, whitened (with their seam copies), the others left out.
     const OutsideTest outside(box, config.noise);
     const auto margin = static_cast<float>(seam_margin_rad);
-    std::vector<Eigen::Vector3f> main(n), copy(n);
     std::vector<std::uint8_t> count(n, 0);
-    parallel_for_chunks(
-        n, threads,
-        [&](std::size_t begin, std::size_t end) {
-            for (std::size_t i = begin; i < end; ++i) {
-                if (!is_finite(set[i]) || outside(set[i], sensor)) continue;
-                const Eigen::Vector3f s = to_spherical(set[i], sensor);
-                const int c = whiten_with_copy(s, config.noise, margin, main[i], copy[i]);
-                if (box.contains(main[i])) count[i] = static_cast<std::uint8_t>(c);
-            }
-        },
-        4096);
     std::vector<Eigen::Vector3f> kept;
     std::vector<std::uint32_t> ids;
-    compact(main, copy, count, kept, ids);
+    gather(
+        n, threads,
+        [&](std::size_t i, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
+            if (!is_finite(set[i]) || outside(set[i], sensor) || !in_set(set[i])) return 0;
+            const Eigen::Vector3f s = to_spherical(set[i], sensor);
+            const int c = whiten_with_copy(s, config.noise, margin, main, copy);
+            if (!box.contains(main)) return 0;
+            count[i] = static_cast<std::uint8_t>(c);
+            return c;
+        },
+        kept, ids);
     local.indexed = static_cast<std::size_t>(n - std::count(count.begin(), count.end(), 0));
     const SphericalIndex index(kept, ids);
 
@@ -569,7 +604,10 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         second.e_hi = std::max(second.e_hi, w.z() + reach);
     }
     if (!bounded) {
-        const SphericalIndex full(set, sensor, config.noise, seam_margin_rad, threads);
+        std::vector<Eigen::Vector3f> within;  // the set within reach, in order (rarely needed)
+        for (const Eigen::Vector3f& p : set)
+            if (in_set(p)) within.push_back(p);
+        const SphericalIndex full(within, sensor, config.noise, seam_margin_rad, threads);
         const std::vector<float> again = distances(full, queries, redo, sensor, config, threads);
         for (std::size_t i = 0; i < nq; ++i)
             if (redo[i]) out[i] = again[i];
@@ -578,21 +616,19 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         return out;
     }
     const OutsideTest outside_second(second, config.noise);
-    std::vector<std::uint8_t> count_second(n, 0);
-    parallel_for_chunks(
+    gather(
         n, threads,
-        [&](std::size_t begin, std::size_t end) {
-            for (std::size_t i = begin; i < end; ++i) {
-                if (count[i] != 0 || !is_finite(set[i]) || outside_second(set[i], sensor)) continue;
-                const Eigen::Vector3f s = to_spherical(set[i], sensor);
-                const int c = whiten_with_copy(s, config.noise, margin, main[i], copy[i]);
-                if (second.contains(main[i])) count_second[i] = static_cast<std::uint8_t>(c);
-            }
+        [&](std::size_t i, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
+            if (count[i] != 0 || !is_finite(set[i]) || outside_second(set[i], sensor) ||
+                !in_set(set[i]))
+                return 0;
+            const Eigen::Vector3f s = to_spherical(set[i], sensor);
+            const int c = whiten_with_copy(s, config.noise, margin, main, copy);
+            return second.contains(main) ? c : 0;
         },
-        4096);
-    compact(main, copy, count_second, kept, ids);
-    local.indexed_second =
-        static_cast<std::size_t>(n - std::count(count_second.begin(), count_second.end(), 0));
+        kept, ids);
+    local.indexed_second = static_cast<std::size_t>(
+        std::count_if(ids.begin(), ids.end(), [](std::uint32_t id) { return id % 2 == 0; }));
     const SphericalIndex more(kept, ids);
     parallel_for_chunks(
         nq, threads,
