@@ -10,13 +10,23 @@
 //
 // The argument is tile_size_m in mm: 0 fits one mixture (the default, as the paper), 2000 runs
 // split-EM per 2 m column (gmm_tiles.hpp). Detection uses the model's index, built with it.
+//
+// The merged reference has no sensor, so those cases run no veil filter. BM_GmmBuildFromStation
+// gives the build the station (reference_origin), so that the veil filter runs and the fit
+// leaves its mixed pixels out; its argument is veil_grow (0 / 1). BM_GrownVeil times
+// core/veil.hpp's grown_veil alone on the reference and the filter's flags (its direct cost;
+// the build's also changes with the mixture split-EM then finds).
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
+#include <vector>
 
 #include "mapdiff/core/transform.hpp"
+#include "mapdiff/core/veil.hpp"
 #include "mapdiff/methods/gmm_sdp.hpp"
 #include "mapdiff/sim/scenario.hpp"
 
@@ -26,6 +36,7 @@ using namespace mapdiff;
 
 struct Office {
     PointCloud reference, scan;
+    Eigen::Vector3d station = Eigen::Vector3d::Zero();  // the reference's sensor (world)
 };
 
 const Office& office() {
@@ -37,6 +48,7 @@ const Office& office() {
         }
         Office out;
         out.reference = sim->reference;
+        out.station = sim->stations.front().translation();
         out.scan = transform_to_origin(sim->scans[0].cloud, sim->scans[0].true_pose,
                                        sim->reference.origin);
         return out;
@@ -99,8 +111,46 @@ void BM_GmmDetect(benchmark::State& state) {
     state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(office().scan.size()));
 }
 
+void BM_GmmBuildFromStation(benchmark::State& state) {
+    gmm_sdp::Config config;
+    config.removed = false;
+    config.veil_grow = state.range(0) != 0;
+    const Eigen::Vector3d& s = office().station;
+    config.reference_origin =
+        std::to_string(s.x()) + " " + std::to_string(s.y()) + " " + std::to_string(s.z());
+    RunContext one;
+    one.threads = 1;
+    std::size_t components = 0;
+    for (auto _ : state) {
+        auto model = gmm_sdp::build(office().reference, config, one);
+        if (!model) {
+            state.SkipWithError(model.error().message.c_str());
+            break;
+        }
+        components = model->mixture.size();
+        benchmark::DoNotOptimize(model);
+    }
+    state.counters["components"] = static_cast<double>(components);
+}
+
+void BM_GrownVeil(benchmark::State& state) {
+    const PointCloud& r = office().reference;
+    const Eigen::Vector3f sensor = (office().station - r.origin).cast<float>();
+    const std::vector<std::uint8_t> veiled = veiled_points(r.points, sensor, VeilConfig{}, 1);
+    std::size_t grown = 0;
+    for (auto _ : state) {
+        const std::vector<std::uint8_t> g = grown_veil(r.points, veiled, VeilConfig{}.neighbours, 1);
+        grown = static_cast<std::size_t>(std::count(g.begin(), g.end(), 1));
+        benchmark::DoNotOptimize(g);
+    }
+    state.counters["veiled"] = static_cast<double>(std::count(veiled.begin(), veiled.end(), 1));
+    state.counters["grown"] = static_cast<double>(grown);
+}
+
 BENCHMARK(BM_GmmBuild)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_GmmDetect)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_GmmBuildFromStation)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_GrownVeil)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
