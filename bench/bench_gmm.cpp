@@ -139,7 +139,8 @@ void BM_GrownVeil(benchmark::State& state) {
     const std::vector<std::uint8_t> veiled = veiled_points(r.points, sensor, VeilConfig{}, 1);
     std::size_t grown = 0;
     for (auto _ : state) {
-        const std::vector<std::uint8_t> g = grown_veil(r.points, veiled, VeilConfig{}.neighbours, 1);
+        const std::vector<std::uint8_t> g =
+            grown_veil(r.points, veiled, VeilConfig{}.neighbours, 1);
         grown = static_cast<std::size_t>(std::count(g.begin(), g.end(), 1));
         benchmark::DoNotOptimize(g);
     }
