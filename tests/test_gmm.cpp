@@ -852,8 +852,12 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
 }
 
 // Seed 2's box: without veil_grow a light component fitted to the 33 mixed pixels the filter
-// missed at the edge of a dense veil (227 it caught) explains 72 box points; with the veil grown
-// by its neighbours those 33 stay out of the fit. Measured: 0.82 with, 0.76 without.
+// missed at the edge of a dense veil (227 it caught) explains 72 box points. Measured: 0.82 with,
+// 0.76 without. Not because the grown veil takes those 33 out (it takes 4 of them): the 259
+// points it leaves out move split-EM's greedy path (44 components instead of 40), and the
+// component, fitted again narrower, no longer reaches the box; 259 random points left out move
+// this kappa as much (0.76 to 0.85 over five draws; docs/reproduction.md). A regression check of
+// the option, not evidence for it.
 TEST(GmmSdp, GrownVeilFindsTheBoxOfSeed2) {
     auto sim = sim::simulate_scenario("office", 2, {}, {});
     ASSERT_TRUE(sim.ok()) << sim.error().message;
@@ -939,4 +943,56 @@ TEST(GmmSdp, SelfReturnsWithinMinRangeAreNeverChanges) {
         EXPECT_EQ(flags, 0u);
         EXPECT_GT(kappa, 0.8);
     }
+}
+
+// A beam that came back with nothing is written as 0 0 0 in its sensor's frame (the real
+// Velodyne pair: 5,032 and 5,107 such points), i.e. at the sensor. They are not the scene: with
+// 2,000 of them added to each cloud, every other point gets the flags it gets without them, on
+// both sides (the oracle: the run without them), and they are neither new, gone nor observed.
+// Fitted, they were a cluster at each sensor, 19 cm apart here: new on one side, gone on the other.
+TEST(GmmSdp, PointsAtTheSensorAreNoReturns) {
+    auto sim = sim::simulate_scenario("office", 1, {}, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    PointCloud reference = sim->reference;
+    reference.sensor_pose = sim->stations.front();
+    const sim::SimulatedScan& s = sim->scans[0];
+    PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+    scan.sensor_pose = s.true_pose;
+    const auto with_no_returns = [](PointCloud cloud) {
+        const std::size_t first = cloud.size();
+        const Eigen::Vector3f at = sensor_position(cloud);
+        cloud.resize(first + 2000);
+        for (std::size_t i = first; i < cloud.size(); ++i) cloud.points[i] = at;
+        return cloud;
+    };
+    gmm_sdp::Config config;
+    config.max_components = 8;  // short fits: the oracle holds for any mixture
+    const auto run = [&](const PointCloud& ref, const PointCloud& sc) {
+        auto model = gmm_sdp::build(ref, config, {});
+        EXPECT_TRUE(model.ok()) << model.error().message;
+        auto r = gmm_sdp::detect(*model, sc, config, {});
+        EXPECT_TRUE(r.ok()) << r.error().message;
+        return std::move(*r);
+    };
+    const ChangeResult plain = run(reference, scan);
+    const ChangeResult padded = run(with_no_returns(reference), with_no_returns(scan));
+    const auto head = [](const std::vector<std::uint8_t>& v, std::size_t n) {
+        return std::vector<std::uint8_t>(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(n));
+    };
+    const auto tail = [](const std::vector<std::uint8_t>& v, std::size_t n) {
+        return static_cast<std::size_t>(
+            std::count(v.begin() + static_cast<std::ptrdiff_t>(n), v.end(), 1));
+    };
+    ASSERT_EQ(padded.scan_change.size(), scan.size() + 2000);
+    ASSERT_EQ(padded.reference_change.size(), reference.size() + 2000);
+    // Something to compare (measured: 63 scan points new with 8 components).
+    EXPECT_GT(std::count(plain.scan_change.begin(), plain.scan_change.end(), 1), 20);
+    EXPECT_GT(std::count(plain.reference_observed.begin(), plain.reference_observed.end(), 1),
+              10000);
+    EXPECT_EQ(head(padded.scan_change, scan.size()), plain.scan_change);
+    EXPECT_EQ(head(padded.reference_change, reference.size()), plain.reference_change);
+    EXPECT_EQ(head(padded.reference_observed, reference.size()), plain.reference_observed);
+    EXPECT_EQ(tail(padded.scan_change, scan.size()), 0u);
+    EXPECT_EQ(tail(padded.reference_change, reference.size()), 0u);
+    EXPECT_EQ(tail(padded.reference_observed, reference.size()), 0u);
 }

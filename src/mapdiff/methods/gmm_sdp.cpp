@@ -55,7 +55,7 @@ const std::vector<Param<Config>>& params() {
         {"field_of_view", &Config::field_of_view, "",
          "points in directions the other cloud's known sensor has no return in are not judged"},
         {"min_range_m", &Config::min_range_m, "m",
-         "returns closer to their known sensor are the robot itself: left out (0: none)"},
+         "returns closer to their known sensor are the robot itself: left out (0: those at it)"},
         {"reference_origin", &Config::reference_origin, "m",
          "'x y z': where a one-scan reference without a sensor pose was taken (world)"},
     };
@@ -215,12 +215,23 @@ bool on_changed_surface(std::span<const std::int64_t> surface,
 }
 
 // The mixed pixels a fit leaves out: the filter's, grown by their neighbours with veil_grow.
-std::vector<std::uint8_t> fitted_without(const PointCloud& cloud,
+std::vector<std::uint8_t> fitted_without(std::span<const Eigen::Vector3f> points,
                                          std::span<const std::uint8_t> veiled,
                                          const Config& c,
                                          const RunContext& ctx) {
     if (!c.veil_grow || veiled.empty()) return {veiled.begin(), veiled.end()};
-    return grown_veil(cloud.points, veiled, VeilConfig{}.neighbours, ctx.threads);
+    return grown_veil(points, veiled, VeilConfig{}.neighbours, ctx.threads);
+}
+
+// A point at its own sensor is no return: drivers write a beam that came back with nothing as
+// 0 0 0 in the sensor's frame (the real Velodyne pair: 5,032 and 5,107 such points). Fitted,
+// they are a cluster at each sensor, so the scan's is new and the reference's gone wherever
+// the two sensors stand apart (docs/reproduction.md). 1 mm: nearer than any scanner's minimum
+// range, farther than a pose's float rounding. min_range_m, where larger, includes them.
+constexpr double kAtSensor_m = 1e-3;
+
+double not_scene_within_m(const Config& c) {
+    return std::max(c.min_range_m, kAtSensor_m);
 }
 
 gmm::ScoreSettings score_settings(const Config& c, int threads) {
@@ -237,15 +248,17 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     std::vector<std::uint8_t> veiled, near;
     std::vector<std::int64_t> surface;
     const auto sensor = reference_sensor(reference, config);
+    if (sensor) near = near_sensor(reference.points, *sensor, not_scene_within_m(config));
+    // The veil tests judge the scene only: a point that is not one is nobody's neighbour.
+    const std::vector<Eigen::Vector3f> scene = without_flagged(reference.points, near);
     if (config.veil_filter && sensor) {
-        veiled = veiled_points(reference.points, *sensor, veil_config(config), ctx.threads);
-        surface = config.veil_surface ? veil_surfaces(reference.points, veiled, *sensor,
-                                                      veil_config(config), ctx.threads)
-                                      : std::vector<std::int64_t>(veiled.size(), -1);
+        veiled = veiled_points(scene, *sensor, veil_config(config), ctx.threads);
+        surface = config.veil_surface
+                      ? veil_surfaces(scene, veiled, *sensor, veil_config(config), ctx.threads)
+                      : std::vector<std::int64_t>(veiled.size(), -1);
     }
-    if (sensor) near = near_sensor(reference.points, *sensor, config.min_range_m);
     const std::vector<Eigen::Vector3f> points = preprocess_without(
-        reference, either(fitted_without(reference, veiled, config, ctx), near), config);
+        reference, either(fitted_without(scene, veiled, config, ctx), near), config);
     auto tiled = gmm::split_em_tiled(points, split_settings(config), config.tile_size_m, ctx);
     if (!tiled) return tiled.error();
     gmm::SplitEmResult& fit = tiled->fit;
@@ -292,7 +305,7 @@ Expected<ChangeResult> detect(const Model& model,
     const bool removed_side = config.removed && !model.reference_points.empty();
     const Eigen::Vector3f sensor = sensor_position(scan);
     const std::vector<std::uint8_t> scan_near =
-        scan.sensor_pose ? near_sensor(scan.points, sensor, config.min_range_m)
+        scan.sensor_pose ? near_sensor(scan.points, sensor, not_scene_within_m(config))
                          : std::vector<std::uint8_t>{};
     for (std::size_t i = 0; i < scan_near.size(); ++i)
         if (scan_near[i]) result.scan_change[i] = 0;
@@ -310,17 +323,19 @@ Expected<ChangeResult> detect(const Model& model,
     // The removed side leaves every mixed pixel out of the scan's mixture, so then all points
     // are tested at once; a point's flag does not depend on which others are tested.
     std::vector<std::uint8_t> scan_veiled;
+    std::vector<Eigen::Vector3f> scan_scene;  // as in build: the veil tests judge the scene only
     if (veil) {
         Stopwatch veil_clock;
         const VeilConfig v = veil_config(config);
+        scan_scene = without_flagged(scan.points, scan_near);
         scan_veiled = removed_side
-                          ? veiled_points(scan.points, sensor, v, ctx.threads)
-                          : veiled_points(scan.points, result.scan_change, sensor, v, ctx.threads);
+                          ? veiled_points(scan_scene, sensor, v, ctx.threads)
+                          : veiled_points(scan_scene, result.scan_change, sensor, v, ctx.threads);
         std::vector<std::uint8_t> candidates(scan.size());
         for (std::size_t i = 0; i < scan.size(); ++i)
             candidates[i] = scan_veiled[i] && result.scan_change[i];
         const std::vector<std::int64_t> surface =
-            config.veil_surface ? veil_surfaces(scan.points, candidates, sensor, v, ctx.threads)
+            config.veil_surface ? veil_surfaces(scan_scene, candidates, sensor, v, ctx.threads)
                                 : std::vector<std::int64_t>{};
         const std::vector<std::uint8_t> changed = result.scan_change;
         Field f("veiled", ScalarType::UInt8, scan.size());
@@ -338,7 +353,7 @@ Expected<ChangeResult> detect(const Model& model,
     Stopwatch scan_model_clock;
     Config scan_config = model.built_with;
     const std::vector<Eigen::Vector3f> scan_points = preprocess_without(
-        scan, either(fitted_without(scan, scan_veiled, config, ctx), scan_near), scan_config);
+        scan, either(fitted_without(scan_scene, scan_veiled, config, ctx), scan_near), scan_config);
     auto scan_fit =
         gmm::split_em_tiled(scan_points, split_settings(scan_config), scan_config.tile_size_m, ctx);
     if (!scan_fit) return scan_fit.error();

@@ -74,7 +74,9 @@ struct Config {
     std::string reference_origin;  // "x y z" (world, m): where a one-scan reference was taken
     // Returns closer to their sensor than this (where it is known, as for the veil filter) are
     // the robot itself, not the scene: left out of either mixture and never a change (0: every
-    // point counts; occupancy's min_range_m). A model file records it when it applied.
+    // point counts; occupancy's min_range_m). A model file records it when it applied. Points
+    // at the sensor itself (within 1 mm: a driver's 0 0 0 for a beam with no return) are left
+    // out so whatever this is.
     double min_range_m = 0.0;
 };
 
@@ -97,7 +99,8 @@ struct Model {
     // For each mixed pixel, the reference point of the surface it belongs to (-1: none, or not
     // asked for: veil_surface off); empty when reference_veiled is.
     std::vector<std::int64_t> reference_surface;
-    // 1 on the reference's points within min_range_m of its sensor; empty when none.
+    // 1 on the reference's points within min_range_m of its sensor or at it (no returns);
+    // empty when its sensor is not known.
     std::vector<std::uint8_t> reference_near;
     // The reference's rays from its sensor; null when the sensor is not known.
     std::shared_ptr<const SampledDirections> reference_view;
