@@ -126,7 +126,9 @@ def velodyne(mapdiff, n, draws, sets):
         keep = np.ones(len(cloud), bool)
         if n:
             keep[np.random.default_rng(200 + draw).choice(outside, n, replace=False)] = False
-        kept = cloud[keep][['x', 'y', 'z']]
+        kept = np.zeros(keep.sum(), dtype=[('x', '<f4'), ('y', '<f4'), ('z', '<f4')])
+        for c in 'xyz':
+            kept[c] = cloud[c][keep]
         path = os.path.join(TMP, 'velodyne_scan.ply')
         write_ply(path, kept)
         report, removed = os.path.join(TMP, 'velodyne.json'), os.path.join(TMP, 'gone.ply')

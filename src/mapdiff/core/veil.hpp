@@ -61,9 +61,11 @@ std::vector<std::int64_t> veil_surfaces(std::span<const Eigen::Vector3f> points,
 // more than half of whose `neighbours` nearest finite points are veiled. Mixed
 // pixels come in veils, sheets of points along the rays behind an edge; the ray test above misses
 // some of them (two neighbours on one ray line up as a surface), and those lie among the veil's
-// other points, where a surface point has its own surface's points nearest (gmm-sdp leaves them
-// out of its fits: a light component fitted to the leftovers of a dense veil explained a new
-// box, docs/reproduction.md). One pass: a point is judged by the filter's flags, not by grown ones.
+// other points, where a surface point has its own surface's points nearest. On the simulated
+// office most points it adds are surface points beside a veil, not mixed pixels (22 to 29 % carry
+// the simulator's `edge` flag), and it adds 4 of the 33 leftovers a light component was fitted to
+// (docs/reproduction.md, "veil_grow, traced"); gmm-sdp's option veil_grow, off by default. One
+// pass: a point is judged by the filter's flags, not by grown ones.
 std::vector<std::uint8_t> grown_veil(std::span<const Eigen::Vector3f> points,
                                      std::span<const std::uint8_t> veiled,
                                      int neighbours,

@@ -234,6 +234,13 @@ double not_scene_within_m(const Config& c) {
     return std::max(c.min_range_m, kAtSensor_m);
 }
 
+// The points without those at the sensor (NaN), where it is known.
+std::vector<Eigen::Vector3f> with_returns(std::span<const Eigen::Vector3f> points,
+                                          const std::optional<Eigen::Vector3f>& sensor) {
+    if (!sensor) return {points.begin(), points.end()};
+    return without_flagged(points, near_sensor(points, *sensor, kAtSensor_m));
+}
+
 gmm::ScoreSettings score_settings(const Config& c, int threads) {
     gmm::ScoreSettings s;
     s.explain_probability = c.explain_probability;
@@ -249,8 +256,8 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     std::vector<std::int64_t> surface;
     const auto sensor = reference_sensor(reference, config);
     if (sensor) near = near_sensor(reference.points, *sensor, not_scene_within_m(config));
-    // The veil tests judge the scene only: a point that is not one is nobody's neighbour.
-    const std::vector<Eigen::Vector3f> scene = without_flagged(reference.points, near);
+    // A no-return point is nobody's neighbour in the veil tests (its ray has no direction).
+    const std::vector<Eigen::Vector3f> scene = with_returns(reference.points, sensor);
     if (config.veil_filter && sensor) {
         veiled = veiled_points(scene, *sensor, veil_config(config), ctx.threads);
         surface = config.veil_surface
@@ -323,11 +330,11 @@ Expected<ChangeResult> detect(const Model& model,
     // The removed side leaves every mixed pixel out of the scan's mixture, so then all points
     // are tested at once; a point's flag does not depend on which others are tested.
     std::vector<std::uint8_t> scan_veiled;
-    std::vector<Eigen::Vector3f> scan_scene;  // as in build: the veil tests judge the scene only
+    std::vector<Eigen::Vector3f> scan_scene;  // as in build
     if (veil) {
         Stopwatch veil_clock;
         const VeilConfig v = veil_config(config);
-        scan_scene = without_flagged(scan.points, scan_near);
+        scan_scene = with_returns(scan.points, sensor);
         scan_veiled = removed_side
                           ? veiled_points(scan_scene, sensor, v, ctx.threads)
                           : veiled_points(scan_scene, result.scan_change, sensor, v, ctx.threads);

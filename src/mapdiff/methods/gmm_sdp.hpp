@@ -62,9 +62,9 @@ struct Config {
     bool veil_surface = true;
     // The filter's mixed pixels grown by their neighbours (core/veil.hpp, grown_veil: a point
     // most of whose 8 nearest points are mixed pixels) are left out of the fits too; only the
-    // filter's own are never changes. Off: on the office it finds seed 2's box, but on a sparse
-    // Velodyne scan it takes whole stretches of grazing ground out of the scan's mixture
-    // (static street: 8.2 % of the reference gone instead of 0.9 %; docs/reproduction.md).
+    // filter's own are never changes. Off: what it changes on the office (seed 2's box found,
+    // seed 1's lost) is where greedy split-EM stops, which leaving out as many random points
+    // changes as much; most points it grows are not mixed pixels (docs/reproduction.md).
     bool veil_grow = false;
     // Field of view (not in the paper): where one cloud's sensor is known, the other cloud's
     // points in directions it has no return in (none within the veil filter's neighbour angle,
