@@ -62,7 +62,7 @@ std::vector<std::int64_t> veil_surfaces(std::span<const Eigen::Vector3f> points,
 // pixels come in veils, sheets of points along the rays behind an edge; the ray test above misses
 // some of them (two neighbours on one ray line up as a surface), and those lie among the veil's
 // other points, where a surface point has its own surface's points nearest. On the simulated
-// office most points it adds are surface points beside a veil, not mixed pixels (22 to 29 % carry
+// office most points it adds are surface points beside a veil, not mixed pixels (19 to 29 % carry
 // the simulator's `edge` flag), and it adds 4 of the 33 leftovers a light component was fitted to
 // (docs/reproduction.md, "veil_grow, traced"); gmm-sdp's option veil_grow, off by default. One
 // pass: a point is judged by the filter's flags, not by grown ones.
