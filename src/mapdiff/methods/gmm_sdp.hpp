@@ -62,9 +62,9 @@ struct Config {
     bool veil_surface = true;
     // The filter's mixed pixels grown by their neighbours (core/veil.hpp, grown_veil: a point
     // most of whose 8 nearest points are mixed pixels) are left out of the fits too; only the
-    // filter's own are never changes. Off: on the office it finds seed 2's box, but on a sparse
-    // Velodyne scan it takes whole stretches of grazing ground out of the scan's mixture
-    // (static street: 8.2 % of the reference gone instead of 0.9 %; docs/reproduction.md).
+    // filter's own are never changes. Off: what it changes on the office (seed 2's box found,
+    // seed 1's lost) is where greedy split-EM stops, which leaving out as many random points
+    // changes as much; most points it grows are not mixed pixels (docs/reproduction.md).
     bool veil_grow = false;
     // Field of view (not in the paper): where one cloud's sensor is known, the other cloud's
     // points in directions it has no return in (none within the veil filter's neighbour angle,
@@ -74,7 +74,9 @@ struct Config {
     std::string reference_origin;  // "x y z" (world, m): where a one-scan reference was taken
     // Returns closer to their sensor than this (where it is known, as for the veil filter) are
     // the robot itself, not the scene: left out of either mixture and never a change (0: every
-    // point counts; occupancy's min_range_m). A model file records it when it applied.
+    // point counts; occupancy's min_range_m). A model file records it when it applied. Points
+    // at the sensor itself (within 1 mm: a driver's 0 0 0 for a beam with no return) are left
+    // out so whatever this is.
     double min_range_m = 0.0;
 };
 
@@ -97,7 +99,8 @@ struct Model {
     // For each mixed pixel, the reference point of the surface it belongs to (-1: none, or not
     // asked for: veil_surface off); empty when reference_veiled is.
     std::vector<std::int64_t> reference_surface;
-    // 1 on the reference's points within min_range_m of its sensor; empty when none.
+    // 1 on the reference's points within min_range_m of its sensor or at it (no returns);
+    // empty when its sensor is not known.
     std::vector<std::uint8_t> reference_near;
     // The reference's rays from its sensor; null when the sensor is not known.
     std::shared_ptr<const SampledDirections> reference_view;
