@@ -628,6 +628,45 @@ TEST(OccupancyMethod, SelfReturnsWithinMinRangeAreLeftOut) {
     EXPECT_GE(static_cast<double>(cut[2]) / static_cast<double>(cut[2] + cut[3]), 0.95);
 }
 
+// A driver writes a beam with no return as 0 0 0 in the sensor's frame (7 % of each real
+// Velodyne scan): a heap at the sensor, never the scene, even at the default min_range_m of 0.
+// Oracle: the run on the clouds without them.
+TEST(OccupancyMethod, NoReturnsAtTheSensorAreLeftOutByDefault) {
+    const Eigen::Vector3f lo(-4, -3, -0.5f), hi(5, 4, 2.5f);
+    const Eigen::Vector3f old_lo(1, 1, -0.5f), old_hi(1.6f, 1.8f, 0.7f);
+    const Eigen::Vector3f new_lo(2, -2, -0.5f), new_hi(2.5f, -1.4f, 0.5f);
+    const Eigen::Vector3f o(0.1f, 0.2f, 0.9f), o2(-0.6f, 0.5f, 0.8f);
+    auto cloud = [](std::vector<Eigen::Vector3f> pts, const Eigen::Vector3f& sensor) {
+        PointCloud c;
+        c.points = std::move(pts);
+        c.width = static_cast<std::uint32_t>(c.size());
+        Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+        pose.translation() = sensor.cast<double>();
+        c.sensor_pose = pose;
+        return c;
+    };
+    const PointCloud ref = cloud(scan_room(o, lo, hi, old_lo, old_hi, 100000, 5), o);
+    const PointCloud scan = cloud(scan_room(o2, lo, hi, new_lo, new_hi, 40000, 6), o2);
+    PointCloud ref_zeros = ref, scan_zeros = scan;
+    ref_zeros.points.insert(ref_zeros.points.end(), 500, o);
+    ref_zeros.width = static_cast<std::uint32_t>(ref_zeros.size());
+    scan_zeros.points.insert(scan_zeros.points.end(), 500, o2);
+    scan_zeros.width = static_cast<std::uint32_t>(scan_zeros.size());
+    auto detector = make_detector("occupancy", {{"ground", "false"}, {"clusters", "false"}});
+    ASSERT_TRUE(detector.ok()) << detector.error().message;
+    auto plain = detect_change(**detector, ref, scan, Eigen::Isometry3d::Identity(), {});
+    auto zeros =
+        detect_change(**detector, ref_zeros, scan_zeros, Eigen::Isometry3d::Identity(), {});
+    ASSERT_TRUE(plain.ok() && zeros.ok());
+    EXPECT_EQ(std::vector<Eigen::Vector3f>(zeros->reference_points),
+              std::vector<Eigen::Vector3f>(plain->reference_points));  // the same map
+    EXPECT_EQ(zeros->reference_change, plain->reference_change);
+    for (std::size_t i = 0; i < scan.size(); ++i)
+        ASSERT_EQ(zeros->scan_change[i], plain->scan_change[i]) << i;
+    for (std::size_t i = scan.size(); i < scan_zeros.size(); ++i)
+        EXPECT_EQ(zeros->scan_change[i], 0) << i;
+}
+
 TEST(OccupancyMethod, ReferenceWithoutSensorPoseIsAnError) {
     PointCloud ref;
     ref.points = {{1, 2, 3}};

@@ -71,6 +71,13 @@ std::vector<std::uint8_t> grown_veil(std::span<const Eigen::Vector3f> points,
                                      int neighbours,
                                      int threads);
 
+// A point at its own sensor is no return: drivers write a beam that came back with nothing as
+// 0 0 0 in the sensor's frame (the real Velodyne pair: 5,032 and 5,107 such points). Compared,
+// they are a heap at each sensor, new on one side and gone on the other wherever the two sensors
+// stand apart. 1 mm: nearer than any scanner's minimum range, farther than a pose's float
+// rounding. Every method leaves them out where the sensor is known (gmm-sdp, methods/platform.hpp).
+inline constexpr double kAtSensor_m = 1e-3;
+
 // 1 on each point closer than range_m to `sensor` (returns from the scanner's own platform,
 // inside its minimum range); empty when range_m is 0, when no point is. Non-finite points: 0.
 std::vector<std::uint8_t> near_sensor(std::span<const Eigen::Vector3f> points,

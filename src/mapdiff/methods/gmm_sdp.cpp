@@ -13,6 +13,7 @@
 #include "mapdiff/methods/gmm_model_file.hpp"
 #include "mapdiff/methods/gmm_split_em.hpp"
 #include "mapdiff/methods/gmm_tiles.hpp"
+#include "mapdiff/methods/platform.hpp"
 
 namespace mapdiff::gmm_sdp {
 
@@ -176,14 +177,6 @@ VeilConfig veil_config(const Config& c) {
     return v;
 }
 
-// Where a reference that is one scan was taken, in its coordinates; none for a merged map.
-std::optional<Eigen::Vector3f> reference_sensor(const PointCloud& reference, const Config& c) {
-    if (auto given = parse_position(c.reference_origin))
-        return Eigen::Vector3f((*given - reference.origin).cast<float>());
-    if (reference.sensor_pose) return sensor_position(reference);
-    return std::nullopt;
-}
-
 // preprocess() of the cloud without its flagged points (none flagged: an empty list), which
 // become NaN, and the voxel grid skips those.
 std::vector<Eigen::Vector3f> preprocess_without(const PointCloud& cloud,
@@ -223,12 +216,7 @@ std::vector<std::uint8_t> fitted_without(std::span<const Eigen::Vector3f> points
     return grown_veil(points, veiled, VeilConfig{}.neighbours, ctx.threads);
 }
 
-// A point at its own sensor is no return: drivers write a beam that came back with nothing as
-// 0 0 0 in the sensor's frame (the real Velodyne pair: 5,032 and 5,107 such points). Fitted,
-// they are a cluster at each sensor, so the scan's is new and the reference's gone wherever
-// the two sensors stand apart (docs/reproduction.md). 1 mm: nearer than any scanner's minimum
-// range, farther than a pose's float rounding. min_range_m, where larger, includes them.
-constexpr double kAtSensor_m = 1e-3;
+// Points at the sensor are no returns (core/veil.hpp); min_range_m, where larger, includes them.
 
 double not_scene_within_m(const Config& c) {
     return std::max(c.min_range_m, kAtSensor_m);
@@ -254,7 +242,7 @@ gmm::ScoreSettings score_settings(const Config& c, int threads) {
 Expected<Model> build(const PointCloud& reference, const Config& config, const RunContext& ctx) {
     std::vector<std::uint8_t> veiled, near;
     std::vector<std::int64_t> surface;
-    const auto sensor = reference_sensor(reference, config);
+    const auto sensor = mapdiff::reference_sensor(reference, config.reference_origin);
     if (sensor) near = near_sensor(reference.points, *sensor, not_scene_within_m(config));
     // A no-return point is nobody's neighbour in the veil tests (its ray has no direction).
     const std::vector<Eigen::Vector3f> scene = with_returns(reference.points, sensor);

@@ -61,7 +61,7 @@ const std::vector<Param<Config>>& params() {
          "subtract the voxel centre-to-boundary distance (Algorithm 2)"},
         {"max_range_m", &Config::max_range_m, "m", "beams are followed this far (0: no limit)"},
         {"min_range_m", &Config::min_range_m, "m",
-         "returns closer to their sensor are the robot itself: left out (0: none)"},
+         "returns closer to their sensor are the robot itself: left out (0: only those at it)"},
         {"ground", &Config::ground, "", "remove ground points before comparison (Himmelsbach)"},
         {"ground_max_slope", &Config::ground_max_slope, "", "steepest ground line (dz/dr)"},
         {"ground_max_distance_m", &Config::ground_max_distance_m, "m",
@@ -135,6 +135,12 @@ VeilConfig veil_config(const Config& c) {
     return v;
 }
 
+// Returns this close to their sensor are not the scene: min_range_m's platform, and at least the
+// no-returns a driver writes at the sensor itself (core/veil.hpp).
+double not_scene_within_m(const Config& c) {
+    return std::max(c.min_range_m, kAtSensor_m);
+}
+
 // A reference scan's points that go into the map: those beyond min_range_m, less their mixed
 // pixels (core/veil.hpp) when `veil` (their rays are the sensor's). Mixed pixels would mark
 // voxels in free space occupied, which the scans' beams then cross (false disappearing voxels)
@@ -144,7 +150,7 @@ std::vector<Eigen::Vector3f> map_points(std::span<const Eigen::Vector3f> points,
                                         const Config& c,
                                         bool veil,
                                         int threads) {
-    auto kept = without_flagged(points, near_sensor(points, sensor, c.min_range_m));
+    auto kept = without_flagged(points, near_sensor(points, sensor, not_scene_within_m(c)));
     if (!veil || !c.veil_filter) return kept;
     return without_flagged(kept, veiled_points(kept, sensor, veil_config(c), threads));
 }
@@ -335,8 +341,8 @@ Expected<ChangeResult> detect(const Model& model,
     result.timings.push_back({"ground", ground_clock.ms()});
 
     Stopwatch ray_clock;
-    // Returns within min_range_m cast no beam (an empty `use` keeps every point).
-    std::vector<std::uint8_t> use = near_sensor(scan.points, sensor, c.min_range_m);
+    // Returns within min_range_m, and no-returns at the sensor, cast no beam.
+    std::vector<std::uint8_t> use = near_sensor(scan.points, sensor, not_scene_within_m(c));
     for (auto& u : use) u = !u;
     Visibility vis = cast_visibility(model.map, model.occupied, scan.points, use, sensor,
                                      c.max_range_m, ctx.threads);

@@ -64,7 +64,8 @@ struct Config {
     bool voxel_correction = true;
     double max_range_m = 0.0;  // beams followed this far (0: all the way)
     // Returns closer to their sensor than this are the robot itself (its body, mount or arms),
-    // not the scene: no beam, not in the map, never a change (0: every point counts). The real
+    // not the scene: no beam, not in the map, never a change (0: all but the no-returns at the
+    // sensor itself, core/veil.hpp). The real
     // room pair's tilting scanner sees its own platform in 20 % of each scan, all within 0.5 m
     // (docs/real-data.md); where that lies depends on the platform, so there is no default.
     double min_range_m = 0.0;

@@ -6,15 +6,6 @@
 
 namespace mapdiff {
 
-namespace {
-
-// A point at its own sensor is no return: drivers write a beam that came back with nothing as
-// 0 0 0 in the sensor's frame (the real Velodyne pair: 5,032 and 5,107 of 69,088 and 69,792
-// points). 1 mm: nearer than any scanner's minimum range, farther than a pose's float rounding.
-constexpr double kAtSensor_m = 1e-3;
-
-}  // namespace
-
 const std::vector<Param<PlatformCrop>>& platform_crop_params() {
     static const std::vector<Param<PlatformCrop>> table{
         {"min_range_m", &PlatformCrop::min_range_m, "m",
