@@ -141,3 +141,58 @@ TEST(CliOccupancy, TrainRejectsBadBalanceAndEvidenceFirst) {
         EXPECT_EQ(r.out.find("clusters:"), std::string::npos) << r.out;
     }
 }
+
+// train --cache: a cached sortie gives the model and printout a fresh one gives (the oracle is
+// the run without the cache), a setting that makes clusters is part of the key, and a truncated
+// cache file is one clear error with no model written.
+TEST(CliOccupancy, TrainCacheGivesTheFreshRunsModel) {
+    const fs::path dir = test::fresh_test_dir("mapdiff_cli_train_cache_");
+    const std::string common =
+        " --scenario office --seeds 1 --test-seeds 2 --scenario-set "
+        "frames=2 --threads 1 --cache " +
+        (dir / "cache").string();
+    auto train = [&](const std::string& args, const std::string& model) {
+        return test::run_cli("train" + args + " --output " + (dir / model).string(), dir);
+    };
+    // Lines that name where the clusters came from and the model file differ by design.
+    auto body = [](const std::string& out) {
+        std::string kept;
+        std::istringstream in(out);
+        for (std::string line; std::getline(in, line);)
+            if (line.find("clusters from") == std::string::npos && line.rfind("model: ", 0) != 0)
+                kept += line + "\n";
+        return kept;
+    };
+    const test::CliRun fresh = train(common, "fresh.json");
+    ASSERT_EQ(fresh.exit_code, 0) << fresh.err;
+    EXPECT_EQ(fresh.out.find("clusters from"), std::string::npos);
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(dir / "cache")) files.push_back(e.path());
+    ASSERT_EQ(files.size(), 2u);  // one per seed
+
+    const test::CliRun cached = train(common, "cached.json");
+    ASSERT_EQ(cached.exit_code, 0) << cached.err;
+    EXPECT_NE(cached.out.find("office seed 1: clusters from"), std::string::npos) << cached.out;
+    EXPECT_NE(cached.out.find("office seed 2: clusters from"), std::string::npos) << cached.out;
+    EXPECT_EQ(body(cached.out), body(fresh.out));
+    EXPECT_EQ(test::slurp(dir / "cached.json"), test::slurp(dir / "fresh.json"));
+
+    const test::CliRun uncached = test::run_cli(
+        "train --scenario office --seeds 1 --test-seeds 2 --scenario-set frames=2 "
+        "--threads 1 --output " +
+            (dir / "plain.json").string(),
+        dir);
+    ASSERT_EQ(uncached.exit_code, 0) << uncached.err;
+    EXPECT_EQ(test::slurp(dir / "plain.json"), test::slurp(dir / "fresh.json"));
+
+    const test::CliRun other = train(common + " --set k=5", "other.json");
+    ASSERT_EQ(other.exit_code, 0) << other.err;
+    EXPECT_EQ(other.out.find("clusters from"), std::string::npos) << other.out;
+
+    fs::resize_file(files[0], fs::file_size(files[0]) / 2);
+    const test::CliRun truncated = train(common, "truncated.json");
+    EXPECT_NE(truncated.exit_code, 0);
+    EXPECT_NE(truncated.err.find("a cached sortie file is truncated; delete it"), std::string::npos)
+        << truncated.err;
+    EXPECT_FALSE(fs::exists(dir / "truncated.json"));
+}
