@@ -666,8 +666,8 @@ TEST(GmmModelFile, RecordsTheReferenceFiltersThatApplied) {
     // A version 2 file has no filter lines and reads as built without a known sensor.
     std::string v2 = text;
     v2.replace(0, v2.find('\n'), "mapdiff-gmm-model 2");
-    for (const char* key :
-         {"reference_sensor", "veil_filter", "veil_grow", "veil_angle_deg", "min_range_m"}) {
+    for (const char* key : {"reference_sensor", "veil_filter", "veil_grow", "veil_angle_deg",
+                            "min_range_m", "view"}) {
         const std::size_t at = v2.find(std::string("\n") + key + " ");
         ASSERT_NE(at, std::string::npos) << key;
         v2.erase(at + 1, v2.find('\n', at + 1) - at);
@@ -682,6 +682,48 @@ TEST(GmmModelFile, RecordsTheReferenceFiltersThatApplied) {
     ASSERT_FALSE(bad.ok());
     EXPECT_NE(bad.error().message.find("veil_angle_deg must be in (0, 90)"), std::string::npos)
         << bad.error().message;
+}
+
+// The reference's rays go into the file (version 4), so a loaded model tests field_of_view as
+// the built one does; a version 3 file has none and loads without them.
+TEST(GmmModelFile, KeepsTheReferencesRays) {
+    gmm_sdp::Model m;
+    m.mixture = three();
+    for (Component& c : m.mixture)
+        c.covariance = (0.5 * (c.covariance + c.covariance.transpose())).eval();
+    m.reference_sensor = true;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(-5, 5);
+    std::vector<Eigen::Vector3f> seen(3000);
+    for (auto& p : seen) p = {std::abs(u(rng)) + 0.5f, u(rng), 0.3f * u(rng)};  // x > 0 only
+    const Eigen::Vector3f sensor(0.25f, -0.5f, 1.0f);
+    m.reference_view = std::make_shared<const SampledDirections>(seen, sensor, 1.0);
+    const std::string text = serialize(m);
+    auto back = deserialize(text, "m.gmm");
+    ASSERT_TRUE(back.ok()) << back.error().message;
+    ASSERT_TRUE(back->reference_view);
+    EXPECT_EQ(serialize(*back), text);
+    EXPECT_EQ(back->reference_view->sensor(), sensor);
+    EXPECT_EQ(back->reference_view->size(), seen.size());
+    std::size_t sampled = 0;
+    for (int i = 0; i < 20000; ++i) {
+        const Eigen::Vector3f q(u(rng), u(rng), u(rng));
+        const bool a = m.reference_view->sampled(q);
+        ASSERT_EQ(back->reference_view->sampled(q), a) << i;
+        sampled += a;
+    }
+    EXPECT_GT(sampled, 1000u);  // both answers occur
+    EXPECT_LT(sampled, 19000u);
+
+    std::string v3 = text;
+    v3.replace(0, v3.find('\n'), "mapdiff-gmm-model 3");
+    v3.erase(v3.find("\nview ") + 1, v3.find("end\n") - v3.find("\nview ") - 1);
+    auto old = deserialize(v3, "m.gmm");
+    ASSERT_TRUE(old.ok()) << old.error().message;
+    EXPECT_FALSE(old->reference_view);
+    std::string broken = text;
+    broken.replace(broken.find("\nview ") + 1, 6, "view 9");  // more rays than lines
+    EXPECT_FALSE(deserialize(broken, "m.gmm").ok());
 }
 
 TEST(GmmSdp, IsRegisteredWithItsDefaults) {

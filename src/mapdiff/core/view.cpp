@@ -16,26 +16,55 @@ bool less_key(const std::pair<std::uint64_t, Eigen::Vector3f>& a, std::uint64_t 
 
 }  // namespace
 
-SampledDirections::SampledDirections(std::span<const Eigen::Vector3f> points,
-                                     const Eigen::Vector3f& sensor,
-                                     double angle_deg)
-    : sensor_(sensor) {
+SampledDirections::SampledDirections(const Eigen::Vector3f& sensor, double angle_deg)
+    : sensor_(sensor), angle_deg_(angle_deg) {
     const double angle = angle_deg * std::numbers::pi / 180.0;
     // A chord of the unit sphere is shorter than its angle: with cells of the angle's size,
     // every ray within it lies in the 27 cells around a direction.
     inv_cell_ = static_cast<float>(1.0 / angle);
     cos_angle_ = static_cast<float>(std::cos(angle));
+}
+
+void SampledDirections::add(const Eigen::Vector3f& unit) {
+    keyed_.emplace_back(packed_key21(voxel_key(unit, inv_cell_)), unit);
+}
+
+// Stable: rays of one cell keep their order, so directions() read back sort the same.
+void SampledDirections::sort_keys() {
+    std::stable_sort(keyed_.begin(), keyed_.end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+}
+
+SampledDirections::SampledDirections(std::span<const Eigen::Vector3f> points,
+                                     const Eigen::Vector3f& sensor,
+                                     double angle_deg)
+    : SampledDirections(sensor, angle_deg) {
     keyed_.reserve(points.size());
     for (const Eigen::Vector3f& p : points) {
         if (!p.allFinite()) continue;
         const Eigen::Vector3f d = p - sensor;
         const float r = d.norm();
         if (!(r > 0)) continue;
-        const Eigen::Vector3f u = d / r;
-        keyed_.emplace_back(packed_key21(voxel_key(u, inv_cell_)), u);
+        add(d / r);
     }
-    std::sort(keyed_.begin(), keyed_.end(),
-              [](const auto& a, const auto& b) { return a.first < b.first; });
+    sort_keys();
+}
+
+SampledDirections SampledDirections::from_directions(std::span<const Eigen::Vector3f> units,
+                                                     const Eigen::Vector3f& sensor,
+                                                     double angle_deg) {
+    SampledDirections out(sensor, angle_deg);
+    out.keyed_.reserve(units.size());
+    for (const Eigen::Vector3f& u : units) out.add(u);
+    out.sort_keys();
+    return out;
+}
+
+std::vector<Eigen::Vector3f> SampledDirections::directions() const {
+    std::vector<Eigen::Vector3f> out;
+    out.reserve(keyed_.size());
+    for (const auto& k : keyed_) out.push_back(k.second);
+    return out;
 }
 
 bool SampledDirections::sampled(const Eigen::Vector3f& x) const {

@@ -22,14 +22,27 @@ class SampledDirections {
                       const Eigen::Vector3f& sensor,
                       double angle_deg);
 
+    // The same set from its unit rays (directions(), as a model file keeps them), bit for bit.
+    static SampledDirections from_directions(std::span<const Eigen::Vector3f> units,
+                                             const Eigen::Vector3f& sensor,
+                                             double angle_deg);
+
     bool empty() const { return keyed_.empty(); }
+    std::size_t size() const { return keyed_.size(); }
     const Eigen::Vector3f& sensor() const { return sensor_; }
+    double angle_deg() const { return angle_deg_; }
+    std::vector<Eigen::Vector3f> directions() const;  // the unit rays, in key order
     // Whether some ray lies within angle_deg of the one from the sensor to x (false for a
     // non-finite x or one at the sensor).
     bool sampled(const Eigen::Vector3f& x) const;
 
   private:
+    SampledDirections(const Eigen::Vector3f& sensor, double angle_deg);
+    void add(const Eigen::Vector3f& unit);
+    void sort_keys();
+
     Eigen::Vector3f sensor_ = Eigen::Vector3f::Zero();
+    double angle_deg_ = 0;
     float inv_cell_ = 0, cos_angle_ = 1;
     std::vector<std::pair<std::uint64_t, Eigen::Vector3f>> keyed_;  // by cell of the direction
 };

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <vector>
 
@@ -101,6 +102,34 @@ bool read_filters(Reader& in, gmm_sdp::Model& m) {
     return true;
 }
 
+// Version 4's reference rays: "view N SX SY SZ A", then N lines of unit directions.
+bool read_view(Reader& in, gmm_sdp::Model& m) {
+    double v[5];
+    if (!in.numbers("view", 5, v)) return false;
+    if (v[0] != std::floor(v[0]) || v[0] < 0 || v[0] > 2e9)
+        return in.fail("view count out of range");
+    if (v[0] == 0) return true;
+    if (!(v[4] > 0 && v[4] < 180)) return in.fail("view angle must be in (0, 180)");
+    std::vector<Eigen::Vector3f> units(static_cast<std::size_t>(v[0]));
+    std::vector<std::string_view> w;
+    for (Eigen::Vector3f& u : units) {
+        if (!in.next(w)) return in.fail("missing view directions");
+        if (w.size() != 3) return in.fail("3 numbers expected");
+        for (int k = 0; k < 3; ++k) {
+            const auto r = std::from_chars(w[k].data(), w[k].data() + w[k].size(), u[k]);
+            if (r.ec != std::errc() || r.ptr != w[k].data() + w[k].size() || !std::isfinite(u[k]))
+                return in.fail(cat({"'", w[k], "' is not a finite number"}));
+        }
+        if (std::abs(u.squaredNorm() - 1.0f) > 1e-4f) return in.fail("view direction not a unit");
+    }
+    m.reference_view = std::make_shared<const SampledDirections>(SampledDirections::from_directions(
+        units,
+        Eigen::Vector3f(static_cast<float>(v[1]), static_cast<float>(v[2]),
+                        static_cast<float>(v[3])),
+        v[4]));
+    return true;
+}
+
 }  // namespace
 
 std::string serialize(const gmm_sdp::Model& m) {
@@ -134,6 +163,18 @@ std::string serialize(const gmm_sdp::Model& m) {
              {g.weight, g.mean.x(), g.mean.y(), g.mean.z(), s(0, 0), s(0, 1), s(0, 2), s(1, 1),
               s(1, 2), s(2, 2)});
     }
+    // The reference's rays (field_of_view), each unit direction as floats (9 digits: exact).
+    const std::shared_ptr<const SampledDirections>& view = m.reference_view;
+    const Eigen::Vector3f s = view ? view->sensor() : Eigen::Vector3f::Zero();
+    line(out, "view",
+         {view ? static_cast<double>(view->size()) : 0.0, s.x(), s.y(), s.z(),
+          view ? view->angle_deg() : 0.0});
+    if (view)
+        for (const Eigen::Vector3f& u : view->directions()) {
+            char buffer[64];
+            std::snprintf(buffer, sizeof buffer, "%.9g %.9g %.9g\n", u.x(), u.y(), u.z());
+            out.append(buffer);
+        }
     out.append("end\n");
     return out;
 }
@@ -146,11 +187,14 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
     in.text = text;
     std::vector<std::string_view> w;
     if (!in.next(w) || w.size() != 2 || w[0] != kMagic) return bad("line 1: bad magic");
-    const bool filters = w[1] == std::to_string(kModelVersion);
-    if (!filters && w[1] != "2")
+    int version = 0;
+    for (int v = 2; v <= kModelVersion; ++v)
+        if (w[1] == std::to_string(v)) version = v;
+    if (version == 0)
         return make_error(cat({name, ": gmm-sdp model version ", w[1],
                                " is not supported (this build reads versions 2 to ",
                                std::to_string(kModelVersion), ")"}));
+    const bool filters = version >= 3;
     gmm_sdp::Model m;
     gmm_sdp::Config& c = m.built_with;
     double max_points = 0, max_components = 0, attempts = 0, iterations = 0, k = 0;
@@ -195,6 +239,7 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
         m.mixture.push_back(g);
     }
     if (std::abs(total - 1) > 1e-9) return bad("weights do not sum to 1");
+    if (version >= 4 && !read_view(in, m)) return bad(in.problem);
     if (!in.next(w) || w.size() != 1 || w[0] != "end") return bad("missing 'end'");
     while (in.next(w))
         if (!w.empty()) return bad(cat({"line ", std::to_string(in.number), ": text after 'end'"}));

@@ -3,16 +3,19 @@
 // writes it and `detect --model` reads it back instead of the reference. Text, one item a line,
 // every double with 17 significant digits (a round trip is exact):
 //
-//     mapdiff-gmm-model 2
+//     mapdiff-gmm-model 4
 //     voxel_size_m V / tile_size_m T / max_points N / min_sigma_m S / max_components K /
 //     split_attempts A / max_em_iterations I / em_tolerance T          (the build settings, one a
 //     line) reference_sensor S / veil_filter F / veil_grow G / veil_angle_deg A / min_range_m R
 //     (S 1: the reference's sensor was known, so the filters of its points shaped the fit)
 //     origin X Y Z reference_points N / em_points N / tiles N / cost C / log_likelihood L /
 //     em_iterations I components K W MX MY MZ CXX CXY CXZ CYY CYZ CZZ            (K lines: weight,
-//     mean, covariance) end
+//     mean, covariance) view N SX SY SZ A                (N rays of the reference's known sensor
+//     at S, field_of_view's angle A; 0: none) then N lines UX UY UZ (unit directions, floats
+//     to 9 digits: exact) end
 //
-// Version 2 files (no filter lines) are still read, as built with no known sensor.
+// Version 2 files (no filter lines) are still read, as built with no known sensor; version 3
+// files (no view) as without the reference's rays, so `field_of_view` has nothing to test.
 //
 // Loading checks every line (keys in this order, numbers finite, weights positive and summing to
 // 1, covariances positive definite) and reports the first problem as "FILE: line N: ...". The
@@ -27,7 +30,8 @@
 
 namespace mapdiff::gmm {
 
-inline constexpr int kModelVersion = 3;  // 2: tile_size_m and tiles; 3: the reference's filters
+// 2: tile_size_m and tiles; 3: the reference's filters; 4: its rays (field_of_view).
+inline constexpr int kModelVersion = 4;
 inline constexpr double kMaxComponents = 1 << 26;  // per model, summed over its tiles
 
 std::string serialize(const gmm_sdp::Model& model);
