@@ -197,8 +197,8 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
 std::vector<std::uint8_t> near_sensor(std::span<const Eigen::Vector3f> points,
                                       const Eigen::Vector3f& sensor,
                                       double range_m) {
-    if (range_m <= 0) return {};
-    const auto r2 = static_cast<float>(range_m * range_m);
+    const double r = std::max(range_m, kAtSensor_m);
+    const auto r2 = static_cast<float>(r * r);
     std::vector<std::uint8_t> out(points.size());
     for (std::size_t i = 0; i < points.size(); ++i)
         out[i] = (points[i] - sensor).squaredNorm() < r2;

@@ -79,7 +79,8 @@ std::vector<std::uint8_t> grown_veil(std::span<const Eigen::Vector3f> points,
 inline constexpr double kAtSensor_m = 1e-3;
 
 // 1 on each point closer than range_m to `sensor` (returns from the scanner's own platform,
-// inside its minimum range); empty when range_m is 0, when no point is. Non-finite points: 0.
+// inside its minimum range), and always on those at it (within kAtSensor_m, whatever range_m).
+// Non-finite points: 0.
 std::vector<std::uint8_t> near_sensor(std::span<const Eigen::Vector3f> points,
                                       const Eigen::Vector3f& sensor,
                                       double range_m);

@@ -112,19 +112,14 @@ class MethodDetector final : public Detector {
     }
     Expected<std::shared_ptr<const Model>> build(const PointCloud& reference,
                                                  const RunContext& ctx) const override {
-        std::optional<Eigen::Vector3f> sensor;
-        std::vector<std::uint8_t> platform;
-        if constexpr (kCrop) {
-            sensor = reference_sensor(reference, crop_.reference_origin);
-            platform = platform_points(reference.points, sensor, crop_.min_range_m);
-        }
-        auto model = platform.empty()
+        Platform platform;
+        if constexpr (kCrop) platform = reference_platform(reference, crop_);
+        auto model = platform.points.empty()
                          ? M::build(reference, config_, ctx)
-                         : M::build(without_platform(reference, platform), config_, ctx);
+                         : M::build(without_platform(reference, platform.points), config_, ctx);
         if (!model) return model.error();
         auto held = hold(std::move(model).value(), reference.origin);
         held->reference_platform = std::move(platform);
-        held->reference_sensor = sensor;
         return std::shared_ptr<const Model>(std::move(held));
     }
     bool builds_from_scans() const override {
@@ -193,7 +188,7 @@ class MethodDetector final : public Detector {
             auto held = hold(std::move(loaded).value(), origin);
             // No reference points in a file: only a given reference_origin places its platform.
             if (auto given = parse_position(crop_.reference_origin))
-                held->reference_sensor = Eigen::Vector3f((*given - origin).cast<float>());
+                held->reference_platform.sensor = Eigen::Vector3f((*given - origin).cast<float>());
             return std::shared_ptr<const Model>(std::move(held));
         } else {
             return Detector::load_model(path);
@@ -207,8 +202,7 @@ class MethodDetector final : public Detector {
     struct Held final : Model {
         explicit Held(typename M::Model m) : value(std::move(m)) {}
         typename M::Model value;
-        std::vector<std::uint8_t> reference_platform;  // empty: none left out
-        std::optional<Eigen::Vector3f> reference_sensor;
+        Platform reference_platform;  // the points left out of the build (none from a file)
     };
     static std::shared_ptr<Held> hold(typename M::Model model, const Eigen::Vector3d& origin) {
         auto held = std::make_shared<Held>(std::move(model));
@@ -219,16 +213,17 @@ class MethodDetector final : public Detector {
     // "no change".
     template <class Run>
     Expected<ChangeResult> cropped(const Held& held, const PointCloud& scan, Run run) const {
-        if (!kCrop) return run(scan);
-        std::optional<Eigen::Vector3f> sensor;
-        if (scan.sensor_pose) sensor = sensor_position(scan);
-        const std::vector<std::uint8_t> platform =
-            platform_points(scan.points, sensor, crop_.min_range_m);
-        auto result = platform.empty() ? run(scan) : run(without_platform(scan, platform));
-        if (result)
-            clear_platform(*result, platform, held.reference_platform, sensor,
-                           held.reference_sensor, crop_.min_range_m);
-        return result;
+        if constexpr (!kCrop) {
+            (void)held;
+            return run(scan);
+        } else {
+            const Platform platform = scan_platform(scan, crop_);
+            auto result =
+                platform.points.empty() ? run(scan) : run(without_platform(scan, platform.points));
+            if (result)
+                clear_platform(*result, platform, held.reference_platform, crop_.min_range_m);
+            return result;
+        }
     }
     typename M::Config config_;
     PlatformCrop crop_;

@@ -216,12 +216,6 @@ std::vector<std::uint8_t> fitted_without(std::span<const Eigen::Vector3f> points
     return grown_veil(points, veiled, VeilConfig{}.neighbours, ctx.threads);
 }
 
-// Points at the sensor are no returns (core/veil.hpp); min_range_m, where larger, includes them.
-
-double not_scene_within_m(const Config& c) {
-    return std::max(c.min_range_m, kAtSensor_m);
-}
-
 // The points without those at the sensor (NaN), where it is known.
 std::vector<Eigen::Vector3f> with_returns(std::span<const Eigen::Vector3f> points,
                                           const std::optional<Eigen::Vector3f>& sensor) {
@@ -243,7 +237,7 @@ Expected<Model> build(const PointCloud& reference, const Config& config, const R
     std::vector<std::uint8_t> veiled, near;
     std::vector<std::int64_t> surface;
     const auto sensor = mapdiff::reference_sensor(reference, config.reference_origin);
-    if (sensor) near = near_sensor(reference.points, *sensor, not_scene_within_m(config));
+    if (sensor) near = near_sensor(reference.points, *sensor, config.min_range_m);
     // A no-return point is nobody's neighbour in the veil tests (its ray has no direction).
     const std::vector<Eigen::Vector3f> scene = with_returns(reference.points, sensor);
     if (config.veil_filter && sensor) {
@@ -300,7 +294,7 @@ Expected<ChangeResult> detect(const Model& model,
     const bool removed_side = config.removed && !model.reference_points.empty();
     const Eigen::Vector3f sensor = sensor_position(scan);
     const std::vector<std::uint8_t> scan_near =
-        scan.sensor_pose ? near_sensor(scan.points, sensor, not_scene_within_m(config))
+        scan.sensor_pose ? near_sensor(scan.points, sensor, config.min_range_m)
                          : std::vector<std::uint8_t>{};
     for (std::size_t i = 0; i < scan_near.size(); ++i)
         if (scan_near[i]) result.scan_change[i] = 0;

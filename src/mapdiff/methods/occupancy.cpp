@@ -135,22 +135,16 @@ VeilConfig veil_config(const Config& c) {
     return v;
 }
 
-// Returns this close to their sensor are not the scene: min_range_m's platform, and at least the
-// no-returns a driver writes at the sensor itself (core/veil.hpp).
-double not_scene_within_m(const Config& c) {
-    return std::max(c.min_range_m, kAtSensor_m);
-}
-
-// A reference scan's points that go into the map: those beyond min_range_m, less their mixed
-// pixels (core/veil.hpp) when `veil` (their rays are the sensor's). Mixed pixels would mark
-// voxels in free space occupied, which the scans' beams then cross (false disappearing voxels)
-// and new objects' points then lie near (missed appearing ones).
+// A reference scan's points that go into the map: those beyond min_range_m and not at the sensor
+// (no-returns), less their mixed pixels (core/veil.hpp) when `veil` (their rays are the
+// sensor's). Mixed pixels would mark voxels in free space occupied, which the scans' beams then
+// cross (false disappearing voxels) and new objects' points then lie near (missed appearing ones).
 std::vector<Eigen::Vector3f> map_points(std::span<const Eigen::Vector3f> points,
                                         const Eigen::Vector3f& sensor,
                                         const Config& c,
                                         bool veil,
                                         int threads) {
-    auto kept = without_flagged(points, near_sensor(points, sensor, not_scene_within_m(c)));
+    auto kept = without_flagged(points, near_sensor(points, sensor, c.min_range_m));
     if (!veil || !c.veil_filter) return kept;
     return without_flagged(kept, veiled_points(kept, sensor, veil_config(c), threads));
 }
@@ -342,7 +336,7 @@ Expected<ChangeResult> detect(const Model& model,
 
     Stopwatch ray_clock;
     // Returns within min_range_m, and no-returns at the sensor, cast no beam.
-    std::vector<std::uint8_t> use = near_sensor(scan.points, sensor, not_scene_within_m(c));
+    std::vector<std::uint8_t> use = near_sensor(scan.points, sensor, c.min_range_m);
     for (auto& u : use) u = !u;
     Visibility vis = cast_visibility(model.map, model.occupied, scan.points, use, sensor,
                                      c.max_range_m, ctx.threads);

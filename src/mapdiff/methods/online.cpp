@@ -32,12 +32,10 @@ Expected<void> OnlineDetector::build(const PointCloud& reference, const RunConte
     if (voting_) {
         // The voting path runs ndt-class's stages itself, on the NDT map of the same config,
         // and leaves the platform out as MethodDetector does.
-        reference_sensor_ = reference_sensor(reference, crop_.reference_origin);
-        reference_platform_ =
-            platform_points(reference.points, reference_sensor_, crop_.min_range_m);
-        auto built = reference_platform_.empty()
+        reference_platform_ = reference_platform(reference, crop_);
+        auto built = reference_platform_.points.empty()
                          ? ndt_class::build(reference, class_config_, ctx)
-                         : ndt_class::build(without_platform(reference, reference_platform_),
+                         : ndt_class::build(without_platform(reference, reference_platform_.points),
                                             class_config_, ctx);
         if (!built) return built.error();
         class_model_ = std::move(built).value();
@@ -77,18 +75,16 @@ Expected<ChangeResult> OnlineDetector::detect(const PointCloud& aligned, const R
     if (!model_ && !class_model_) return make_error("online detector: no model built");
     if (!voting_) return detector_.detect(*model_, aligned, ctx);
     Stopwatch clock;
-    std::optional<Eigen::Vector3f> sensor;
-    if (aligned.sensor_pose) sensor = sensor_position(aligned);
-    const std::vector<std::uint8_t> platform =
-        platform_points(aligned.points, sensor, crop_.min_range_m);
+    const Platform platform = scan_platform(aligned, crop_);
     auto changes =
-        platform.empty()
+        platform.points.empty()
             ? ndt_class::compare(*class_model_, aligned, class_config_)
-            : ndt_class::compare(*class_model_, without_platform(aligned, platform), class_config_);
+            : ndt_class::compare(*class_model_, without_platform(aligned, platform.points),
+                                 class_config_);
     if (!changes) return changes.error();
     ndt_class::vote(*votes_, *class_model_, *changes);
     ChangeResult r = ndt_class::to_result(*class_model_, *changes, class_config_, &*votes_);
-    clear_platform(r, platform, reference_platform_, sensor, reference_sensor_, crop_.min_range_m);
+    clear_platform(r, platform, reference_platform_, crop_.min_range_m);
     r.timings.push_back({"compare_and_vote", clock.ms()});
     return r;
 }

@@ -50,8 +50,7 @@ class OnlineDetector {
     bool voting_ = false;
     ndt_class::Config class_config_;
     PlatformCrop crop_;  // the detector's, for the voting path
-    std::vector<std::uint8_t> reference_platform_;
-    std::optional<Eigen::Vector3f> reference_sensor_;
+    Platform reference_platform_;
     std::shared_ptr<const Model> model_;
     std::optional<ndt_class::Model> class_model_;
     std::optional<ndt_class::VoteGrid> votes_;

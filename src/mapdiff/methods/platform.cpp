@@ -1,7 +1,5 @@
 #include "mapdiff/methods/platform.hpp"
 
-#include <algorithm>
-
 #include "mapdiff/core/veil.hpp"
 
 namespace mapdiff {
@@ -37,11 +35,24 @@ std::vector<std::uint8_t> platform_points(const std::vector<Eigen::Vector3f>& po
                                           const std::optional<Eigen::Vector3f>& sensor,
                                           double min_range_m) {
     if (!sensor) return {};
-    std::vector<std::uint8_t> near =
-        near_sensor(points, *sensor, std::max(min_range_m, kAtSensor_m));
+    std::vector<std::uint8_t> near = near_sensor(points, *sensor, min_range_m);
     for (std::uint8_t f : near)
         if (f) return near;
     return {};
+}
+
+Platform reference_platform(const PointCloud& reference, const PlatformCrop& crop) {
+    Platform p;
+    p.sensor = reference_sensor(reference, crop.reference_origin);
+    p.points = platform_points(reference.points, p.sensor, crop.min_range_m);
+    return p;
+}
+
+Platform scan_platform(const PointCloud& scan, const PlatformCrop& crop) {
+    Platform p;
+    if (scan.sensor_pose) p.sensor = sensor_position(scan);
+    p.points = platform_points(scan.points, p.sensor, crop.min_range_m);
+    return p;
 }
 
 PointCloud without_platform(const PointCloud& cloud, const std::vector<std::uint8_t>& flagged) {
@@ -66,18 +77,16 @@ std::vector<std::uint8_t> near_either(const std::vector<Eigen::Vector3f>& points
 }  // namespace
 
 void clear_platform(ChangeResult& result,
-                    const std::vector<std::uint8_t>& scan_flags,
-                    const std::vector<std::uint8_t>& reference_flags,
-                    const std::optional<Eigen::Vector3f>& scan_sensor,
-                    const std::optional<Eigen::Vector3f>& reference_sensor,
+                    const Platform& scan,
+                    const Platform& reference,
                     double min_range_m) {
     const std::vector<std::uint8_t> output_flags =
         result.output_points
-            ? near_either(result.output_points->points, scan_sensor, reference_sensor, min_range_m)
+            ? near_either(result.output_points->points, scan.sensor, reference.sensor, min_range_m)
             : std::vector<std::uint8_t>{};
-    const auto& scan = result.output_points ? output_flags : scan_flags;
-    for (std::size_t i = 0; i < scan.size() && i < result.scan_change.size(); ++i)
-        if (scan[i]) {
+    const auto& scan_flags = result.output_points ? output_flags : scan.points;
+    for (std::size_t i = 0; i < scan_flags.size() && i < result.scan_change.size(); ++i)
+        if (scan_flags[i]) {
             result.scan_change[i] = 0;
             result.scan_score[i] = 0;
         }
@@ -85,10 +94,10 @@ void clear_platform(ChangeResult& result,
     const std::vector<std::uint8_t> voxel_flags =
         result.reference_points.empty()
             ? std::vector<std::uint8_t>{}
-            : platform_points(result.reference_points, reference_sensor, min_range_m);
-    const auto& reference = result.reference_points.empty() ? reference_flags : voxel_flags;
-    for (std::size_t j = 0; j < reference.size() && j < result.reference_change.size(); ++j)
-        if (reference[j]) {
+            : platform_points(result.reference_points, reference.sensor, min_range_m);
+    const auto& reference_flags = result.reference_points.empty() ? reference.points : voxel_flags;
+    for (std::size_t j = 0; j < reference_flags.size() && j < result.reference_change.size(); ++j)
+        if (reference_flags[j]) {
             result.reference_change[j] = 0;
             result.reference_score[j] = 0;
             result.reference_observed[j] = 0;

@@ -42,19 +42,26 @@ std::vector<std::uint8_t> platform_points(const std::vector<Eigen::Vector3f>& po
                                           const std::optional<Eigen::Vector3f>& sensor,
                                           double min_range_m);
 
+// One cloud's platform: its sensor, where known, and platform_points' flags (empty: none).
+struct Platform {
+    std::optional<Eigen::Vector3f> sensor;
+    std::vector<std::uint8_t> points;
+};
+// The reference's (its sensor from reference_sensor) and a scan's (from its sensor pose).
+Platform reference_platform(const PointCloud& reference, const PlatformCrop& crop);
+Platform scan_platform(const PointCloud& scan, const PlatformCrop& crop);
+
 // `cloud` with its flagged points made NaN (fields, poses and origin kept).
 PointCloud without_platform(const PointCloud& cloud, const std::vector<std::uint8_t>& flagged);
 
 // Platform entries of each side become "no change": change 0, score 0, and on the reference side
-// not observed. The scan side is `scan_flags`, or, when the result reports at other points
+// not observed. The scan side is `scan.points`, or, when the result reports at other points
 // (m3c2's cores, result.output_points), those within min_range_m of either sensor. The reference
-// side is `reference_flags`, or, when the result reports voxel centres (result.reference_points),
+// side is `reference.points`, or, when the result reports voxel centres (result.reference_points),
 // those within min_range_m of the reference's sensor.
 void clear_platform(ChangeResult& result,
-                    const std::vector<std::uint8_t>& scan_flags,
-                    const std::vector<std::uint8_t>& reference_flags,
-                    const std::optional<Eigen::Vector3f>& scan_sensor,
-                    const std::optional<Eigen::Vector3f>& reference_sensor,
+                    const Platform& scan,
+                    const Platform& reference,
                     double min_range_m);
 
 }  // namespace mapdiff
