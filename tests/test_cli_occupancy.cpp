@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <fstream>
 #include <string>
 
 #include "cli_test_util.hpp"
@@ -195,4 +196,17 @@ TEST(CliOccupancy, TrainCacheGivesTheFreshRunsModel) {
     EXPECT_NE(truncated.err.find("a cached sortie file is truncated; delete it"), std::string::npos)
         << truncated.err;
     EXPECT_FALSE(fs::exists(dir / "truncated.json"));
+
+    // A count larger than the file (here the key's length) is corruption, not an allocation.
+    fs::remove(files[0]);  // the truncated one: simulated again, so the corrupt one is met
+    {
+        std::fstream f(files[1], std::ios::in | std::ios::out | std::ios::binary);
+        const std::uint64_t huge = ~std::uint64_t{0} >> 1;
+        f.write(reinterpret_cast<const char*>(&huge), sizeof huge);
+    }
+    const test::CliRun corrupt = train(common, "corrupt.json");
+    EXPECT_NE(corrupt.exit_code, 0);
+    EXPECT_NE(corrupt.err.find("a cached sortie file is corrupt; delete it"), std::string::npos)
+        << corrupt.err;
+    EXPECT_FALSE(fs::exists(dir / "corrupt.json"));
 }

@@ -259,7 +259,8 @@ Sortie run_sortie(const TrainOptions& o,
 // stored and compared). Labels are derived on load, so --label-share needs no new simulation.
 class Binary {
   public:
-    explicit Binary(std::fstream& f) : f_(f) {}
+    // `size`: the bytes a file being read holds, which bounds every count read from it.
+    explicit Binary(std::fstream& f, std::uint64_t size = 0) : f_(f), left_(size) {}
     template <class T>
     void put(const T& v) {
         f_.write(reinterpret_cast<const char*>(&v), sizeof v);
@@ -268,21 +269,33 @@ class Binary {
     T get() {
         T v{};
         f_.read(reinterpret_cast<char*>(&v), sizeof v);
-        if (!f_) throw Failure("--cache: a cached sortie file is truncated; delete it");
+        if (!f_ || left_ < sizeof v)
+            throw Failure("--cache: a cached sortie file is truncated; delete it");
+        left_ -= sizeof v;
         return v;
+    }
+    // A count of what follows, each at least a byte: more than the file has left is corruption,
+    // not a reason to allocate it.
+    std::uint64_t count() {
+        const auto n = get<std::uint64_t>();
+        if (n > left_) throw Failure("--cache: a cached sortie file is corrupt; delete it");
+        return n;
     }
     void put_string(const std::string& t) {
         put<std::uint64_t>(t.size());
         f_.write(t.data(), static_cast<std::streamsize>(t.size()));
     }
     std::string get_string() {
-        std::string t(get<std::uint64_t>(), '\0');
+        std::string t(count(), '\0');
         f_.read(t.data(), static_cast<std::streamsize>(t.size()));
+        if (!f_) throw Failure("--cache: a cached sortie file is truncated; delete it");
+        left_ -= t.size();
         return t;
     }
 
   private:
     std::fstream& f_;
+    std::uint64_t left_;
 };
 
 constexpr std::uint32_t kCacheVersion = 2;  // 2: scans cast from their own sensor (main 9d9c4e2)
@@ -356,12 +369,15 @@ std::optional<Sortie> load_sortie(const TrainOptions& o, std::uint64_t seed) {
     const fs::path file = cache_file(o, seed);
     std::fstream f(file, std::ios::in | std::ios::binary);
     if (!f) return std::nullopt;
-    Binary b(f);
+    std::error_code ec;
+    const std::uintmax_t size = fs::file_size(file, ec);
+    if (ec) return std::nullopt;
+    Binary b(f, size);
     if (b.get_string() != cache_key(o, seed)) return std::nullopt;  // a hash collision
     Sortie r;
     r.seed = seed;
     for (int k = 0; k < 3; ++k) r.origin[k] = b.get<double>();
-    r.truth.resize(b.get<std::uint64_t>());
+    r.truth.resize(b.count());
     for (eval::ObjectBox& t : r.truth) {
         Eigen::Vector3d lo, hi;
         for (int k = 0; k < 3; ++k) lo[k] = b.get<double>(), hi[k] = b.get<double>();
@@ -370,27 +386,27 @@ std::optional<Sortie> load_sortie(const TrainOptions& o, std::uint64_t seed) {
         t.id = b.get<std::int32_t>();
         t.seen_in = b.get<std::uint64_t>();
     }
-    r.clusters.resize(b.get<std::uint64_t>());
+    r.clusters.resize(b.count());
     r.on_change.resize(r.clusters.size());
     for (std::size_t i = 0; i < r.clusters.size(); ++i) {
-        r.clusters[i].resize(b.get<std::uint64_t>());
+        r.clusters[i].resize(b.count());
         for (Cluster& c : r.clusters[i]) {
             c.id = b.get<std::uint32_t>();
             c.appeared = b.get<std::uint8_t>() != 0;
             for (int d = 0; d < 3; ++d)
                 c.box_min[d] = b.get<float>(), c.box_max[d] = b.get<float>();
             c.num_points = b.get<std::uint32_t>();
-            c.features.resize(b.get<std::uint64_t>());
+            c.features.resize(b.count());
             for (float& v : c.features) v = b.get<float>();
-            OnChange on(b.get<std::uint64_t>());
+            OnChange on(b.count());
             for (auto& [id, n] : on) id = b.get<std::int32_t>(), n = b.get<std::uint64_t>();
             r.on_change[i].push_back(std::move(on));
         }
     }
-    for (std::uint64_t n = b.get<std::uint64_t>(); n > 0; --n) {
+    for (std::uint64_t n = b.count(); n > 0; --n) {
         const std::string stage = b.get_string();
         std::vector<double>& ms = r.stage_ms[stage];
-        ms.resize(b.get<std::uint64_t>());
+        ms.resize(b.count());
         for (double& v : ms) v = b.get<double>();
     }
     r.labels = labels_of(r, o.label_share);
