@@ -63,8 +63,9 @@ gmm_sdp::Config config_of(const benchmark::State& state) {
     return config;
 }
 
-void BM_GmmBuild(benchmark::State& state) {
-    const gmm_sdp::Config config = config_of(state);
+// Times gmm_sdp::build of the office reference on one thread, with the last model's sizes as
+// counters.
+void time_build(benchmark::State& state, const gmm_sdp::Config& config) {
     RunContext one;
     one.threads = 1;
     std::size_t components = 0, em_points = 0;
@@ -84,6 +85,10 @@ void BM_GmmBuild(benchmark::State& state) {
     state.counters["em_points"] = static_cast<double>(em_points);
     state.counters["components"] = static_cast<double>(components);
     state.counters["em_iterations"] = em_iterations;
+}
+
+void BM_GmmBuild(benchmark::State& state) {
+    time_build(state, config_of(state));
 }
 
 void BM_GmmDetect(benchmark::State& state) {
@@ -118,19 +123,7 @@ void BM_GmmBuildFromStation(benchmark::State& state) {
     const Eigen::Vector3d& s = office().station;
     config.reference_origin =
         std::to_string(s.x()) + " " + std::to_string(s.y()) + " " + std::to_string(s.z());
-    RunContext one;
-    one.threads = 1;
-    std::size_t components = 0;
-    for (auto _ : state) {
-        auto model = gmm_sdp::build(office().reference, config, one);
-        if (!model) {
-            state.SkipWithError(model.error().message.c_str());
-            break;
-        }
-        components = model->mixture.size();
-        benchmark::DoNotOptimize(model);
-    }
-    state.counters["components"] = static_cast<double>(components);
+    time_build(state, config);
 }
 
 void BM_GrownVeil(benchmark::State& state) {
