@@ -724,6 +724,11 @@ TEST(GmmModelFile, KeepsTheReferencesRays) {
     std::string broken = text;
     broken.replace(broken.find("\nview ") + 1, 6, "view 9");  // more rays than lines
     EXPECT_FALSE(deserialize(broken, "m.gmm").ok());
+    std::string huge = text;  // a count no file holds: an error, not a 24 GB allocation
+    huge.replace(huge.find("\nview ") + 1, 9, "view 1999999999");
+    auto too_many = deserialize(huge, "m.gmm");
+    ASSERT_FALSE(too_many.ok());
+    EXPECT_EQ(too_many.error().message.rfind("m.gmm: ", 0), 0u) << too_many.error().message;
 }
 
 TEST(GmmSdp, IsRegisteredWithItsDefaults) {

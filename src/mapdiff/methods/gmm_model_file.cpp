@@ -110,9 +110,11 @@ bool read_view(Reader& in, gmm_sdp::Model& m) {
         return in.fail("view count out of range");
     if (v[0] == 0) return true;
     if (!(v[4] > 0 && v[4] < 180)) return in.fail("view angle must be in (0, 180)");
-    std::vector<Eigen::Vector3f> units(static_cast<std::size_t>(v[0]));
+    // Grown as read, not sized by the count: a corrupt count ends at the file's end, unallocated.
+    std::vector<Eigen::Vector3f> units;
     std::vector<std::string_view> w;
-    for (Eigen::Vector3f& u : units) {
+    for (auto n = static_cast<std::size_t>(v[0]); n > 0; --n) {
+        Eigen::Vector3f u;
         if (!in.next(w)) return in.fail("missing view directions");
         if (w.size() != 3) return in.fail("3 numbers expected");
         for (int k = 0; k < 3; ++k) {
@@ -121,6 +123,7 @@ bool read_view(Reader& in, gmm_sdp::Model& m) {
                 return in.fail(cat({"'", w[k], "' is not a finite number"}));
         }
         if (std::abs(u.squaredNorm() - 1.0f) > 1e-4f) return in.fail("view direction not a unit");
+        units.push_back(u);
     }
     m.reference_view = std::make_shared<const SampledDirections>(SampledDirections::from_directions(
         units,
