@@ -34,6 +34,8 @@ PointCloud changed_only(const PointCloud& annotated) {
 
 Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& config,
                                                          const RunContext& ctx) {
+    if (config.n_overlap < 1)
+        return make_error("n_overlap " + std::to_string(config.n_overlap) + ": must be at least 1");
     std::unique_ptr<ChangeNode> node(new ChangeNode());
     node->ctx_ = ctx;
     node->ctx_.threads = config.threads;
@@ -72,6 +74,15 @@ Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& confi
         node->aligner_.emplace(std::move(*prepared), config.align_sequence);
     }
     node->map_ = std::make_unique<SequenceChangeMap>(*node->online_, node->origin_);
+    change_map::Config tracking;
+    tracking.n_overlap = config.n_overlap;
+    tracking.evidence_min = config.evidence;
+    if (config.evidence < 0) {
+        auto e = default_evidence_min(*node->detector_);
+        if (!e) return e.error();
+        tracking.evidence_min = *e;
+    }
+    node->tracker_ = std::make_unique<ChangeTracker>(tracking, node->origin_);
     return node;
 }
 
@@ -94,7 +105,11 @@ Expected<NodeOutput> ChangeNode::process(const PointCloud& scan, const Eigen::Is
     const std::size_t m = reference_size_ ? reference_size_ : result->reference_change.size();
     if (std::string p = check_result(*result, m, scan.size()); !p.empty())
         return make_error(std::string(detector_->name()).append(" broke its contract: ").append(p));
-    map_->add(aligned, *result, scans_++);
+    map_->add(aligned, *result, scans_);
+    tracks_ = tracks_ || !result->clusters.empty();
+    for (const auto& c : tracker_->add(*result, aligned))
+        out.confirmed.push_back(tracker_->describe(c, scans_));
+    ++scans_;
     out.appeared = annotate_scan(aligned, *result);
     out.changed = result->scan_changed_count();
     out.gone = result->reference_changed_count();
@@ -104,7 +119,7 @@ Expected<NodeOutput> ChangeNode::process(const PointCloud& scan, const Eigen::Is
         out.disappeared =
             changed_only(annotate_reference(reference_ ? *reference_ : where, *result));
     }
-    out.change_map = map_->cloud();
+    out.change_map = tracks_ ? tracker_->cloud() : map_->cloud();
     out.clusters = result->clusters;
     return out;
 }

@@ -2,9 +2,10 @@
 // What mapdiff_node does with each cloud, without ROS types so that it is tested without a ROS
 // master: the reference (or a saved model) is loaded once, every scan goes through the same
 // online pipeline as `mapdiff sequence` (OnlineDetector: ndt-class votes over the sequence;
-// SequenceChangeMap: the accumulated change map; with `align`, SequenceAligner first, as
-// `sequence --align`), and the outputs the node publishes come back as clouds in the reference's
-// frame.
+// SequenceChangeMap: the accumulated change map; ChangeTracker: the clusters of a method that
+// reports them (occupancy), mapped over the sortie and confirmed as they come; with `align`,
+// SequenceAligner first, as `sequence --align`), and the outputs the node publishes come back as
+// clouds in the reference's frame.
 
 #include <Eigen/Geometry>
 #include <memory>
@@ -15,6 +16,7 @@
 #include "mapdiff/align/sequence_aligner.hpp"
 #include "mapdiff/core/change_result.hpp"
 #include "mapdiff/core/context.hpp"
+#include "mapdiff/methods/change_tracker.hpp"
 #include "mapdiff/methods/detector.hpp"
 #include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/params.hpp"
@@ -31,6 +33,10 @@ struct NodeConfig {
     std::string align = "none";
     Settings align_settings;  // AlignConfig's parameters, key=value
     align::SequenceAlignConfig align_sequence;
+    // Change mapping of a method's clusters, as `sequence --n-overlap` and `--evidence`
+    // (evidence < 0: the detector's default, default_evidence_min).
+    int n_overlap = 2;
+    double evidence = -1;
 };
 
 struct NodeOutput {
@@ -39,8 +45,11 @@ struct NodeOutput {
     // The reference points (or voxel centres) that are gone, with score; empty when the method
     // reports no reference side or nothing is gone.
     PointCloud disappeared;
-    // The accumulated change map so far (SequenceChangeMap::cloud()).
+    // The accumulated change map so far: for a method with clusters, the members of the confirmed
+    // ones (ChangeTracker::cloud(), as `mapdiff sequence` writes), else SequenceChangeMap::cloud().
     PointCloud change_map;
+    // The clusters this scan confirmed, one line each (ChangeTracker::describe).
+    std::vector<std::string> confirmed;
     std::vector<Cluster> clusters;  // this scan's, boxes relative to the reference's origin
     std::size_t changed = 0, gone = 0;
     std::optional<align::ScanAlignment> alignment;  // with `align`: what it did to the pose
@@ -67,6 +76,8 @@ class ChangeNode {
     Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
     std::unique_ptr<OnlineDetector> online_;
     std::unique_ptr<SequenceChangeMap> map_;
+    std::unique_ptr<ChangeTracker> tracker_;
+    bool tracks_ = false;  // some scan reported clusters
     std::optional<align::SequenceAligner> aligner_;
     RunContext ctx_;
     std::uint32_t scans_ = 0;

@@ -12,7 +12,11 @@
 //             ~pose_topic ("": clouds already in the reference frame), ~pose_type (pose |
 //             odometry), ~pose_tolerance (0.05 s), ~align (none | icp | ndt | pf: align each
 //             cloud to the reference from its pose first, as `mapdiff sequence --align`),
-//             ~align_set (list of "key=value"), ~allow_degenerate, ~align_chain (false).
+//             ~align_set (list of "key=value"), ~allow_degenerate, ~align_chain (false),
+//             ~n_overlap (2) and ~evidence (-1: the forest's saved one, else 0): change mapping
+//             of a method's clusters (occupancy), as `mapdiff sequence --n-overlap --evidence`;
+//             each confirmed change is logged at once (ROS_INFO) and ~change_map then holds
+//             the confirmed clusters' members.
 // The work per cloud is ChangeNode::process (change_node.hpp), shared with the tests; the
 // PointCloud2 conversion is cloud_msg.hpp, shared with `mapdiff sequence --bag`.
 
@@ -195,6 +199,7 @@ class Node {
         publish(disappeared_, result->disappeared, out);
         publish(change_map_, result->change_map, out);
         clusters_.publish(cluster_markers(result->clusters, core_->origin(), out));
+        for (const std::string& line : result->confirmed) ROS_INFO("%s", line.c_str());
         ROS_DEBUG("scan %zu: %zu new, %zu gone", core_->scans(), result->changed, result->gone);
     }
 
@@ -232,6 +237,8 @@ int main(int argc, char** argv) {
     pnh.param<std::string>("align", config.align, "none");
     pnh.param<bool>("allow_degenerate", config.align_sequence.allow_degenerate, false);
     pnh.param<bool>("align_chain", config.align_sequence.chain, false);
+    pnh.param<int>("n_overlap", config.n_overlap, 2);
+    pnh.param<double>("evidence", config.evidence, -1.0);
     std::vector<std::string> align_set;
     pnh.param<std::vector<std::string>>("align_set", align_set, {});
     for (const std::string& s : align_set) {

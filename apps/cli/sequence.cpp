@@ -14,15 +14,13 @@
 #include <optional>
 
 #include "align_options.hpp"
-#include "change_tracker.hpp"
 #include "commands.hpp"
 #include "common.hpp"
 #include "mapdiff/align/sequence_aligner.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/methods/annotate.hpp"
-#include "mapdiff/methods/occupancy.hpp"
-#include "mapdiff/methods/occupancy_forest.hpp"
+#include "mapdiff/methods/change_tracker.hpp"
 #include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
 #include "report.hpp"
@@ -48,20 +46,35 @@ struct SequenceOptions {
     double evidence = -1;  // change mapping's evidence minimum; < 0: the forest's, else 0
 };
 
-// The evidence minimum change mapping uses: the given one, else, for occupancy's forest, the one
-// its operating point was chosen with (saved in the model file), else 0 (the paper's rule).
+// The evidence minimum change mapping uses: the given one, else the detector's default.
 double evidence_minimum(const SequenceOptions& o, const Detector& detector) {
     if (o.evidence >= 0) return o.evidence;
-    if (o.method != "occupancy") return 0.0;
-    occupancy::Config c;
-    for (const ParamInfo& p : detector.parameters()) {
-        if (p.key == "classifier") c.classifier = p.value;
-        if (p.key == "forest_model") c.forest_model = p.value;
+    auto e = default_evidence_min(detector);
+    if (!e) throw Failure(e.error().message);
+    return *e;
+}
+
+// The confirmed clusters: id, scan, direction, status, supporting scans, score, points, box.
+nlohmann::json confirmed_json(const ChangeTracker& tracker) {
+    nlohmann::json out = nlohmann::json::array();
+    const auto& clusters = tracker.map().clusters;
+    for (std::size_t i = 0; i < clusters.size(); ++i) {
+        const change_map::Cluster& c = clusters[i];
+        if (!is_confirmed(c)) continue;
+        const change_map::Box& b = c.observation.box;
+        out.push_back(
+            {{"id", i},
+             {"scan", c.scan},
+             {"direction",
+              c.observation.kind == change_map::Kind::Appearing ? "appearing" : "disappearing"},
+             {"status", status_name(c.status)},
+             {"supporting_scans", c.supporting_scans},
+             {"score", c.observation.score},
+             {"points", c.observation.point_count},
+             {"box_min", {b.min.x(), b.min.y(), b.min.z()}},
+             {"box_max", {b.max.x(), b.max.y(), b.max.z()}}});
     }
-    if (c.classifier != "forest") return 0.0;
-    auto forest = occupancy::Forest::load(occupancy::forest_model_path(c));
-    if (!forest) throw Failure(forest.error().message);
-    return forest->evidence_min;
+    return out;
 }
 
 std::string scan_name(std::size_t i, const std::string& extension) {
@@ -279,7 +292,7 @@ int run_sequence(const SequenceOptions& o) {
     if (tracks) {
         summary["changes"] = {{"n_overlap", o.n_overlap},
                               {"evidence_min", tracking.evidence_min},
-                              {"confirmed", tracker.json()}};
+                              {"confirmed", confirmed_json(tracker)}};
         summary["change_map"]["confirmed_clusters"] = tracker.confirmed();
     }
     save_text(staging.path() / "summary.json", summary.dump(2) + "\n");

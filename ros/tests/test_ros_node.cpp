@@ -119,6 +119,84 @@ TEST_F(NodeLogic, BadConfigurationAndScansAreErrors) {
     EXPECT_FALSE((*node)->process(PointCloud{}, Eigen::Isometry3d::Identity()).ok());
 }
 
+// A 3 m x 3 m floor every 2 cm and a 0.4 m cube's top and two sides at (1.5, 1.5), as the
+// sequence tests' scans.
+PointCloud floor_and_cube() {
+    PointCloud c = floor_with(false);
+    for (int i = 0; i < 20; ++i)
+        for (int j = 0; j < 20; ++j) {
+            const float a = 1.3f + 0.02f * i, b = 1.3f + 0.02f * j, h = 0.02f * j;
+            c.points.emplace_back(a, b, 0.4f);
+            c.points.emplace_back(a, 1.3f, h);
+            c.points.emplace_back(1.3f, a, h);
+        }
+    c.width = static_cast<std::uint32_t>(c.points.size());
+    return c;
+}
+
+// occupancy's clusters are mapped over the sortie as `mapdiff sequence` maps them: the new cube,
+// seen by three scans, is confirmed when the third supports it (n_overlap 2), reported in that
+// scan's output only, and the change map then holds the confirmed members, all on the cube; with
+// n_overlap 3, or an evidence minimum three scores of at most 1 cannot reach, never.
+TEST_F(NodeLogic, OccupancyConfirmsTheNewCubeOverTheSortie) {
+    ASSERT_TRUE(io::write_cloud(dir_ / "floor.ply", floor_with(false)).ok());
+    auto run = [&](int n_overlap, double evidence) {
+        NodeConfig config;
+        config.method = "occupancy";
+        // The cube's faces are sampled whole, its far side behind its near side on the same
+        // rays: no veil filter (as in the sequence test).
+        config.settings = {{"reference_origin", "1.5 1.5 1"},
+                           {"ground", "false"},
+                           {"sigma_azimuth_deg", "0.25"},
+                           {"sigma_elevation_deg", "0.25"},
+                           {"veil_filter", "false"}};
+        config.reference_path = (dir_ / "floor.ply").string();
+        config.n_overlap = n_overlap;
+        config.evidence = evidence;
+        auto node = ChangeNode::create(config, {});
+        EXPECT_TRUE(node.ok()) << node.error().message;
+        std::vector<ros1::NodeOutput> outs;
+        for (int k = 0; node.ok() && k < 3; ++k) {
+            PointCloud scan = floor_and_cube();
+            for (auto& p : scan.points) p.x() -= 1.0f * k;
+            auto out = (*node)->process(scan, Eigen::Isometry3d(Eigen::Translation3d(k, 0, 0)));
+            EXPECT_TRUE(out.ok()) << out.error().message;
+            if (out.ok()) outs.push_back(std::move(*out));
+        }
+        return outs;
+    };
+    const auto two = run(2, -1);
+    ASSERT_EQ(two.size(), 3u);
+    for (int k = 0; k < 2; ++k) {
+        EXPECT_TRUE(two[k].confirmed.empty()) << two[k].confirmed.front();
+        EXPECT_EQ(two[k].change_map.size(), 0u);
+        EXPECT_FALSE(two[k].clusters.empty());
+    }
+    ASSERT_FALSE(two[2].confirmed.empty());
+    EXPECT_EQ(two[2].confirmed.front().rfind("scan 2: appearing change confirmed (support", 0), 0u)
+        << two[2].confirmed.front();
+    ASSERT_GT(two[2].change_map.size(), 100u);
+    for (const auto& p : two[2].change_map.points) {
+        EXPECT_NEAR(p.x(), 1.5, 0.25);
+        EXPECT_NEAR(p.y(), 1.5, 0.25);
+    }
+    for (const auto& [n_overlap, evidence] : {std::pair{3, -1.0}, std::pair{2, 3.5}}) {
+        const auto none = run(n_overlap, evidence);
+        ASSERT_EQ(none.size(), 3u);
+        for (const auto& out : none) {
+            EXPECT_TRUE(out.confirmed.empty()) << n_overlap << " " << evidence;
+            EXPECT_EQ(out.change_map.size(), 0u);
+        }
+    }
+    NodeConfig bad;
+    bad.method = "occupancy";
+    bad.reference_path = (dir_ / "floor.ply").string();
+    bad.n_overlap = 0;
+    auto refused = ChangeNode::create(bad, {});
+    ASSERT_FALSE(refused.ok());
+    EXPECT_NE(refused.error().message.find("n_overlap"), std::string::npos);
+}
+
 // ~align icp: each cloud of a simulated sortie, given with its estimated pose (7 cm off), is
 // judged in its aligned pose, which is the true one; an unknown aligner or a model file is an
 // error.

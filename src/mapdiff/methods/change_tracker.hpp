@@ -1,20 +1,30 @@
 #pragma once
-// Change mapping over a sortie for `mapdiff sequence` (change_map.hpp, the paper's Section III-F):
-// each scan's dynamic clusters are added to the change map, and the clusters it confirms (old or
-// new) are reported at once, one line each, while the sequence runs. The members of every mapped
-// cluster are kept (world-frame points: scan points for appearing clusters, map voxel centres
-// for disappearing ones) so the confirmed changes can be written as a cloud at the end.
+// Change mapping over a sortie for `mapdiff sequence` and mapdiff_node (change_map.hpp, the
+// paper's Section III-F): each scan's dynamic clusters are added to the change map, and the
+// clusters it confirms (old or new) are reported at once, one line each, while the sequence runs.
+// The members of every mapped cluster are kept (world-frame points: scan points for appearing
+// clusters, map voxel centres for disappearing ones) so the confirmed changes can be given as a
+// cloud.
 
 #include <Eigen/Core>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "mapdiff/core/change_result.hpp"
+#include "mapdiff/core/expected.hpp"
 #include "mapdiff/core/point_cloud.hpp"
 #include "mapdiff/methods/change_map.hpp"
+#include "mapdiff/methods/detector.hpp"
 
-namespace mapdiff::cli {
+namespace mapdiff {
+
+// "support", "fringe" or "candidate".
+const char* status_name(change_map::Status s);
+bool is_confirmed(const change_map::Cluster& c);
+
+// The evidence minimum change mapping uses when none is given: for occupancy's forest, the one
+// its operating point was chosen with (saved in the model file), else 0 (the paper's rule).
+Expected<double> default_evidence_min(const Detector& detector);
 
 class ChangeTracker {
   public:
@@ -31,7 +41,7 @@ class ChangeTracker {
     // The members of every confirmed cluster: fields change (1), gone (1 disappearing), scan,
     // cluster (its index in the change map).
     PointCloud cloud() const;
-    nlohmann::json json() const;  // the confirmed clusters: id, scan, direction, status, box
+    const change_map::ChangeMap& map() const { return map_; }
 
   private:
     change_map::Config config_;
@@ -40,4 +50,4 @@ class ChangeTracker {
     std::vector<std::vector<Eigen::Vector3f>> members_;  // per map cluster, relative to origin
 };
 
-}  // namespace mapdiff::cli
+}  // namespace mapdiff

@@ -2,9 +2,10 @@
 
 #include <cstdio>
 
-namespace mapdiff::cli {
+#include "mapdiff/methods/occupancy.hpp"
+#include "mapdiff/methods/occupancy_forest.hpp"
 
-namespace {
+namespace mapdiff {
 
 const char* status_name(change_map::Status s) {
     switch (s) {
@@ -21,7 +22,18 @@ bool is_confirmed(const change_map::Cluster& c) {
     return c.status != change_map::Status::Candidate;
 }
 
-}  // namespace
+Expected<double> default_evidence_min(const Detector& detector) {
+    if (detector.name() != "occupancy") return 0.0;
+    occupancy::Config c;
+    for (const ParamInfo& p : detector.parameters()) {
+        if (p.key == "classifier") c.classifier = p.value;
+        if (p.key == "forest_model") c.forest_model = p.value;
+    }
+    if (c.classifier != "forest") return 0.0;
+    auto forest = occupancy::Forest::load(occupancy::forest_model_path(c));
+    if (!forest) return forest.error();
+    return forest->evidence_min;
+}
 
 std::vector<change_map::Confirmation> ChangeTracker::add(const ChangeResult& result,
                                                          const PointCloud& aligned) {
@@ -89,25 +101,4 @@ PointCloud ChangeTracker::cloud() const {
     return out;
 }
 
-nlohmann::json ChangeTracker::json() const {
-    nlohmann::json out = nlohmann::json::array();
-    for (std::size_t i = 0; i < map_.clusters.size(); ++i) {
-        const change_map::Cluster& c = map_.clusters[i];
-        if (!is_confirmed(c)) continue;
-        const change_map::Box& b = c.observation.box;
-        out.push_back(
-            {{"id", i},
-             {"scan", c.scan},
-             {"direction",
-              c.observation.kind == change_map::Kind::Appearing ? "appearing" : "disappearing"},
-             {"status", status_name(c.status)},
-             {"supporting_scans", c.supporting_scans},
-             {"score", c.observation.score},
-             {"points", c.observation.point_count},
-             {"box_min", {b.min.x(), b.min.y(), b.min.z()}},
-             {"box_max", {b.max.x(), b.max.y(), b.max.z()}}});
-    }
-    return out;
-}
-
-}  // namespace mapdiff::cli
+}  // namespace mapdiff
