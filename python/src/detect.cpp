@@ -11,6 +11,7 @@
 #include "mapdiff/align/sequence_aligner.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/annotate.hpp"
+#include "mapdiff/methods/change_tracker.hpp"
 #include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
 
@@ -235,10 +236,15 @@ void save_model(const BuiltModel& m, const std::string& path) {
 
 // `mapdiff sequence` one scan at a time: the model built once, then each scan judged in turn
 // (ndt-class with voting votes over the sequence; every other method detects per scan). With
-// `align`, each scan is first aligned from its pose as `sequence --align` does.
+// `align`, each scan is first aligned from its pose as `sequence --align` does. A method's
+// clusters (occupancy) are mapped over the sortie as `sequence --n-overlap --evidence` maps them.
 struct Sequence {
     std::shared_ptr<const Detector> detector;  // before `online`, which refers to it
     std::unique_ptr<OnlineDetector> online;
+    std::unique_ptr<SequenceChangeMap> map;
+    std::unique_ptr<ChangeTracker> tracker;
+    bool tracks = false;                      // some scan reported clusters
+    std::vector<std::string> last_confirmed;  // the last scan's confirmations, one line each
     std::optional<align::SequenceAligner> aligner;
     std::optional<align::ScanAlignment> last_alignment;
     Eigen::Vector3d origin = Eigen::Vector3d::Zero();
@@ -254,10 +260,18 @@ std::unique_ptr<Sequence> make_sequence(const std::string& method,
                                         const py::object& align_params,
                                         bool allow_degenerate,
                                         bool align_chain,
+                                        int n_overlap,
+                                        double evidence,
                                         const py::kwargs& params) {
     auto s = std::make_unique<Sequence>();
     s->detector = detector_for(method, settings_from(params));
     s->online = std::make_unique<OnlineDetector>(*s->detector);
+    if (n_overlap < 1)
+        raise_value("n_overlap " + std::to_string(n_overlap) + ": must be at least 1");
+    change_map::Config tracking;
+    tracking.n_overlap = n_overlap;
+    tracking.evidence_min =
+        evidence >= 0 ? evidence : value_or_raise(default_evidence_min(*s->detector));
     s->threads = threads;
     std::optional<align::Method> how;
     align::AlignConfig align_cfg;
@@ -288,6 +302,8 @@ std::unique_ptr<Sequence> make_sequence(const std::string& method,
     }
     s->origin = ref.cloud->origin;
     s->reference_size = ref.cloud->size();
+    s->map = std::make_unique<SequenceChangeMap>(*s->online, s->origin);
+    s->tracker = std::make_unique<ChangeTracker>(tracking, s->origin);
     return s;
 }
 
@@ -298,12 +314,15 @@ Result sequence_detect(Sequence& s, const Cloud& scan, const py::object& scan_po
     ctx.threads = s.threads;
     Expected<ChangeResult> result = make_error("");
     Expected<align::ScanAlignment> alignment = make_error("");
+    PointCloud aligned;
     {
         py::gil_scoped_release release;
         if (s.aligner) alignment = s.aligner->next(scan.cloud, pose, ctx);
         if (alignment) pose = alignment->pose;
-        if (!s.aligner || alignment)
-            result = s.online->detect(to_reference_frame(scan.cloud, pose, s.origin), ctx);
+        if (!s.aligner || alignment) {
+            aligned = to_reference_frame(scan.cloud, pose, s.origin);
+            result = s.online->detect(aligned, ctx);
+        }
     }
     if (s.aligner && !alignment)
         raise_value(scan.name("scan") + ": align: " + alignment.error().message);
@@ -312,8 +331,37 @@ Result sequence_detect(Sequence& s, const Cloud& scan, const py::object& scan_po
     const std::string method(s.detector->name());
     if (std::string p = check_result(*result, s.reference_size, scan.cloud.size()); !p.empty())
         raise_runtime(method + " broke its contract: " + p);
+    s.map->add(aligned, *result, static_cast<std::uint32_t>(s.scans));
+    s.tracks = s.tracks || !result->clusters.empty();
+    s.last_confirmed.clear();
+    for (const auto& c : s.tracker->add(*result, aligned))
+        s.last_confirmed.push_back(s.tracker->describe(c, s.scans));
     ++s.scans;
     return Result{std::move(result).value(), method, s.detector->parameters(), s.origin};
+}
+
+// The confirmed clusters as `mapdiff sequence`'s summary.json lists them.
+py::list confirmed_list(const Sequence& s) {
+    py::list out;
+    const auto& clusters = s.tracker->map().clusters;
+    for (std::size_t i = 0; i < clusters.size(); ++i) {
+        const change_map::Cluster& c = clusters[i];
+        if (!is_confirmed(c)) continue;
+        const change_map::Box& b = c.observation.box;
+        py::dict d;
+        d["id"] = i;
+        d["scan"] = c.scan;
+        d["direction"] =
+            c.observation.kind == change_map::Kind::Appearing ? "appearing" : "disappearing";
+        d["status"] = status_name(c.status);
+        d["supporting_scans"] = c.supporting_scans;
+        d["score"] = c.observation.score;
+        d["points"] = c.observation.point_count;
+        d["box_min"] = py::make_tuple(b.min.x(), b.min.y(), b.min.z());
+        d["box_max"] = py::make_tuple(b.max.x(), b.max.y(), b.max.z());
+        out.append(d);
+    }
+    return out;
 }
 
 py::object alignment_dict(const Sequence& s) {
@@ -502,18 +550,22 @@ void bind_detect(py::module_& m) {
             "detect(scan, ...) with this model: as mapdiff.detect(method, None, scan, model=self)");
 
     py::class_<Sequence>(m, "Sequence", R"(Sequence(method, reference, *, threads=0, align='none',
-         align_params=None, allow_degenerate=False, align_chain=False, **params)
+         align_params=None, allow_degenerate=False, align_chain=False, n_overlap=2, evidence=-1,
+         **params)
 
 `mapdiff sequence`, one scan at a time: the model is built once from the reference, then
 detect(scan, scan_pose) judges each scan in turn, as the CLI does; ndt-class with voting
 accumulates its votes over the scans, so a scan's verdict depends on those before it.
 align='icp'|'ndt'|'pf' aligns each scan from scan_pose first (sequence --align; align_params as
 mapdiff.align's keywords, allow_degenerate as --allow-degenerate, align_chain as --align-chain);
-a scan whose alignment is not used is judged in its pose (see `alignment`).)")
+a scan whose alignment is not used is judged in its pose (see `alignment`). A method that
+reports clusters (occupancy) has them mapped over the sortie as `sequence --n-overlap
+--evidence` (evidence < 0: the forest model's saved value, else 0): see `confirmed`,
+`last_confirmed` and `change_map`.)")
         .def(py::init(&make_sequence), py::arg("method"), py::arg("reference"), py::kw_only(),
              py::arg("threads") = 0, py::arg("align") = "none",
              py::arg("align_params") = py::none(), py::arg("allow_degenerate") = false,
-             py::arg("align_chain") = false)
+             py::arg("align_chain") = false, py::arg("n_overlap") = 2, py::arg("evidence") = -1.0)
         .def("detect", &sequence_detect, py::arg("scan"), py::arg("scan_pose") = py::none(),
              "the next scan (scan_pose: scan -> reference, as detect's) -> Result")
         .def_property_readonly("method",
@@ -526,6 +578,22 @@ a scan whose alignment is not used is judged in its pose (see `alignment`).)")
             "True for ndt-class with voting")
         .def_property_readonly(
             "scans", [](const Sequence& s) { return s.scans; }, "scans judged so far")
+        .def_property_readonly("confirmed", &confirmed_list,
+                               "the change clusters confirmed so far, as summary.json's "
+                               "changes.confirmed: id, scan, direction, status, "
+                               "supporting_scans, score, points, box_min, box_max (metres, "
+                               "relative to the reference's origin)")
+        .def_property_readonly(
+            "last_confirmed", [](const Sequence& s) { return s.last_confirmed; },
+            "the lines `mapdiff sequence` prints for the clusters the last scan confirmed")
+        .def_property_readonly(
+            "change_map",
+            [](const Sequence& s) {
+                return Cloud{s.tracks ? s.tracker->cloud() : s.map->cloud(), ""};
+            },
+            "the change map so far, as `sequence` writes change_map.ply: the confirmed "
+            "clusters' members (fields change, gone, scan, cluster) for a method with clusters, "
+            "votes for ndt-class, else the changed points (change, score, scan)")
         .def_property_readonly("alignment", &alignment_dict,
                                "the last scan's alignment (align only, else None): used, pose "
                                "(the 4x4 judged with), start, fallback (why not used), converged, "

@@ -43,6 +43,12 @@ def test_sequence_equals_the_cli(tmp_path, cli, office, method):
         flagged += r.scan_changed + r.reference_changed
     assert seq.scans == len(scans) == 3
     assert flagged > 0
+    theirs = mapdiff.read_cloud(str(out / "change_map.ply"))
+    assert np.array_equal(seq.change_map.points, theirs.points)
+    assert list(seq.change_map.fields) == list(theirs.fields)
+    for name in theirs.fields:
+        assert np.array_equal(seq.change_map.field(name), theirs.field(name), equal_nan=True), name
+    assert seq.confirmed == [] and seq.last_confirmed == []
 
 
 def test_sequence_errors(office):
@@ -85,3 +91,61 @@ def test_sequence_align_errors(office):
     with pytest.raises(ValueError, match="voxel"):
         mapdiff.Sequence("c2c", ref, align="icp", align_params={"voxel": 0.1})
     assert mapdiff.Sequence("c2c", ref).alignment is None
+
+
+def floor_and_cube(cube):
+    """A 3 m x 3 m floor every 2 cm, and a 0.4 m cube's top and two sides at (1.5, 1.5)."""
+    i, j = np.meshgrid(np.arange(150), np.arange(150), indexing="ij")
+    pts = [np.c_[0.02 * i.ravel(), 0.02 * j.ravel(), np.zeros(i.size)]]
+    if cube:
+        a, b = np.meshgrid(np.arange(20), np.arange(20), indexing="ij")
+        u, h = 1.3 + 0.02 * a.ravel(), 0.02 * b.ravel()
+        pts += [np.c_[u, 1.3 + 0.02 * b.ravel(), np.full(u.size, 0.4)],
+                np.c_[u, np.full(u.size, 1.3), h], np.c_[np.full(u.size, 1.3), u, h]]
+    return np.vstack(pts).astype(np.float32)
+
+
+def test_sequence_maps_occupancy_clusters_as_the_cli(tmp_path, cli):
+    """occupancy's change mapping: the new cube is confirmed at the third scan (n_overlap 2),
+    the confirmations and change map equal `mapdiff sequence`'s, and nothing is confirmed at
+    n_overlap 3."""
+    (tmp_path / "scans").mkdir()
+    mapdiff.write_cloud(str(tmp_path / "ref.ply"), mapdiff.Cloud(floor_and_cube(False)))
+    poses = []
+    for k in range(3):
+        scan = floor_and_cube(True) - np.float32([k, 0, 0])
+        mapdiff.write_cloud(str(tmp_path / "scans" / f"s{k}.ply"), mapdiff.Cloud(scan))
+        poses.append([k, 0, 0, 0, 0, 0, 1])
+    (tmp_path / "poses.txt").write_text(
+        "".join(f"{0.1 * k} " + " ".join(map(str, p)) + "\n" for k, p in enumerate(poses)))
+    # As the CLI's sequence test: the cube's far faces lie behind its near ones on the same rays.
+    params = dict(reference_origin="1.5 1.5 1", ground=False, sigma_azimuth_deg=0.25,
+                  sigma_elevation_deg=0.25, veil_filter=False)
+    out = tmp_path / "out"
+    cli("sequence", "--method", "occupancy", "--reference", tmp_path / "ref.ply", "--scans",
+        tmp_path / "scans", "--poses", tmp_path / "poses.txt", "--output", out,
+        *[a for k, v in params.items() for a in ("--set", f"{k}={str(v).lower()}")])
+    summary = json.loads((out / "summary.json").read_text())
+    ref = mapdiff.read_cloud(str(tmp_path / "ref.ply"))
+    seq = mapdiff.Sequence("occupancy", ref, **params)
+    for k in range(3):
+        seq.detect(mapdiff.read_cloud(str(tmp_path / "scans" / f"s{k}.ply")), poses[k])
+        assert bool(seq.last_confirmed) == (k == 2), seq.last_confirmed
+    assert seq.last_confirmed[0].startswith("scan 2: appearing change confirmed (support")
+    ours = seq.confirmed
+    assert len(ours) == len(summary["changes"]["confirmed"]) >= 1
+    for a, b in zip(ours, summary["changes"]["confirmed"]):
+        assert a["id"] == b["id"] and a["direction"] == b["direction"] == "appearing"
+        assert a["status"] == b["status"] and a["points"] == b["points"]
+        assert np.allclose(a["box_min"], b["box_min"]) and np.allclose(a["box_max"], b["box_max"])
+    theirs = mapdiff.read_cloud(str(out / "change_map.ply"))
+    assert np.array_equal(seq.change_map.points, theirs.points)
+    assert np.array_equal(seq.change_map.field("scan"), theirs.field("scan"))
+    assert np.all(np.abs(seq.change_map.points[:, :2] - 1.5) < 0.25)
+
+    three = mapdiff.Sequence("occupancy", ref, n_overlap=3, **params)
+    for k in range(3):
+        three.detect(mapdiff.read_cloud(str(tmp_path / "scans" / f"s{k}.ply")), poses[k])
+    assert three.confirmed == [] and len(three.change_map.points) == 0
+    with pytest.raises(ValueError, match="n_overlap 0: must be at least 1"):
+        mapdiff.Sequence("c2c", ref, n_overlap=0)
