@@ -595,6 +595,61 @@ TEST(SphericalIndexFast, KnnMatchesBruteForce) {
     }
 }
 
+// A hinted search reads only the cells within the hint's root of the query (search_within); on
+// a dense LiDAR-like set (rings x azimuth steps, so the grid has hundreds of cells and a tight
+// hint spans one to four) the k nearest are still brute force's, by (distance, id): queries a
+// few sigmas off the points in range (crossed voxels), on a cell's corner, above the top ring
+// and beyond the grid's ends, with the exact k-th distance (which duplicates tie), just above
+// it, and a loose hint spanning too many cells (the ring walk).
+TEST(SphericalIndexFast, HintedKnnOnADenseRangeImageMatchesBruteForce) {
+    std::mt19937 rng(29);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    const SphericalNoise noise{0.05, 0.0087, 0.0087};
+    const Eigen::Vector3f sensor(0.0f, 0.0f, 1.8f);
+    std::vector<Eigen::Vector3f> set;
+    for (int ring = 0; ring < 24; ++ring)
+        for (int step = 0; step < 600; ++step) {
+            const float el = -0.35f + 0.015f * static_cast<float>(ring);
+            const float az = -3.1f + 0.0103f * static_cast<float>(step) + 0.002f * u(rng);
+            const float r = 6.0f + 3.0f * std::sin(0.7f * az) + 0.2f * u(rng);
+            set.push_back(sensor + r * Eigen::Vector3f(std::cos(el) * std::cos(az),
+                                                       std::cos(el) * std::sin(az), std::sin(el)));
+            if (step % 37 == 0) set.push_back(set.back());  // duplicates
+        }
+    const SphericalIndex index(set, sensor, noise, 0.35, 1);
+    std::vector<SphericalNeighbor> got, hinted;
+    std::size_t tested = 0;
+    for (int trial = 0; trial < 600; ++trial) {
+        Eigen::Vector3f q = set[rng() % set.size()];
+        const Eigen::Vector3f ray = (q - sensor).normalized();
+        q += ray * (0.25f * u(rng));                                          // off in range
+        if (trial % 7 == 0) q += Eigen::Vector3f(0.0f, 0.0f, 1.5f + u(rng));  // above the rings
+        if (trial % 11 == 0) q = sensor + Eigen::Vector3f(-9.0f, 0.01f * u(rng), 0.2f * u(rng));
+        const Eigen::Vector3f w = whiten(to_spherical(q, sensor), noise);
+        std::vector<std::pair<float, std::uint32_t>> all;
+        for (std::size_t i = 0; i < index.size(); ++i)
+            all.emplace_back(l2(w, index.whitened(i)), index.id(i));
+        std::sort(all.begin(), all.end());
+        for (const std::size_t k : {1u, 4u, 9u}) {
+            const float kth = all[k - 1].first;
+            for (const float hint :
+                 {kth, std::nextafter(kth, 1e30f), kth * 1.5f + 0.1f, kth * 400.0f + 100.0f}) {
+                index.knn(w, k, hinted, hint);
+                ASSERT_EQ(hinted.size(), k);
+                for (std::size_t j = 0; j < k; ++j) {
+                    ASSERT_EQ(hinted[j].distance_sq, all[j].first) << "trial " << trial;
+                    ASSERT_EQ(hinted[j].id, all[j].second) << "trial " << trial;
+                }
+                ++tested;
+            }
+            index.knn(w, k, got);
+            ASSERT_EQ(got.size(), k);
+            EXPECT_EQ(got.back().id, all[k - 1].second);
+        }
+    }
+    EXPECT_EQ(tested, 600u * 3 * 4);
+}
+
 TEST(OccupancyDistanceFast, SameScoresAsTheKdTreeOnASimulatedScene) {
     // The office scenario: the appearing side (scan points against the map's occupied voxels) and
     // the disappearing side (the voxels against the scan), scored as before through a KdTree.

@@ -228,6 +228,52 @@ void SphericalIndex::search_cell(std::size_t c,
     }
 }
 
+bool SphericalIndex::search_within(const Eigen::Vector3f& q,
+                                   float hint_sq,
+                                   knn::Nearest& best) const {
+    // A point within the hint differs from the query by at most its root in u and in e, so
+    // only the cells that span [q - reach, q + reach] can hold one; they are the cells build()
+    // files such points in, as its truncation is monotone (the reach's slack is far above float
+    // rounding). With a tight hint (the goal case: 2 to 8 sigmas, cells of 10) these are one to
+    // four cells, found without walking rings of cells around the query.
+    constexpr std::int32_t kMaxSpan = 3;  // cells a side; more: the rings are cheaper
+    if (!(hint_sq < std::numeric_limits<float>::infinity())) return false;
+    const Grid& g = grid_;
+    const float scale = std::max(std::abs(q.y()), std::abs(q.z()));
+    const float reach = std::sqrt(hint_sq) * 1.001f + 1e-3f + scale * 1e-6f;
+    auto column = [&](float v, float lo0, std::int32_t n) {
+        const float f = std::clamp((v - lo0) * g.inv_cell, 0.0f, static_cast<float>(n - 1));
+        return static_cast<std::int32_t>(f);
+    };
+    const std::int32_t u0 = column(q.y() - reach, g.lo_u, g.nu);
+    const std::int32_t u1 = column(q.y() + reach, g.lo_u, g.nu);
+    const std::int32_t e0 = column(q.z() - reach, g.lo_e, g.ne);
+    const std::int32_t e1 = column(q.z() + reach, g.lo_e, g.ne);
+    if (u1 - u0 >= kMaxSpan || e1 - e0 >= kMaxSpan) return false;
+    struct CellGap {
+        float gap_sq;
+        std::size_t cell;
+    };
+    CellGap cells[kMaxSpan * kMaxSpan];
+    std::size_t count = 0;
+    for (std::int32_t ie = e0; ie <= e1; ++ie)
+        for (std::int32_t iu = u0; iu <= u1; ++iu) {
+            const float gap_sq = cell_gap_sq(iu, ie, q);
+            if (beyond(gap_sq, best.worst())) continue;
+            const std::size_t c = static_cast<std::size_t>(ie) * static_cast<std::size_t>(g.nu) +
+                                  static_cast<std::size_t>(iu);
+            if (g.start[c] == g.start[c + 1]) continue;
+            std::size_t b = count++;
+            for (; b > 0 && gap_sq < cells[b - 1].gap_sq; --b) cells[b] = cells[b - 1];
+            cells[b] = {gap_sq, c};
+        }
+    for (std::size_t a = 0; a < count; ++a) {
+        if (beyond(cells[a].gap_sq, best.worst())) break;  // the rest are farther still
+        search_cell(cells[a].cell, cells[a].gap_sq, q, best);
+    }
+    return true;
+}
+
 void SphericalIndex::knn(const Eigen::Vector3f& q,
                          std::size_t k,
                          std::vector<SphericalNeighbor>& out,
@@ -237,6 +283,10 @@ void SphericalIndex::knn(const Eigen::Vector3f& q,
     k = std::min(k, whitened_.size());
     knn::Nearest best(out, k, hint_sq);
     const Grid& g = grid_;
+    if (search_within(q, hint_sq, best)) {
+        best.finish();
+        return;
+    }
     // The query's cell (possibly outside the grid) and its distance to that cell's sides.
     const float fu = std::clamp((q.y() - g.lo_u) * g.inv_cell, -1e7f, 1e7f);
     const float fe = std::clamp((q.z() - g.lo_e) * g.inv_cell, -1e7f, 1e7f);

@@ -167,6 +167,9 @@ class SphericalIndex {
     };
     void build(const std::vector<Eigen::Vector3f>& all, const std::vector<std::uint32_t>& ids);
     float cell_gap_sq(std::int32_t iu, std::int32_t ie, const Eigen::Vector3f& query) const;
+    // knn with a finite hint: only the cells within the hint's root of the query, nearest
+    // first; false (nothing searched) if the hint is infinite or spans too many cells.
+    bool search_within(const Eigen::Vector3f& query, float hint_sq, knn::Nearest& best) const;
     void search_cell(std::size_t cell,
                      float gap_sq,
                      const Eigen::Vector3f& query,
