@@ -238,6 +238,91 @@ TEST(VoxelTraversalBlocks, TwoLevelWalkVisitsThePlainWalksVoxelsInTheCellsAndBlo
     }
 }
 
+// The walk over free boxes of cells (traverse_segment_boxes, what cast_visibility uses) against
+// the plain walk: cells needed at random, each free cell standing for a random box of free
+// cells around it (grown at random up to 5 cells a side, never over a needed cell), so beams
+// cross boxes of every shape, entered anywhere; the voxels visited in the needed cells' needed
+// blocks and the count must be the plain walk's, also when the walk is stopped midway.
+TEST(VoxelTraversalBlocks, FreeBoxWalkVisitsThePlainWalksVoxels) {
+    std::mt19937 rng(31);
+    const float res = 0.075f, inv = 1.0f / res;
+    std::size_t boxes_crossed = 0, big_boxes = 0;
+    for (int trial = 0; trial < 20000; ++trial) {
+        const float extent = trial % 3 == 0 ? 0.5f : (trial % 3 == 1 ? 6.0f : 30.0f);
+        const Eigen::Vector3f a = random_point(rng, extent, res);
+        Eigen::Vector3f b = random_point(rng, extent, res);
+        if (trial % 10 == 0) b.z() = a.z();
+        if (trial % 20 == 0) b.y() = a.y();
+        if (trial % 97 == 0) b = a;
+        if (trial % 7 == 0)  // on a cell corner
+            b = (b / (32 * res)).array().round().matrix() * (32 * res);
+        const std::uint32_t salt = rng(), cell_salt = rng(), box_salt = rng();
+        const bool sparse = trial % 4 != 0;
+        auto need_cell = [&](const VoxelKey& c) {
+            const std::uint32_t h = (VoxelKeyHash{}(c) ^ cell_salt) * 2654435761u >> 9;
+            return sparse ? (h % 9u) == 0 : (h & 3u) != 0;
+        };
+        auto need = [&](const VoxelKey& blk) {
+            return ((VoxelKeyHash{}(blk) ^ salt) * 2654435761u >> 7) & 1u;
+        };
+        auto free_box = [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) {
+            if (need_cell(c)) return false;
+            std::int32_t l[3] = {c.x, c.y, c.z}, h[3] = {c.x, c.y, c.z};
+            std::uint32_t bits = (VoxelKeyHash{}(c) ^ box_salt) * 2654435761u;
+            for (int round = 0; round < 5; ++round)
+                for (int axis = 0; axis < 3; ++axis)
+                    for (const int side : {-1, 1}) {
+                        bits = bits * 1664525u + 1013904223u;
+                        if ((bits >> 28) < 6) continue;  // some sides stop growing
+                        std::int32_t al[3] = {l[0], l[1], l[2]}, ah[3] = {h[0], h[1], h[2]};
+                        al[axis] = ah[axis] = side < 0 ? l[axis] - 1 : h[axis] + 1;
+                        bool free = true;
+                        for (std::int32_t z = al[2]; z <= ah[2] && free; ++z)
+                            for (std::int32_t y = al[1]; y <= ah[1] && free; ++y)
+                                for (std::int32_t x = al[0]; x <= ah[0] && free; ++x)
+                                    free = !need_cell({x, y, z});
+                        if (free) (side < 0 ? l : h)[axis] = al[axis];
+                    }
+            lo = {l[0], l[1], l[2]};
+            hi = {h[0], h[1], h[2]};
+            ++boxes_crossed;
+            big_boxes += (h[0] - l[0]) + (h[1] - l[1]) + (h[2] - l[2]) >= 3;
+            return true;
+        };
+        std::vector<VoxelKey> expected;
+        const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+            const VoxelKey cell{k.x >> 5, k.y >> 5, k.z >> 5};
+            if (need_cell(cell) && need(OccupancyMap::block_of(k))) expected.push_back(k);
+            return true;
+        });
+        std::vector<VoxelKey> got;
+        const std::uint32_t count =
+            traverse_segment_boxes<3, 5>(a, b, inv, free_box, need, [&](const VoxelKey& k) {
+                got.push_back(k);
+                return true;
+            });
+        ASSERT_EQ(count, plain) << "trial " << trial;
+        ASSERT_EQ(got.size(), expected.size()) << "trial " << trial;
+        for (std::size_t i = 0; i < got.size(); ++i)
+            ASSERT_TRUE(got[i] == expected[i]) << "trial " << trial << " voxel " << i;
+        if (!expected.empty()) {
+            const std::size_t stop_at = expected.size() / 2;
+            std::size_t seen = 0, steps_to_stop = 0;
+            traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+                ++steps_to_stop;
+                const VoxelKey cell{k.x >> 5, k.y >> 5, k.z >> 5};
+                if (need_cell(cell) && need(OccupancyMap::block_of(k))) return seen++ != stop_at;
+                return true;
+            });
+            seen = 0;
+            const std::uint32_t stopped = traverse_segment_boxes<3, 5>(
+                a, b, inv, free_box, need, [&](const VoxelKey&) { return seen++ != stop_at; });
+            ASSERT_EQ(stopped, steps_to_stop) << "trial " << trial;
+        }
+    }
+    EXPECT_GT(big_boxes, boxes_crossed / 4);  // the boxes are not just single cells
+}
+
 // ---------------------------------------------------------------------------------------------
 // The map's block grid and occupied masks.
 
@@ -371,6 +456,40 @@ TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnSparseMaps) {
             ASSERT_NO_FATAL_FAILURE(
                 expect_plain_walk(map, occ, points, sensor, max_range, trial, want));
             EXPECT_GT(std::count(want.voxel_crossed.begin(), want.voxel_crossed.end(), 1), 50);
+        }
+    }
+}
+
+TEST(OccupancyVisibilityFast, SameAsThePlainWalkInAHall) {
+    // Only a hall's shell and a few pillars occupied (the air unobserved or free): most cells of
+    // 32 voxels inside are free, and beams cross boxes of many of them in one step.
+    std::mt19937 rng(37);
+    for (int trial = 0; trial < 2; ++trial) {
+        const double res = 0.1;
+        OccupancyMap map(res);
+        const int nx = 200, ny = 120, nz = 40;
+        auto shell = [&](int x, int y, int z) {
+            const bool pillar = (std::abs(x - 60) < 3 || std::abs(x + 60) < 3) && std::abs(y) < 3;
+            return x == -nx || x == nx || y == -ny || y == ny || z == -1 || z == nz || pillar;
+        };
+        for (int x = -nx; x <= nx; ++x)
+            for (int y = -ny; y <= ny; ++y)
+                for (int z = -1; z <= nz; ++z) {
+                    if (shell(x, y, z))
+                        map.set({x, y, z}, 2.0f);
+                    else if (trial == 1 && (x + y + z) % 5 == 0)
+                        map.set({x, y, z}, -1.0f);
+                }
+        const VoxelMap<std::uint8_t> occ = numbering(map);
+        std::vector<Eigen::Vector3f> points;
+        const Eigen::Vector3f sensor(0.31f, -0.17f, 1.8f);
+        std::uniform_real_distribution<float> ux(-20.5f, 20.5f), uy(-12.5f, 12.5f), uz(-0.3f, 4.2f);
+        for (int i = 0; i < 3000; ++i) points.emplace_back(ux(rng), uy(rng), uz(rng));
+        for (const double max_range : {0.0, 9.0}) {
+            Visibility want;
+            ASSERT_NO_FATAL_FAILURE(
+                expect_plain_walk(map, occ, points, sensor, max_range, trial, want));
+            EXPECT_GT(std::count(want.voxel_crossed.begin(), want.voxel_crossed.end(), 1), 500);
         }
     }
 }

@@ -51,6 +51,7 @@ class OccupiedCells {
             nz_ = nz;
             dense_any_.assign(static_cast<std::size_t>(nx * ny * nz), 0);
             for (const VoxelKey& c : cells) dense_any_[static_cast<std::size_t>(slot(c))] = 1;
+            find_free_boxes();
         } else {
             for (const VoxelKey& c : cells) sparse_any_.insert(c);
         }
@@ -63,7 +64,90 @@ class OccupiedCells {
         return s >= 0 && dense_any_[static_cast<std::size_t>(s)] != 0;
     }
 
+    // True for a cell without occupied voxels, with a box of such cells around it (cell keys,
+    // inclusive) that a beam can cross in one step: in a hall, the air between the pillars.
+    bool free_box(const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) const {
+        if (!dense_) {
+            lo = hi = c;
+            return sparse_any_.count(c) == 0;
+        }
+        const std::int64_t s = slot(c);
+        if (s < 0) {  // outside the box of the occupied cells
+            lo = hi = c;
+            return true;
+        }
+        const std::uint32_t b = box_of_[static_cast<std::size_t>(s)];
+        if (b == kNoBox) return false;
+        lo = boxes_[b].lo;
+        hi = boxes_[b].hi;
+        return true;
+    }
+
   private:
+    struct Box {
+        VoxelKey lo, hi;  // cell keys, inclusive
+    };
+    static constexpr std::uint32_t kNoBox = 0xFFFFFFFFu;
+    // Free boxes at most this many cells a side (bounds the work of growing them).
+    static constexpr std::int64_t kMaxBoxCells = 64;
+
+    bool free_at(std::int64_t x, std::int64_t y, std::int64_t z) const {
+        return dense_any_[static_cast<std::size_t>((z * ny_ + y) * nx_ + x)] == 0;
+    }
+    // Every free cell of the dense grid gets a box of free cells that holds it: from each cell
+    // not yet in one, a box grown a layer at a time on each of its six sides while the layer is
+    // free (within the grid); its cells not yet in a box take it. Which box a cell gets only
+    // changes the speed (any free box is crossed exactly).
+    void find_free_boxes() {
+        box_of_.assign(dense_any_.size(), kNoBox);
+        for (std::int64_t z = 0; z < nz_; ++z)
+            for (std::int64_t y = 0; y < ny_; ++y)
+                for (std::int64_t x = 0; x < nx_; ++x) {
+                    const auto s = static_cast<std::size_t>((z * ny_ + y) * nx_ + x);
+                    if (dense_any_[s] != 0 || box_of_[s] != kNoBox) continue;
+                    std::int64_t lo[3] = {x, y, z}, hi[3] = {x, y, z};
+                    grow(lo, hi);
+                    const auto b = static_cast<std::uint32_t>(boxes_.size());
+                    boxes_.push_back({{static_cast<std::int32_t>(lo[0] + lo_.x),
+                                       static_cast<std::int32_t>(lo[1] + lo_.y),
+                                       static_cast<std::int32_t>(lo[2] + lo_.z)},
+                                      {static_cast<std::int32_t>(hi[0] + lo_.x),
+                                       static_cast<std::int32_t>(hi[1] + lo_.y),
+                                       static_cast<std::int32_t>(hi[2] + lo_.z)}});
+                    for (std::int64_t k = lo[2]; k <= hi[2]; ++k)
+                        for (std::int64_t j = lo[1]; j <= hi[1]; ++j)
+                            for (std::int64_t i = lo[0]; i <= hi[0]; ++i) {
+                                auto& owner =
+                                    box_of_[static_cast<std::size_t>((k * ny_ + j) * nx_ + i)];
+                                if (owner == kNoBox) owner = b;
+                            }
+                }
+    }
+    // Grows the free box [lo, hi] (dense-grid coordinates) a layer at a time, side by side.
+    void grow(std::int64_t lo[3], std::int64_t hi[3]) const {
+        const std::int64_t n[3] = {nx_, ny_, nz_};
+        bool grew = true;
+        while (grew) {
+            grew = false;
+            for (int axis = 0; axis < 3; ++axis)
+                for (const int side : {-1, 1}) {
+                    const std::int64_t layer = side < 0 ? lo[axis] - 1 : hi[axis] + 1;
+                    if (layer < 0 || layer >= n[axis] || hi[axis] - lo[axis] + 1 >= kMaxBoxCells)
+                        continue;
+                    std::int64_t a[3] = {lo[0], lo[1], lo[2]}, e[3] = {hi[0], hi[1], hi[2]};
+                    a[axis] = e[axis] = layer;
+                    bool free = true;
+                    for (std::int64_t k = a[2]; k <= e[2] && free; ++k)
+                        for (std::int64_t j = a[1]; j <= e[1] && free; ++j)
+                            for (std::int64_t i = a[0]; i <= e[0] && free; ++i)
+                                free = free_at(i, j, k);
+                    if (!free) continue;
+                    (side < 0 ? lo : hi)[axis] = layer;
+                    grew = true;
+                }
+        }
+    }
+
     static VoxelKey cell_of_block(const VoxelKey& b) {
         constexpr int shift = kCellBits - OccupancyMap::kBlockBits;
         return {b.x >> shift, b.y >> shift, b.z >> shift};
@@ -83,6 +167,8 @@ class OccupiedCells {
     VoxelKey lo_{0, 0, 0};
     std::int64_t nx_ = 0, ny_ = 0, nz_ = 0;
     std::vector<std::uint8_t> dense_any_;
+    std::vector<std::uint32_t> box_of_;  // per dense cell: its free box, or kNoBox (occupied)
+    std::vector<Box> boxes_;
     tsl::hopscotch_set<VoxelKey, VoxelKeyHash> sparse_any_;
 };
 
@@ -97,8 +183,9 @@ std::uint32_t mark_beam(const OccupancyMap& map,
                         std::vector<std::uint64_t>& crossed) {
     const OccupancyMap::Block* block = nullptr;
     std::uint64_t* marks = nullptr;
-    return traverse_segment_two_level<OccupancyMap::kBlockBits, kCellBits>(
-        sensor, stop, map.inv_resolution(), [&](const VoxelKey& c) { return any.cell(c); },
+    return traverse_segment_boxes<OccupancyMap::kBlockBits, kCellBits>(
+        sensor, stop, map.inv_resolution(),
+        [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) { return any.free_box(c, lo, hi); },
         [&](const VoxelKey& b) {
             const std::int64_t index = map.block_index(b);
             if (index < 0 || !any.block(static_cast<std::size_t>(index))) return false;

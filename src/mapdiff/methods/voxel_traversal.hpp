@@ -98,25 +98,53 @@ struct SegmentWalk {
         constexpr std::int32_t kSide = 1 << Bits;
         if (!finite) return step_out_of_block<Bits>();
         std::int32_t n[3];
-        float guess[3];
-        bool exits = false, overflow = false;
         for (int i = 0; i < 3; ++i) {
             const std::int32_t local = key[i] & (kSide - 1);
             n[i] = step[i] > 0 ? kSide - local : local + 1;
+        }
+        const Crossing c = cross_by_guess(n);
+        if (c == Crossing::Unsure) return cross_block_sorted<Bits>();
+        return c == Crossing::Left;
+    }
+
+    // cross_block for any box of voxels [lo, hi] (inclusive keys) that holds the current voxel,
+    // e.g. a run of free cells: the same guessed exit and sums, so the same state as the plain
+    // walk's on leaving it; where the guess is unsure, the walk steps out voxel by voxel.
+    bool cross_box(const std::int32_t lo[3], const std::int32_t hi[3]) {
+        if (!finite) return step_out_of_box(lo, hi);
+        std::int32_t n[3];
+        for (int i = 0; i < 3; ++i) n[i] = step[i] > 0 ? hi[i] - key[i] + 1 : key[i] - lo[i] + 1;
+        const Crossing c = cross_by_guess(n);
+        if (c == Crossing::Unsure) return step_out_of_box(lo, hi);
+        return c == Crossing::Left;
+    }
+
+  private:
+    static constexpr float kInfinity = std::numeric_limits<float>::infinity();
+
+    enum class Crossing { Left, Ended, Unsure };
+
+    // The walk out of a box, n[i] steps along axis i away: guessed exit axis, its crossings
+    // summed, the others' counted up to it (see cross_block). Ended: b lies inside the box (the
+    // walk is left unchanged). Unsure: the guess was wrong or a sum overflowed; nothing changed.
+    Crossing cross_by_guess(const std::int32_t n[3]) {
+        float guess[3];
+        bool exits = false, overflow = false;
+        for (int i = 0; i < 3; ++i) {
             guess[i] = kInfinity;
-            if (left[i] < n[i]) continue;  // the segment ends before axis i leaves the block
+            if (left[i] < n[i]) continue;  // the segment ends before axis i leaves the box
             exits = true;
             guess[i] = t_max[i] + static_cast<float>(n[i] - 1) * t_delta[i];
             overflow = overflow || !std::isfinite(guess[i]);
         }
-        if (!exits) return false;  // b lies inside the block
-        if (overflow) return cross_block_sorted<Bits>();
+        if (!exits) return Crossing::Ended;
+        if (overflow) return Crossing::Unsure;
         const int e =
             guess[0] < guess[1] ? (guess[0] < guess[2] ? 0 : 2) : (guess[1] < guess[2] ? 1 : 2);
         // Axis e's exit crossing, by the walk's own sums.
         float t_exit = t_max[e];
         for (std::int32_t m = 1; m < n[e]; ++m) t_exit += t_delta[e];
-        if (!std::isfinite(t_exit)) return cross_block_sorted<Bits>();
+        if (!std::isfinite(t_exit)) return Crossing::Unsure;
         // The other axes' crossings that sort before it (t smaller, or equal and i > e).
         std::int32_t count[3];
         float next[3];
@@ -130,7 +158,7 @@ struct SegmentWalk {
             } else {
                 for (; c < avail && t < t_exit; ++c) t += t_delta[i];
             }
-            if (c == n[i]) return cross_block_sorted<Bits>();  // axis i leaves first
+            if (c == n[i]) return Crossing::Unsure;  // axis i leaves first
             count[i] = c;
             next[i] = t;
         }
@@ -142,11 +170,16 @@ struct SegmentWalk {
             left[i] -= count[i];
             t_max[i] = left[i] == 0 ? kInfinity : next[i];
         }
-        return true;
+        return Crossing::Left;
     }
 
-  private:
-    static constexpr float kInfinity = std::numeric_limits<float>::infinity();
+    bool step_out_of_box(const std::int32_t lo[3], const std::int32_t hi[3]) {
+        while (steps_left() > 0) {
+            const int axis = advance();
+            if (key[axis] < lo[axis] || key[axis] > hi[axis]) return true;
+        }
+        return false;
+    }
 
     // cross_block by sorted lists: each axis's crossings inside the block summed once, the
     // others' before the exit counted by binary search.
@@ -280,6 +313,43 @@ std::uint32_t traverse_segment_two_level(const Eigen::Vector3f& a,
         const VoxelKey cell = cell_of();
         if (!need_cell(cell)) {
             if (!w.template cross_block<CoarseBits>()) return total;
+            continue;
+        }
+        do {  // block by block until the walk leaves the cell
+            if (const std::uint32_t done = walk_block<Bits>(w, total, need, visit)) return done;
+        } while (cell_of() == cell);
+    }
+}
+
+// traverse_segment_two_level where a cell that is not needed may stand for a bigger free box:
+// free_box(cell_key, lo, hi) -> bool is asked once per cell the segment enters; true means the
+// cell is not needed and [lo, hi] (cell keys, inclusive) is a box of cells, holding it, that no
+// needed cell is in: the walk crosses the whole box in one step (cross_box), as it would have
+// crossed its cells one by one. False walks the cell block by block (need, visit). The voxels
+// visited and the count are traverse_segment's.
+template <int Bits, int CoarseBits, class FreeBox, class Need, class Visit>
+std::uint32_t traverse_segment_boxes(const Eigen::Vector3f& a,
+                                     const Eigen::Vector3f& b,
+                                     float inv_voxel_size,
+                                     FreeBox&& free_box,
+                                     Need&& need,
+                                     Visit&& visit) {
+    static_assert(CoarseBits > Bits);
+    SegmentWalk w(a, b, inv_voxel_size);
+    const auto total = static_cast<std::uint32_t>(w.steps_left()) + 1;
+    auto cell_of = [&] {
+        return VoxelKey{w.key[0] >> CoarseBits, w.key[1] >> CoarseBits, w.key[2] >> CoarseBits};
+    };
+    constexpr std::int32_t kSide = std::int32_t{1} << CoarseBits;
+    while (true) {
+        const VoxelKey cell = cell_of();
+        VoxelKey lo = cell, hi = cell;
+        if (free_box(cell, lo, hi)) {
+            // In voxel keys: the first voxel of lo's cell to the last of hi's.
+            const std::int32_t vlo[3] = {lo.x * kSide, lo.y * kSide, lo.z * kSide};
+            const std::int32_t vhi[3] = {hi.x * kSide + kSide - 1, hi.y * kSide + kSide - 1,
+                                         hi.z * kSide + kSide - 1};
+            if (!w.cross_box(vlo, vhi)) return total;
             continue;
         }
         do {  // block by block until the walk leaves the cell
