@@ -238,15 +238,40 @@ TEST(VoxelTraversalBlocks, TwoLevelWalkVisitsThePlainWalksVoxelsInTheCellsAndBlo
     }
 }
 
-// The walk over free boxes of cells (traverse_segment_boxes, what cast_visibility uses) against
-// the plain walk: cells needed at random, each free cell standing for a random box of free
-// cells around it (grown at random up to 5 cells a side, never over a needed cell), so beams
-// cross boxes of every shape, entered anywhere; the voxels visited in the needed cells' needed
-// blocks and the count must be the plain walk's, also when the walk is stopped midway.
+// A random box of keys around c (grown at random up to 5 keys a side) with no busy key in it,
+// for the free-box walks: boxes of every shape, entered anywhere.
+template <class Busy>
+void random_free_box(
+    const VoxelKey& c, std::uint32_t salt, Busy&& busy, VoxelKey& lo, VoxelKey& hi) {
+    std::int32_t l[3] = {c.x, c.y, c.z}, h[3] = {c.x, c.y, c.z};
+    std::uint32_t bits = (VoxelKeyHash{}(c) ^ salt) * 2654435761u;
+    for (int round = 0; round < 5; ++round)
+        for (int axis = 0; axis < 3; ++axis)
+            for (const int side : {-1, 1}) {
+                bits = bits * 1664525u + 1013904223u;
+                if ((bits >> 28) < 6) continue;  // some sides stop growing
+                std::int32_t al[3] = {l[0], l[1], l[2]}, ah[3] = {h[0], h[1], h[2]};
+                al[axis] = ah[axis] = side < 0 ? l[axis] - 1 : h[axis] + 1;
+                bool free = true;
+                for (std::int32_t z = al[2]; z <= ah[2] && free; ++z)
+                    for (std::int32_t y = al[1]; y <= ah[1] && free; ++y)
+                        for (std::int32_t x = al[0]; x <= ah[0] && free; ++x)
+                            free = !busy(VoxelKey{x, y, z});
+                if (free) (side < 0 ? l : h)[axis] = al[axis];
+            }
+    lo = {l[0], l[1], l[2]};
+    hi = {h[0], h[1], h[2]};
+}
+
+// The walk over free boxes of cells and of blocks (traverse_segment_boxes, what cast_visibility
+// uses) against the plain walk: cells and blocks needed at random, each free one standing for a
+// random box of free ones around it (block boxes may reach into other cells, never over a
+// needed block of a needed cell); the voxels visited in the needed cells' needed blocks and
+// the count must be the plain walk's, also when the walk is stopped midway.
 TEST(VoxelTraversalBlocks, FreeBoxWalkVisitsThePlainWalksVoxels) {
     std::mt19937 rng(31);
     const float res = 0.075f, inv = 1.0f / res;
-    std::size_t boxes_crossed = 0, big_boxes = 0;
+    std::size_t boxes = 0, big_boxes = 0;
     for (int trial = 0; trial < 20000; ++trial) {
         const float extent = trial % 3 == 0 ? 0.5f : (trial % 3 == 1 ? 6.0f : 30.0f);
         const Eigen::Vector3f a = random_point(rng, extent, res);
@@ -262,42 +287,34 @@ TEST(VoxelTraversalBlocks, FreeBoxWalkVisitsThePlainWalksVoxels) {
             const std::uint32_t h = (VoxelKeyHash{}(c) ^ cell_salt) * 2654435761u >> 9;
             return sparse ? (h % 9u) == 0 : (h & 3u) != 0;
         };
-        auto need = [&](const VoxelKey& blk) {
-            return ((VoxelKeyHash{}(blk) ^ salt) * 2654435761u >> 7) & 1u;
+        auto busy_block = [&](const VoxelKey& blk) {
+            const VoxelKey cell{blk.x >> 2, blk.y >> 2, blk.z >> 2};
+            return need_cell(cell) && ((VoxelKeyHash{}(blk) ^ salt) * 2654435761u >> 7) % 3u == 0;
         };
-        auto free_box = [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) {
+        auto count_box = [&](const VoxelKey& lo, const VoxelKey& hi) {
+            ++boxes;
+            big_boxes += (hi.x - lo.x) + (hi.y - lo.y) + (hi.z - lo.z) >= 3;
+        };
+        auto free_cell = [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) {
             if (need_cell(c)) return false;
-            std::int32_t l[3] = {c.x, c.y, c.z}, h[3] = {c.x, c.y, c.z};
-            std::uint32_t bits = (VoxelKeyHash{}(c) ^ box_salt) * 2654435761u;
-            for (int round = 0; round < 5; ++round)
-                for (int axis = 0; axis < 3; ++axis)
-                    for (const int side : {-1, 1}) {
-                        bits = bits * 1664525u + 1013904223u;
-                        if ((bits >> 28) < 6) continue;  // some sides stop growing
-                        std::int32_t al[3] = {l[0], l[1], l[2]}, ah[3] = {h[0], h[1], h[2]};
-                        al[axis] = ah[axis] = side < 0 ? l[axis] - 1 : h[axis] + 1;
-                        bool free = true;
-                        for (std::int32_t z = al[2]; z <= ah[2] && free; ++z)
-                            for (std::int32_t y = al[1]; y <= ah[1] && free; ++y)
-                                for (std::int32_t x = al[0]; x <= ah[0] && free; ++x)
-                                    free = !need_cell({x, y, z});
-                        if (free) (side < 0 ? l : h)[axis] = al[axis];
-                    }
-            lo = {l[0], l[1], l[2]};
-            hi = {h[0], h[1], h[2]};
-            ++boxes_crossed;
-            big_boxes += (h[0] - l[0]) + (h[1] - l[1]) + (h[2] - l[2]) >= 3;
+            random_free_box(c, box_salt, need_cell, lo, hi);
+            count_box(lo, hi);
+            return true;
+        };
+        auto free_block = [&](const VoxelKey& blk, VoxelKey& lo, VoxelKey& hi) {
+            if (busy_block(blk)) return false;
+            random_free_box(blk, box_salt ^ 0x9e3779b9u, busy_block, lo, hi);
+            count_box(lo, hi);
             return true;
         };
         std::vector<VoxelKey> expected;
         const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
-            const VoxelKey cell{k.x >> 5, k.y >> 5, k.z >> 5};
-            if (need_cell(cell) && need(OccupancyMap::block_of(k))) expected.push_back(k);
+            if (busy_block(OccupancyMap::block_of(k))) expected.push_back(k);
             return true;
         });
         std::vector<VoxelKey> got;
         const std::uint32_t count =
-            traverse_segment_boxes<3, 5>(a, b, inv, free_box, need, [&](const VoxelKey& k) {
+            traverse_segment_boxes<3, 5>(a, b, inv, free_cell, free_block, [&](const VoxelKey& k) {
                 got.push_back(k);
                 return true;
             });
@@ -310,17 +327,17 @@ TEST(VoxelTraversalBlocks, FreeBoxWalkVisitsThePlainWalksVoxels) {
             std::size_t seen = 0, steps_to_stop = 0;
             traverse_segment(a, b, inv, [&](const VoxelKey& k) {
                 ++steps_to_stop;
-                const VoxelKey cell{k.x >> 5, k.y >> 5, k.z >> 5};
-                if (need_cell(cell) && need(OccupancyMap::block_of(k))) return seen++ != stop_at;
+                if (busy_block(OccupancyMap::block_of(k))) return seen++ != stop_at;
                 return true;
             });
             seen = 0;
-            const std::uint32_t stopped = traverse_segment_boxes<3, 5>(
-                a, b, inv, free_box, need, [&](const VoxelKey&) { return seen++ != stop_at; });
+            const std::uint32_t stopped =
+                traverse_segment_boxes<3, 5>(a, b, inv, free_cell, free_block,
+                                             [&](const VoxelKey&) { return seen++ != stop_at; });
             ASSERT_EQ(stopped, steps_to_stop) << "trial " << trial;
         }
     }
-    EXPECT_GT(big_boxes, boxes_crossed / 4);  // the boxes are not just single cells
+    EXPECT_GT(big_boxes, boxes / 4);  // the boxes are not just single keys
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -19,65 +19,47 @@ constexpr int kWords = OccupancyMap::kMaskWords;
 // through such cells with no occupied voxel, crossed in one step each.
 constexpr int kCellBits = OccupancyMap::kBlockBits + 2;
 
-// What the walk asks of the map, precomputed once per scan: per block whether it holds an
-// occupied voxel (a byte array, not the 2 KiB blocks), and per cell of kCellBits the same, in a
-// dense array over the box of the occupied blocks where that box is small enough, else a hash.
-class OccupiedCells {
+// Which keys of one level (cells, or blocks) hold an occupied voxel, and for the others a box of
+// such free keys around them that a beam crosses in one step: in a hall, the air between the
+// pillars. A dense array over the box of the busy keys where that box is small enough, else a
+// hash (and single-key boxes).
+class FreeBoxes {
   public:
-    explicit OccupiedCells(const OccupancyMap& map) {
-        const auto& blocks = map.blocks();
-        block_any_.resize(blocks.size());
-        std::vector<VoxelKey> cells;
-        for (std::size_t b = 0; b < blocks.size(); ++b) {
-            block_any_[b] = blocks[b].any_occupied();
-            if (block_any_[b]) cells.push_back(cell_of_block(map.block_keys()[b]));
-        }
-        if (cells.empty()) return;
-        VoxelKey lo = cells.front(), hi = lo;
-        for (const VoxelKey& c : cells) {
+    // max_side: boxes at most this many keys a side (bounds the work of growing them).
+    FreeBoxes(const std::vector<VoxelKey>& busy, std::int64_t max_side) : max_side_(max_side) {
+        if (busy.empty()) return;
+        VoxelKey lo = busy.front(), hi = lo;
+        for (const VoxelKey& c : busy) {
             lo = {std::min(lo.x, c.x), std::min(lo.y, c.y), std::min(lo.z, c.z)};
             hi = {std::max(hi.x, c.x), std::max(hi.y, c.y), std::max(hi.z, c.z)};
         }
         const std::int64_t nx = std::int64_t{hi.x} - lo.x + 1, ny = std::int64_t{hi.y} - lo.y + 1,
                            nz = std::int64_t{hi.z} - lo.z + 1;
         const auto limit =
-            static_cast<std::int64_t>(std::max<std::size_t>(1 << 20, 16 * cells.size()));
+            static_cast<std::int64_t>(std::max<std::size_t>(1 << 20, 16 * busy.size()));
         dense_ =
             nx <= limit && ny <= limit && nz <= limit && nx * ny <= limit && nx * ny * nz <= limit;
-        if (dense_) {
-            lo_ = lo;
-            nx_ = nx;
-            ny_ = ny;
-            nz_ = nz;
-            dense_any_.assign(static_cast<std::size_t>(nx * ny * nz), 0);
-            for (const VoxelKey& c : cells) dense_any_[static_cast<std::size_t>(slot(c))] = 1;
-            find_free_boxes();
-        } else {
-            for (const VoxelKey& c : cells) sparse_any_.insert(c);
-        }
-    }
-
-    bool block(std::size_t b) const { return block_any_[b] != 0; }
-    bool cell(const VoxelKey& c) const {
-        if (!dense_) return sparse_any_.count(c) != 0;
-        const std::int64_t s = slot(c);
-        return s >= 0 && dense_any_[static_cast<std::size_t>(s)] != 0;
-    }
-
-    // True for a cell without occupied voxels, with a box of such cells around it (cell keys,
-    // inclusive) that a beam can cross in one step: in a hall, the air between the pillars.
-    bool free_box(const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) const {
         if (!dense_) {
-            lo = hi = c;
-            return sparse_any_.count(c) == 0;
+            for (const VoxelKey& c : busy) sparse_busy_.insert(c);
+            return;
         }
+        lo_ = lo;
+        n_[0] = nx;
+        n_[1] = ny;
+        n_[2] = nz;
+        busy_.assign(static_cast<std::size_t>(nx * ny * nz), 0);
+        for (const VoxelKey& c : busy) busy_[static_cast<std::size_t>(slot(c))] = 1;
+        find_boxes();
+    }
+
+    // True for a free key, with a box of free keys that holds it (inclusive); false: busy.
+    bool free_box(const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) const {
+        lo = hi = c;
+        if (!dense_) return sparse_busy_.count(c) == 0;
         const std::int64_t s = slot(c);
-        if (s < 0) {  // outside the box of the occupied cells
-            lo = hi = c;
-            return true;
-        }
+        if (s < 0) return true;  // outside the box of the busy keys
         const std::uint32_t b = box_of_[static_cast<std::size_t>(s)];
-        if (b == kNoBox) return false;
+        if (b == kBusy) return false;
         lo = boxes_[b].lo;
         hi = boxes_[b].hi;
         return true;
@@ -85,91 +67,117 @@ class OccupiedCells {
 
   private:
     struct Box {
-        VoxelKey lo, hi;  // cell keys, inclusive
+        VoxelKey lo, hi;
     };
-    static constexpr std::uint32_t kNoBox = 0xFFFFFFFFu;
-    // Free boxes at most this many cells a side (bounds the work of growing them).
-    static constexpr std::int64_t kMaxBoxCells = 64;
+    static constexpr std::uint32_t kBusy = 0xFFFFFFFFu;
 
-    bool free_at(std::int64_t x, std::int64_t y, std::int64_t z) const {
-        return dense_any_[static_cast<std::size_t>((z * ny_ + y) * nx_ + x)] == 0;
+    std::int64_t slot(const VoxelKey& c) const {
+        const std::int64_t x = std::int64_t{c.x} - lo_.x, y = std::int64_t{c.y} - lo_.y,
+                           z = std::int64_t{c.z} - lo_.z;
+        if (static_cast<std::uint64_t>(x) >= static_cast<std::uint64_t>(n_[0]) ||
+            static_cast<std::uint64_t>(y) >= static_cast<std::uint64_t>(n_[1]) ||
+            static_cast<std::uint64_t>(z) >= static_cast<std::uint64_t>(n_[2]))
+            return -1;
+        return (z * n_[1] + y) * n_[0] + x;
     }
-    // Every free cell of the dense grid gets a box of free cells that holds it: from each cell
-    // not yet in one, a box grown a layer at a time on each of its six sides while the layer is
-    // free (within the grid); its cells not yet in a box take it. Which box a cell gets only
-    // changes the speed (any free box is crossed exactly).
-    void find_free_boxes() {
-        box_of_.assign(dense_any_.size(), kNoBox);
-        for (std::int64_t z = 0; z < nz_; ++z)
-            for (std::int64_t y = 0; y < ny_; ++y)
-                for (std::int64_t x = 0; x < nx_; ++x) {
-                    const auto s = static_cast<std::size_t>((z * ny_ + y) * nx_ + x);
-                    if (dense_any_[s] != 0 || box_of_[s] != kNoBox) continue;
-                    std::int64_t lo[3] = {x, y, z}, hi[3] = {x, y, z};
+    std::size_t index(const std::int64_t p[3]) const {
+        return static_cast<std::size_t>((p[2] * n_[1] + p[1]) * n_[0] + p[0]);
+    }
+    // Every free entry of the dense grid gets a box of free entries that holds it: from each one
+    // not yet in a box, a box grown a layer at a time on each of its six sides while the layer
+    // is free (within the grid); its entries not yet in a box take it. Which box an entry gets
+    // only changes the speed: any free box is crossed exactly.
+    void find_boxes() {
+        box_of_.assign(busy_.size(), kBusy);
+        std::int64_t p[3];
+        for (p[2] = 0; p[2] < n_[2]; ++p[2])
+            for (p[1] = 0; p[1] < n_[1]; ++p[1])
+                for (p[0] = 0; p[0] < n_[0]; ++p[0]) {
+                    if (busy_[index(p)] != 0 || box_of_[index(p)] != kBusy) continue;
+                    std::int64_t lo[3] = {p[0], p[1], p[2]}, hi[3] = {p[0], p[1], p[2]};
                     grow(lo, hi);
                     const auto b = static_cast<std::uint32_t>(boxes_.size());
-                    boxes_.push_back({{static_cast<std::int32_t>(lo[0] + lo_.x),
-                                       static_cast<std::int32_t>(lo[1] + lo_.y),
-                                       static_cast<std::int32_t>(lo[2] + lo_.z)},
-                                      {static_cast<std::int32_t>(hi[0] + lo_.x),
-                                       static_cast<std::int32_t>(hi[1] + lo_.y),
-                                       static_cast<std::int32_t>(hi[2] + lo_.z)}});
-                    for (std::int64_t k = lo[2]; k <= hi[2]; ++k)
-                        for (std::int64_t j = lo[1]; j <= hi[1]; ++j)
-                            for (std::int64_t i = lo[0]; i <= hi[0]; ++i) {
-                                auto& owner =
-                                    box_of_[static_cast<std::size_t>((k * ny_ + j) * nx_ + i)];
-                                if (owner == kNoBox) owner = b;
-                            }
+                    auto key = [&](const std::int64_t q[3]) {
+                        return VoxelKey{static_cast<std::int32_t>(q[0] + lo_.x),
+                                        static_cast<std::int32_t>(q[1] + lo_.y),
+                                        static_cast<std::int32_t>(q[2] + lo_.z)};
+                    };
+                    boxes_.push_back({key(lo), key(hi)});
+                    std::int64_t q[3];
+                    for (q[2] = lo[2]; q[2] <= hi[2]; ++q[2])
+                        for (q[1] = lo[1]; q[1] <= hi[1]; ++q[1])
+                            for (q[0] = lo[0]; q[0] <= hi[0]; ++q[0])
+                                if (box_of_[index(q)] == kBusy) box_of_[index(q)] = b;
                 }
     }
     // Grows the free box [lo, hi] (dense-grid coordinates) a layer at a time, side by side.
     void grow(std::int64_t lo[3], std::int64_t hi[3]) const {
-        const std::int64_t n[3] = {nx_, ny_, nz_};
-        bool grew = true;
-        while (grew) {
+        for (bool grew = true; grew;) {
             grew = false;
             for (int axis = 0; axis < 3; ++axis)
                 for (const int side : {-1, 1}) {
                     const std::int64_t layer = side < 0 ? lo[axis] - 1 : hi[axis] + 1;
-                    if (layer < 0 || layer >= n[axis] || hi[axis] - lo[axis] + 1 >= kMaxBoxCells)
+                    if (layer < 0 || layer >= n_[axis] || hi[axis] - lo[axis] + 1 >= max_side_)
                         continue;
                     std::int64_t a[3] = {lo[0], lo[1], lo[2]}, e[3] = {hi[0], hi[1], hi[2]};
                     a[axis] = e[axis] = layer;
-                    bool free = true;
-                    for (std::int64_t k = a[2]; k <= e[2] && free; ++k)
-                        for (std::int64_t j = a[1]; j <= e[1] && free; ++j)
-                            for (std::int64_t i = a[0]; i <= e[0] && free; ++i)
-                                free = free_at(i, j, k);
-                    if (!free) continue;
+                    if (!all_free(a, e)) continue;
                     (side < 0 ? lo : hi)[axis] = layer;
                     grew = true;
                 }
         }
     }
-
-    static VoxelKey cell_of_block(const VoxelKey& b) {
-        constexpr int shift = kCellBits - OccupancyMap::kBlockBits;
-        return {b.x >> shift, b.y >> shift, b.z >> shift};
-    }
-    std::int64_t slot(const VoxelKey& c) const {
-        const std::int64_t x = std::int64_t{c.x} - lo_.x, y = std::int64_t{c.y} - lo_.y,
-                           z = std::int64_t{c.z} - lo_.z;
-        if (static_cast<std::uint64_t>(x) >= static_cast<std::uint64_t>(nx_) ||
-            static_cast<std::uint64_t>(y) >= static_cast<std::uint64_t>(ny_) ||
-            static_cast<std::uint64_t>(z) >= static_cast<std::uint64_t>(nz_))
-            return -1;
-        return (z * ny_ + y) * nx_ + x;
+    bool all_free(const std::int64_t a[3], const std::int64_t e[3]) const {
+        std::int64_t q[3];
+        for (q[2] = a[2]; q[2] <= e[2]; ++q[2])
+            for (q[1] = a[1]; q[1] <= e[1]; ++q[1])
+                for (q[0] = a[0]; q[0] <= e[0]; ++q[0])
+                    if (busy_[index(q)] != 0) return false;
+        return true;
     }
 
-    std::vector<std::uint8_t> block_any_;
+    std::int64_t max_side_;
     bool dense_ = true;
     VoxelKey lo_{0, 0, 0};
-    std::int64_t nx_ = 0, ny_ = 0, nz_ = 0;
-    std::vector<std::uint8_t> dense_any_;
-    std::vector<std::uint32_t> box_of_;  // per dense cell: its free box, or kNoBox (occupied)
+    std::int64_t n_[3] = {0, 0, 0};
+    std::vector<std::uint8_t> busy_;
+    std::vector<std::uint32_t> box_of_;  // per dense entry: its free box, or kBusy
     std::vector<Box> boxes_;
-    tsl::hopscotch_set<VoxelKey, VoxelKeyHash> sparse_any_;
+    tsl::hopscotch_set<VoxelKey, VoxelKeyHash> sparse_busy_;
+};
+
+// What the walk asks of the map, precomputed once per scan: free boxes of cells of kCellBits and
+// of blocks, each level's keys busy where they hold an occupied voxel.
+class OccupiedCells {
+  public:
+    explicit OccupiedCells(const OccupancyMap& map)
+        : cells_(busy_keys(map, kCellBits - OccupancyMap::kBlockBits), kMaxBoxCells),
+          blocks_(busy_keys(map, 0), kMaxBoxBlocks) {}
+
+    bool free_cell(const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) const {
+        return cells_.free_box(c, lo, hi);
+    }
+    bool free_block(const VoxelKey& b, VoxelKey& lo, VoxelKey& hi) const {
+        return blocks_.free_box(b, lo, hi);
+    }
+
+  private:
+    static constexpr std::int64_t kMaxBoxCells = 64, kMaxBoxBlocks = 16;
+
+    // The keys (block keys >> shift) of the blocks that hold an occupied voxel, deduplicated.
+    static std::vector<VoxelKey> busy_keys(const OccupancyMap& map, int shift) {
+        std::vector<VoxelKey> keys;
+        tsl::hopscotch_set<VoxelKey, VoxelKeyHash> seen;
+        for (std::size_t b = 0; b < map.blocks().size(); ++b) {
+            if (!map.blocks()[b].any_occupied()) continue;
+            const VoxelKey& k = map.block_keys()[b];
+            const VoxelKey c{k.x >> shift, k.y >> shift, k.z >> shift};
+            if (shift == 0 || seen.insert(c).second) keys.push_back(c);
+        }
+        return keys;
+    }
+
+    FreeBoxes cells_, blocks_;
 };
 
 // Marks, per block and in its occupied-mask layout, the occupied voxels the beam from `sensor` to
@@ -185,13 +193,13 @@ std::uint32_t mark_beam(const OccupancyMap& map,
     std::uint64_t* marks = nullptr;
     return traverse_segment_boxes<OccupancyMap::kBlockBits, kCellBits>(
         sensor, stop, map.inv_resolution(),
-        [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) { return any.free_box(c, lo, hi); },
-        [&](const VoxelKey& b) {
-            const std::int64_t index = map.block_index(b);
-            if (index < 0 || !any.block(static_cast<std::size_t>(index))) return false;
-            block = &map.blocks()[static_cast<std::size_t>(index)];
-            marks = &crossed[static_cast<std::size_t>(index) * kWords];
-            return true;
+        [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) { return any.free_cell(c, lo, hi); },
+        [&](const VoxelKey& b, VoxelKey& lo, VoxelKey& hi) {
+            if (any.free_block(b, lo, hi)) return true;
+            const auto index = static_cast<std::size_t>(map.block_index(b));  // busy: it exists
+            block = &map.blocks()[index];
+            marks = &crossed[index * kWords];
+            return false;
         },
         [&](const VoxelKey& k) {
             const int i = OccupancyMap::local_index(k);

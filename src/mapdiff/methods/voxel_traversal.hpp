@@ -321,18 +321,42 @@ std::uint32_t traverse_segment_two_level(const Eigen::Vector3f& a,
     }
 }
 
-// traverse_segment_two_level where a cell that is not needed may stand for a bigger free box:
-// free_box(cell_key, lo, hi) -> bool is asked once per cell the segment enters; true means the
-// cell is not needed and [lo, hi] (cell keys, inclusive) is a box of cells, holding it, that no
-// needed cell is in: the walk crosses the whole box in one step (cross_box), as it would have
-// crossed its cells one by one. False walks the cell block by block (need, visit). The voxels
-// visited and the count are traverse_segment's.
-template <int Bits, int CoarseBits, class FreeBox, class Need, class Visit>
+// walk_block where a free block may stand for a box of free blocks: free_block(block_key, lo,
+// hi) -> bool, true with [lo, hi] (block keys, inclusive) a box of blocks that holds it and
+// that the walk needs none of (crossed in one step, cross_box); false visits the block.
+template <int Bits, class FreeBlock, class Visit>
+std::uint32_t walk_block_box(SegmentWalk& w,
+                             std::uint32_t total,
+                             FreeBlock& free_block,
+                             Visit& visit) {
+    const std::int32_t block[3] = {w.key[0] >> Bits, w.key[1] >> Bits, w.key[2] >> Bits};
+    VoxelKey lo{block[0], block[1], block[2]}, hi = lo;
+    if (free_block(lo, lo, hi)) {
+        const std::int32_t vlo[3] = {lo.x << Bits, lo.y << Bits, lo.z << Bits};
+        const std::int32_t vhi[3] = {((hi.x + 1) << Bits) - 1, ((hi.y + 1) << Bits) - 1,
+                                     ((hi.z + 1) << Bits) - 1};
+        return w.cross_box(vlo, vhi) ? 0 : total;
+    }
+    while (true) {
+        if (!visit(w.voxel())) return total - static_cast<std::uint32_t>(w.steps_left());
+        if (w.steps_left() == 0) return total;
+        const int axis = w.advance();
+        if ((w.key[axis] >> Bits) != block[axis]) return 0;
+    }
+}
+
+// traverse_segment_two_level over free boxes: free_cell(cell_key, lo, hi) -> bool is asked once
+// per cell (voxel key >> CoarseBits) the segment enters, true meaning the cell is free and
+// [lo, hi] (cell keys, inclusive) a box of free cells that holds it, crossed in one step as its
+// cells would have been one by one (cross_box); false walks the cell block by block, where
+// free_block(block_key, lo, hi) does the same for blocks (walk_block_box) and visit(key) sees
+// the voxels of the others. The voxels visited and the count are traverse_segment's.
+template <int Bits, int CoarseBits, class FreeCell, class FreeBlock, class Visit>
 std::uint32_t traverse_segment_boxes(const Eigen::Vector3f& a,
                                      const Eigen::Vector3f& b,
                                      float inv_voxel_size,
-                                     FreeBox&& free_box,
-                                     Need&& need,
+                                     FreeCell&& free_cell,
+                                     FreeBlock&& free_block,
                                      Visit&& visit) {
     static_assert(CoarseBits > Bits);
     SegmentWalk w(a, b, inv_voxel_size);
@@ -340,20 +364,21 @@ std::uint32_t traverse_segment_boxes(const Eigen::Vector3f& a,
     auto cell_of = [&] {
         return VoxelKey{w.key[0] >> CoarseBits, w.key[1] >> CoarseBits, w.key[2] >> CoarseBits};
     };
-    constexpr std::int32_t kSide = std::int32_t{1} << CoarseBits;
     while (true) {
         const VoxelKey cell = cell_of();
         VoxelKey lo = cell, hi = cell;
-        if (free_box(cell, lo, hi)) {
-            // In voxel keys: the first voxel of lo's cell to the last of hi's.
-            const std::int32_t vlo[3] = {lo.x * kSide, lo.y * kSide, lo.z * kSide};
-            const std::int32_t vhi[3] = {hi.x * kSide + kSide - 1, hi.y * kSide + kSide - 1,
-                                         hi.z * kSide + kSide - 1};
+        if (free_cell(cell, lo, hi)) {
+            const std::int32_t vlo[3] = {lo.x << CoarseBits, lo.y << CoarseBits,
+                                         lo.z << CoarseBits};
+            const std::int32_t vhi[3] = {((hi.x + 1) << CoarseBits) - 1,
+                                         ((hi.y + 1) << CoarseBits) - 1,
+                                         ((hi.z + 1) << CoarseBits) - 1};
             if (!w.cross_box(vlo, vhi)) return total;
             continue;
         }
         do {  // block by block until the walk leaves the cell
-            if (const std::uint32_t done = walk_block<Bits>(w, total, need, visit)) return done;
+            if (const std::uint32_t done = walk_block_box<Bits>(w, total, free_block, visit))
+                return done;
         } while (cell_of() == cell);
     }
 }
