@@ -220,18 +220,25 @@ std::vector<std::uint8_t> crossed_in_order(const OccupancyMap& map,
                                            const VoxelMap<std::uint8_t>& occupied,
                                            const std::vector<std::uint64_t>& crossed) {
     std::vector<std::uint8_t> out(occupied.size(), 0);
-    const bool same_order = map.occupied_count() == occupied.size();
+    auto hit = [&](std::size_t b, int i) {
+        return (crossed[b * kWords + static_cast<std::size_t>(i >> 6)] >> (i & 63)) & 1u;
+    };
+    // In the map's order, counting the occupied voxels on the way (rather than with
+    // occupied_count(), a pass over every block's masks): `occupied` numbers them all in that
+    // order if the count comes out at its size.
     std::size_t rank = 0;
     for (std::size_t b = 0; b < map.blocks().size(); ++b)
+        map.for_each_occupied(b, [&](int i, const VoxelKey&) {
+            if (rank < out.size()) out[rank] = static_cast<std::uint8_t>(hit(b, i));
+            ++rank;
+        });
+    if (rank == out.size()) return out;
+    std::fill(out.begin(), out.end(), 0);
+    for (std::size_t b = 0; b < map.blocks().size(); ++b)
         map.for_each_occupied(b, [&](int i, const VoxelKey& k) {
-            const bool hit =
-                (crossed[b * kWords + static_cast<std::size_t>(i >> 6)] >> (i & 63)) & 1u;
-            if (same_order) {
-                out[rank++] = hit;
-            } else if (hit) {
-                const std::int64_t index = occupied.index_of(k);
-                if (index >= 0) out[static_cast<std::size_t>(index)] = 1;
-            }
+            if (!hit(b, i)) return;
+            const std::int64_t index = occupied.index_of(k);
+            if (index >= 0) out[static_cast<std::size_t>(index)] = 1;
         });
     return out;
 }
