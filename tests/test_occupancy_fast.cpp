@@ -238,6 +238,108 @@ TEST(VoxelTraversalBlocks, TwoLevelWalkVisitsThePlainWalksVoxelsInTheCellsAndBlo
     }
 }
 
+// A random box of keys around c (grown at random up to 5 keys a side) with no busy key in it,
+// for the free-box walks: boxes of every shape, entered anywhere.
+template <class Busy>
+void random_free_box(
+    const VoxelKey& c, std::uint32_t salt, Busy&& busy, VoxelKey& lo, VoxelKey& hi) {
+    std::int32_t l[3] = {c.x, c.y, c.z}, h[3] = {c.x, c.y, c.z};
+    std::uint32_t bits = (VoxelKeyHash{}(c) ^ salt) * 2654435761u;
+    for (int round = 0; round < 5; ++round)
+        for (int axis = 0; axis < 3; ++axis)
+            for (const int side : {-1, 1}) {
+                bits = bits * 1664525u + 1013904223u;
+                if ((bits >> 28) < 6) continue;  // some sides stop growing
+                std::int32_t al[3] = {l[0], l[1], l[2]}, ah[3] = {h[0], h[1], h[2]};
+                al[axis] = ah[axis] = side < 0 ? l[axis] - 1 : h[axis] + 1;
+                bool free = true;
+                for (std::int32_t z = al[2]; z <= ah[2] && free; ++z)
+                    for (std::int32_t y = al[1]; y <= ah[1] && free; ++y)
+                        for (std::int32_t x = al[0]; x <= ah[0] && free; ++x)
+                            free = !busy(VoxelKey{x, y, z});
+                if (free) (side < 0 ? l : h)[axis] = al[axis];
+            }
+    lo = {l[0], l[1], l[2]};
+    hi = {h[0], h[1], h[2]};
+}
+
+// The walk over free boxes of cells and of blocks (traverse_segment_boxes, what cast_visibility
+// uses) against the plain walk: cells and blocks needed at random, each free one standing for a
+// random box of free ones around it (block boxes may reach into other cells, never over a
+// needed block of a needed cell); the voxels visited in the needed cells' needed blocks and
+// the count must be the plain walk's, also when the walk is stopped midway.
+TEST(VoxelTraversalBlocks, FreeBoxWalkVisitsThePlainWalksVoxels) {
+    std::mt19937 rng(31);
+    const float res = 0.075f, inv = 1.0f / res;
+    std::size_t boxes = 0, big_boxes = 0;
+    for (int trial = 0; trial < 20000; ++trial) {
+        const float extent = trial % 3 == 0 ? 0.5f : (trial % 3 == 1 ? 6.0f : 30.0f);
+        const Eigen::Vector3f a = random_point(rng, extent, res);
+        Eigen::Vector3f b = random_point(rng, extent, res);
+        if (trial % 10 == 0) b.z() = a.z();
+        if (trial % 20 == 0) b.y() = a.y();
+        if (trial % 97 == 0) b = a;
+        if (trial % 7 == 0)  // on a cell corner
+            b = (b / (32 * res)).array().round().matrix() * (32 * res);
+        const std::uint32_t salt = rng(), cell_salt = rng(), box_salt = rng();
+        const bool sparse = trial % 4 != 0;
+        auto need_cell = [&](const VoxelKey& c) {
+            const std::uint32_t h = (VoxelKeyHash{}(c) ^ cell_salt) * 2654435761u >> 9;
+            return sparse ? (h % 9u) == 0 : (h & 3u) != 0;
+        };
+        auto busy_block = [&](const VoxelKey& blk) {
+            const VoxelKey cell{blk.x >> 2, blk.y >> 2, blk.z >> 2};
+            return need_cell(cell) && ((VoxelKeyHash{}(blk) ^ salt) * 2654435761u >> 7) % 3u == 0;
+        };
+        auto count_box = [&](const VoxelKey& lo, const VoxelKey& hi) {
+            ++boxes;
+            big_boxes += (hi.x - lo.x) + (hi.y - lo.y) + (hi.z - lo.z) >= 3;
+        };
+        auto free_cell = [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) {
+            if (need_cell(c)) return false;
+            random_free_box(c, box_salt, need_cell, lo, hi);
+            count_box(lo, hi);
+            return true;
+        };
+        auto free_block = [&](const VoxelKey& blk, VoxelKey& lo, VoxelKey& hi) {
+            if (busy_block(blk)) return false;
+            random_free_box(blk, box_salt ^ 0x9e3779b9u, busy_block, lo, hi);
+            count_box(lo, hi);
+            return true;
+        };
+        std::vector<VoxelKey> expected;
+        const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+            if (busy_block(OccupancyMap::block_of(k))) expected.push_back(k);
+            return true;
+        });
+        std::vector<VoxelKey> got;
+        const std::uint32_t count =
+            traverse_segment_boxes<3, 5>(a, b, inv, free_cell, free_block, [&](const VoxelKey& k) {
+                got.push_back(k);
+                return true;
+            });
+        ASSERT_EQ(count, plain) << "trial " << trial;
+        ASSERT_EQ(got.size(), expected.size()) << "trial " << trial;
+        for (std::size_t i = 0; i < got.size(); ++i)
+            ASSERT_TRUE(got[i] == expected[i]) << "trial " << trial << " voxel " << i;
+        if (!expected.empty()) {
+            const std::size_t stop_at = expected.size() / 2;
+            std::size_t seen = 0, steps_to_stop = 0;
+            traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+                ++steps_to_stop;
+                if (busy_block(OccupancyMap::block_of(k))) return seen++ != stop_at;
+                return true;
+            });
+            seen = 0;
+            const std::uint32_t stopped =
+                traverse_segment_boxes<3, 5>(a, b, inv, free_cell, free_block,
+                                             [&](const VoxelKey&) { return seen++ != stop_at; });
+            ASSERT_EQ(stopped, steps_to_stop) << "trial " << trial;
+        }
+    }
+    EXPECT_GT(big_boxes, boxes / 4);  // the boxes are not just single keys
+}
+
 // ---------------------------------------------------------------------------------------------
 // The map's block grid and occupied masks.
 
@@ -371,6 +473,40 @@ TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnSparseMaps) {
             ASSERT_NO_FATAL_FAILURE(
                 expect_plain_walk(map, occ, points, sensor, max_range, trial, want));
             EXPECT_GT(std::count(want.voxel_crossed.begin(), want.voxel_crossed.end(), 1), 50);
+        }
+    }
+}
+
+TEST(OccupancyVisibilityFast, SameAsThePlainWalkInAHall) {
+    // Only a hall's shell and a few pillars occupied (the air unobserved or free): most cells of
+    // 32 voxels inside are free, and beams cross boxes of many of them in one step.
+    std::mt19937 rng(37);
+    for (int trial = 0; trial < 2; ++trial) {
+        const double res = 0.1;
+        OccupancyMap map(res);
+        const int nx = 200, ny = 120, nz = 40;
+        auto shell = [&](int x, int y, int z) {
+            const bool pillar = (std::abs(x - 60) < 3 || std::abs(x + 60) < 3) && std::abs(y) < 3;
+            return x == -nx || x == nx || y == -ny || y == ny || z == -1 || z == nz || pillar;
+        };
+        for (int x = -nx; x <= nx; ++x)
+            for (int y = -ny; y <= ny; ++y)
+                for (int z = -1; z <= nz; ++z) {
+                    if (shell(x, y, z))
+                        map.set({x, y, z}, 2.0f);
+                    else if (trial == 1 && (x + y + z) % 5 == 0)
+                        map.set({x, y, z}, -1.0f);
+                }
+        const VoxelMap<std::uint8_t> occ = numbering(map);
+        std::vector<Eigen::Vector3f> points;
+        const Eigen::Vector3f sensor(0.31f, -0.17f, 1.8f);
+        std::uniform_real_distribution<float> ux(-20.5f, 20.5f), uy(-12.5f, 12.5f), uz(-0.3f, 4.2f);
+        for (int i = 0; i < 3000; ++i) points.emplace_back(ux(rng), uy(rng), uz(rng));
+        for (const double max_range : {0.0, 9.0}) {
+            Visibility want;
+            ASSERT_NO_FATAL_FAILURE(
+                expect_plain_walk(map, occ, points, sensor, max_range, trial, want));
+            EXPECT_GT(std::count(want.voxel_crossed.begin(), want.voxel_crossed.end(), 1), 500);
         }
     }
 }
@@ -593,6 +729,61 @@ TEST(SphericalIndexFast, KnnMatchesBruteForce) {
             }
         }
     }
+}
+
+// A hinted search reads only the cells within the hint's root of the query (search_within); on
+// a dense LiDAR-like set (rings x azimuth steps, so the grid has hundreds of cells and a tight
+// hint spans one to four) the k nearest are still brute force's, by (distance, id): queries a
+// few sigmas off the points in range (crossed voxels), on a cell's corner, above the top ring
+// and beyond the grid's ends, with the exact k-th distance (which duplicates tie), just above
+// it, and a loose hint spanning too many cells (the ring walk).
+TEST(SphericalIndexFast, HintedKnnOnADenseRangeImageMatchesBruteForce) {
+    std::mt19937 rng(29);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    const SphericalNoise noise{0.05, 0.0087, 0.0087};
+    const Eigen::Vector3f sensor(0.0f, 0.0f, 1.8f);
+    std::vector<Eigen::Vector3f> set;
+    for (int ring = 0; ring < 24; ++ring)
+        for (int step = 0; step < 600; ++step) {
+            const float el = -0.35f + 0.015f * static_cast<float>(ring);
+            const float az = -3.1f + 0.0103f * static_cast<float>(step) + 0.002f * u(rng);
+            const float r = 6.0f + 3.0f * std::sin(0.7f * az) + 0.2f * u(rng);
+            set.push_back(sensor + r * Eigen::Vector3f(std::cos(el) * std::cos(az),
+                                                       std::cos(el) * std::sin(az), std::sin(el)));
+            if (step % 37 == 0) set.push_back(set.back());  // duplicates
+        }
+    const SphericalIndex index(set, sensor, noise, 0.35, 1);
+    std::vector<SphericalNeighbor> got, hinted;
+    std::size_t tested = 0;
+    for (int trial = 0; trial < 600; ++trial) {
+        Eigen::Vector3f q = set[rng() % set.size()];
+        const Eigen::Vector3f ray = (q - sensor).normalized();
+        q += ray * (0.25f * u(rng));                                          // off in range
+        if (trial % 7 == 0) q += Eigen::Vector3f(0.0f, 0.0f, 1.5f + u(rng));  // above the rings
+        if (trial % 11 == 0) q = sensor + Eigen::Vector3f(-9.0f, 0.01f * u(rng), 0.2f * u(rng));
+        const Eigen::Vector3f w = whiten(to_spherical(q, sensor), noise);
+        std::vector<std::pair<float, std::uint32_t>> all;
+        for (std::size_t i = 0; i < index.size(); ++i)
+            all.emplace_back(l2(w, index.whitened(i)), index.id(i));
+        std::sort(all.begin(), all.end());
+        for (const std::size_t k : {1u, 4u, 9u}) {
+            const float kth = all[k - 1].first;
+            for (const float hint :
+                 {kth, std::nextafter(kth, 1e30f), kth * 1.5f + 0.1f, kth * 400.0f + 100.0f}) {
+                index.knn(w, k, hinted, hint);
+                ASSERT_EQ(hinted.size(), k);
+                for (std::size_t j = 0; j < k; ++j) {
+                    ASSERT_EQ(hinted[j].distance_sq, all[j].first) << "trial " << trial;
+                    ASSERT_EQ(hinted[j].id, all[j].second) << "trial " << trial;
+                }
+                ++tested;
+            }
+            index.knn(w, k, got);
+            ASSERT_EQ(got.size(), k);
+            EXPECT_EQ(got.back().id, all[k - 1].second);
+        }
+    }
+    EXPECT_EQ(tested, 600u * 3 * 4);
 }
 
 TEST(OccupancyDistanceFast, SameScoresAsTheKdTreeOnASimulatedScene) {
