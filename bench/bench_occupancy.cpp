@@ -32,6 +32,7 @@
 #include <numbers>
 
 #include "mapdiff/methods/occupancy.hpp"
+#include "mapdiff/methods/occupancy_forest.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
 #include "mapdiff/methods/registry.hpp"
@@ -319,15 +320,17 @@ void BM_GoalRaycast(benchmark::State& state) {
     goal_counters(state);
 }
 
-void BM_GoalDetect(benchmark::State& state) {
+// One detect per iteration of `model` against the goal scan, with the stage times averaged.
+void goal_detect(benchmark::State& state,
+                 const occupancy::Model& model,
+                 const occupancy::Config& config) {
     const GoalScene& g = goal_scene();
     RunContext ctx;
     ctx.threads = static_cast<int>(state.range(0));
-    const occupancy::Config config;
     std::map<std::string, double> stage_ms;
     std::size_t changed = 0, gone = 0;
     for (auto _ : state) {
-        auto result = occupancy::detect(g.model, g.scan, config, ctx);
+        auto result = occupancy::detect(model, g.scan, config, ctx);
         if (!result) {
             state.SkipWithError(result.error().message.c_str());
             return;
@@ -343,6 +346,26 @@ void BM_GoalDetect(benchmark::State& state) {
     goal_counters(state);
 }
 
+void BM_GoalDetect(benchmark::State& state) {
+    goal_detect(state, goal_scene().model, occupancy::Config{});
+}
+
+// The same with the shipped forest and the angular noise it was trained with (0.25 deg): what a
+// user of `classifier=forest` pays. Smaller angular sigmas spread the whitened points apart.
+void BM_GoalDetectForest(benchmark::State& state) {
+    occupancy::Config config;
+    config.classifier = "forest";
+    config.sigma_azimuth_deg = config.sigma_elevation_deg = 0.25;
+    auto forest = occupancy::Forest::load(occupancy::forest_model_path(config));
+    if (!forest) {
+        state.SkipWithError(forest.error().message.c_str());
+        return;
+    }
+    occupancy::Model model = goal_scene().model;
+    model.forest = std::make_shared<const occupancy::Forest>(std::move(forest).value());
+    goal_detect(state, model, config);
+}
+
 }  // namespace
 
 BENCHMARK(BM_OctomapInsert)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -354,5 +377,6 @@ BENCHMARK(BM_GoalOctomapInsert)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GoalOursInsert)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GoalRaycast)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GoalDetect)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GoalDetectForest)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();
