@@ -15,7 +15,8 @@
 // gives the build the station (reference_origin), so that the veil filter runs and the fit
 // leaves its mixed pixels out; its argument is veil_grow (0 / 1). BM_GrownVeil times
 // core/veil.hpp's grown_veil alone on the reference and the filter's flags (its direct cost;
-// the build's also changes with the mixture split-EM then finds).
+// the build's also changes with the mixture split-EM then finds). BM_GmmBuildRank builds the
+// merged reference with split_by_mass off (0) and on (1).
 
 #include <benchmark/benchmark.h>
 
@@ -126,6 +127,15 @@ void BM_GmmBuildFromStation(benchmark::State& state) {
     time_build(state, config);
 }
 
+// The merged reference with split_by_mass set to the argument (0: split-EM ranks by the
+// per-point entropy gap, as the paper and this code before session 9; 1: the default).
+void BM_GmmBuildRank(benchmark::State& state) {
+    gmm_sdp::Config config;
+    config.removed = false;
+    config.split_by_mass = state.range(0) != 0;
+    time_build(state, config);
+}
+
 void BM_GrownVeil(benchmark::State& state) {
     const PointCloud& r = office().reference;
     const Eigen::Vector3f sensor = (office().station - r.origin).cast<float>();
@@ -144,6 +154,7 @@ void BM_GrownVeil(benchmark::State& state) {
 BENCHMARK(BM_GmmBuild)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_GmmDetect)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_GmmBuildFromStation)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_GmmBuildRank)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_GrownVeil)->Unit(benchmark::kMillisecond);
 
 }  // namespace

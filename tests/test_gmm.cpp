@@ -409,24 +409,28 @@ TEST(GmmCost, MatchesEquation6AndPicksTheTrueNumberOfComponents) {
                   {0.3, {0, 12, 3}, rotated({0.8, 0.2, 0.2}, 0.2, {0, 1, 0})},
                   {0.2, {10, 10, -6}, rotated({0.4, 0.4, 0.4}, 0.0, {0, 0, 1})}};
     const Drawn d = draw(truth, 8000, 21);
-    SplitEmSettings s;
-    s.max_components = 12;
-    s.split_attempts = 3;
-    auto fit = split_em(as_float(d.points), s, {});
-    ASSERT_TRUE(fit.ok()) << fit.error().message;
-    EXPECT_EQ(fit->mixture.size(), 4u);
-    // The costs of the accepted steps rise, and the reported cost is eq. 6 of the result.
-    for (std::size_t i = 1; i < fit->accepted_costs.size(); ++i)
-        EXPECT_GT(fit->accepted_costs[i], fit->accepted_costs[i - 1]);
-    EXPECT_NEAR(fit->cost, mdl_cost(log_likelihood(d.points, fit->mixture, 1), fit->mixture, 8000),
-                1e-6 * std::abs(fit->cost));
-    // Splitting a fifth time and refitting does not raise the cost (eq. 7's maximum).
-    for (std::size_t i = 0; i < 4; ++i) {
-        EmSettings em;
-        const EmOutcome five = run_em(d.points, split_component(fit->mixture, i), em, {}, 1);
-        ASSERT_TRUE(five.ok);
-        if (five.mixture.size() == 5) {
-            EXPECT_LT(mdl_cost(five.stats.log_likelihood, five.mixture, 8000), fit->cost);
+    for (const bool by_mass : {false, true}) {
+        SplitEmSettings s;
+        s.max_components = 12;
+        s.split_attempts = 3;
+        s.split_by_mass = by_mass;
+        auto fit = split_em(as_float(d.points), s, {});
+        ASSERT_TRUE(fit.ok()) << fit.error().message;
+        EXPECT_EQ(fit->mixture.size(), 4u) << "split_by_mass " << by_mass;
+        // The costs of the accepted steps rise, and the reported cost is eq. 6 of the result.
+        for (std::size_t i = 1; i < fit->accepted_costs.size(); ++i)
+            EXPECT_GT(fit->accepted_costs[i], fit->accepted_costs[i - 1]);
+        EXPECT_NEAR(fit->cost,
+                    mdl_cost(log_likelihood(d.points, fit->mixture, 1), fit->mixture, 8000),
+                    1e-6 * std::abs(fit->cost));
+        // Splitting a fifth time and refitting does not raise the cost (eq. 7's maximum).
+        for (std::size_t i = 0; i < 4; ++i) {
+            EmSettings em;
+            const EmOutcome five = run_em(d.points, split_component(fit->mixture, i), em, {}, 1);
+            ASSERT_TRUE(five.ok);
+            if (five.mixture.size() == 5) {
+                EXPECT_LT(mdl_cost(five.stats.log_likelihood, five.mixture, 8000), fit->cost);
+            }
         }
     }
 }
@@ -476,6 +480,45 @@ TEST(GmmSplit, EntropiesAgreeWithClosedForms) {
     EXPECT_GT(bimodal_gap, 1.0);
 }
 
+// The two rankings on a case whose answers are known in closed form: a uniform cube of 20,000
+// points (its Gaussian fit's gap is 3/2 log(2 pi e / 12) = 0.529 nats: a Gaussian's entropy with
+// the cube's variance a^2/3 per axis less the cube's, 3 log 2a) beside 300 points in two tight
+// clusters 6 m apart fitted as one (gap 1/2 log(9.01 / 0.01) - log 2 = 2.71). The per-point gap
+// splits the small pair first; points times gap the cube (20,000 x 0.53 against 300 x 2.7).
+TEST(GmmSplit, RanksByGapOrByPointsTimesGap) {
+    sim::Rng rng(5);
+    std::vector<Eigen::Vector3d> x;
+    for (int t = 0; t < 20000; ++t)
+        x.emplace_back(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+    for (int t = 0; t < 300; ++t)
+        x.emplace_back(20 + (t % 2 ? 3 : -3) + 0.1 * rng.normal(), 0.1 * rng.normal(),
+                       0.1 * rng.normal());
+    const auto f = as_float(x);
+    const std::vector<double> terms = entropy_terms(f, 4, 1);
+    const Mixture start{{0.98, {0, 0, 0}, Eigen::Matrix3d::Identity() / 3},
+                        {0.02, {20, 0, 0}, Eigen::Vector3d(9, 0.01, 0.01).asDiagonal()}};
+    const EmOutcome em = run_em(x, start, {}, terms, 1);
+    ASSERT_TRUE(em.ok);
+    ASSERT_EQ(em.mixture.size(), 2u);
+    ASSERT_EQ(em.stats.moments[0].hard, 20000u);
+    ASSERT_EQ(em.stats.moments[1].hard, 300u);
+    const std::vector<double> gap = split_scores(em.mixture, em.stats, x.size(), 10, false);
+    const std::vector<double> mass = split_scores(em.mixture, em.stats, x.size(), 10, true);
+    const std::vector<double> gaps = entropy_gaps(em.mixture, em.stats, x.size(), 10);
+    EXPECT_EQ(gap, gaps);
+    // The nearest-neighbour estimate overstates the entropy of points near the cube's faces,
+    // so the gap comes out low: measured 0.467.
+    EXPECT_NEAR(gap[0], 1.5 * std::log(2 * std::numbers::pi * std::numbers::e / 12), 0.1);
+    EXPECT_NEAR(gap[1], 0.5 * std::log(9.01 / 0.01) - std::log(2.0), 0.15);
+    EXPECT_GT(gap[1], gap[0]);
+    EXPECT_DOUBLE_EQ(mass[0], 20000 * gaps[0]);
+    EXPECT_DOUBLE_EQ(mass[1], 300 * gaps[1]);
+    EXPECT_GT(mass[0], mass[1]);
+    // A component too small to split scores -inf either way.
+    const std::vector<double> small = split_scores(em.mixture, em.stats, x.size(), 301, true);
+    EXPECT_TRUE(std::isinf(small[1]) && small[1] < 0);
+}
+
 TEST(GmmSplitEm, IsDeterministicAndIndependentOfTheThreadCount) {
     const Drawn d = draw(three(), 30000, 8);
     const auto f = as_float(d.points);
@@ -483,18 +526,21 @@ TEST(GmmSplitEm, IsDeterministicAndIndependentOfTheThreadCount) {
     one.threads = 1;
     two.threads = 2;
     four.threads = 4;
-    SplitEmSettings s;
-    s.split_attempts = 2;
-    auto a = split_em(f, s, one), b = split_em(f, s, two), c = split_em(f, s, four),
-         again = split_em(f, s, two);
-    ASSERT_TRUE(a.ok() && b.ok() && c.ok() && again.ok());
-    for (const auto* r : {&b.value(), &c.value(), &again.value()}) {
-        ASSERT_EQ(r->mixture.size(), a->mixture.size());
-        EXPECT_EQ(r->cost, a->cost);  // bit for bit
-        for (std::size_t i = 0; i < a->mixture.size(); ++i) {
-            EXPECT_EQ(r->mixture[i].mean, a->mixture[i].mean);
-            EXPECT_EQ(r->mixture[i].covariance, a->mixture[i].covariance);
-            EXPECT_EQ(r->mixture[i].weight, a->mixture[i].weight);
+    for (const bool by_mass : {false, true}) {
+        SplitEmSettings s;
+        s.split_attempts = 2;
+        s.split_by_mass = by_mass;
+        auto a = split_em(f, s, one), b = split_em(f, s, two), c = split_em(f, s, four),
+             again = split_em(f, s, two);
+        ASSERT_TRUE(a.ok() && b.ok() && c.ok() && again.ok());
+        for (const auto* r : {&b.value(), &c.value(), &again.value()}) {
+            ASSERT_EQ(r->mixture.size(), a->mixture.size());
+            EXPECT_EQ(r->cost, a->cost);  // bit for bit
+            for (std::size_t i = 0; i < a->mixture.size(); ++i) {
+                EXPECT_EQ(r->mixture[i].mean, a->mixture[i].mean);
+                EXPECT_EQ(r->mixture[i].covariance, a->mixture[i].covariance);
+                EXPECT_EQ(r->mixture[i].weight, a->mixture[i].weight);
+            }
         }
     }
 }
@@ -585,6 +631,17 @@ TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
     EXPECT_EQ(back->built_with.tile_size_m, 1.5);
     EXPECT_EQ(back->tiles, 7u);
     EXPECT_TRUE(back->reference_points.empty());
+    EXPECT_TRUE(back->built_with.split_by_mass);
+    // Version 4 (no split_by_mass line) was built by the per-point gap.
+    std::string v4 = text;
+    v4.replace(0, v4.find('\n'), "mapdiff-gmm-model 4");
+    const std::size_t by_mass = v4.find("split_by_mass 1\n");
+    ASSERT_NE(by_mass, std::string::npos);
+    v4.erase(by_mass, std::string("split_by_mass 1\n").size());
+    auto old = deserialize(v4, "m.gmm");
+    ASSERT_TRUE(old.ok()) << old.error().message;
+    EXPECT_FALSE(old->built_with.split_by_mass);
+    EXPECT_EQ(old->mixture[0].mean, m.mixture[0].mean);
 
     const auto rejects = [](std::string t, const std::string& what) {
         auto r = deserialize(t, "m.gmm");
@@ -666,8 +723,8 @@ TEST(GmmModelFile, RecordsTheReferenceFiltersThatApplied) {
     // A version 2 file has no filter lines and reads as built without a known sensor.
     std::string v2 = text;
     v2.replace(0, v2.find('\n'), "mapdiff-gmm-model 2");
-    for (const char* key : {"reference_sensor", "veil_filter", "veil_grow", "veil_angle_deg",
-                            "min_range_m", "view"}) {
+    for (const char* key : {"split_by_mass", "reference_sensor", "veil_filter", "veil_grow",
+                            "veil_angle_deg", "min_range_m", "view"}) {
         const std::size_t at = v2.find(std::string("\n") + key + " ");
         ASSERT_NE(at, std::string::npos) << key;
         v2.erase(at + 1, v2.find('\n', at + 1) - at);
@@ -718,6 +775,7 @@ TEST(GmmModelFile, KeepsTheReferencesRays) {
     std::string v3 = text;
     v3.replace(0, v3.find('\n'), "mapdiff-gmm-model 3");
     v3.erase(v3.find("\nview ") + 1, v3.find("end\n") - v3.find("\nview ") - 1);
+    v3.erase(v3.find("\nsplit_by_mass ") + 1, std::string("split_by_mass 1\n").size());
     auto old = deserialize(v3, "m.gmm");
     ASSERT_TRUE(old.ok()) << old.error().message;
     EXPECT_FALSE(old->reference_view);
@@ -807,9 +865,10 @@ TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
 
 // With each cloud's sensor known (the reference's station, each scan's pose), the reference's
 // mixed pixels are left out of the fit and the scan's are not new unless the surface they belong
-// to is (veil_surface): the box is found. Measured, seed 1, defaults: box kappa 0.835 (0.82
-// without field_of_view, 0.74 when no mixed pixel is ever new, about 0 without the filter),
-// person 0.93, cylinder 0.87 (six seeds in docs/reproduction.md). The
+// to is (veil_surface): the box is found. Measured, seed 1, defaults: box kappa 0.886, person
+// 0.95, cylinder 0.885; with splits ranked by the per-point gap (split_by_mass=false, session 8)
+// box 0.835 (0.82 without field_of_view, 0.74 when no mixed pixel is ever new, about 0 without
+// the filter), person 0.93, cylinder 0.87 (six seeds in docs/reproduction.md). The
 // model's flags are veiled_points' and veil_surfaces' on the reference.
 TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto sim = sim::simulate_scenario("office", 1, {}, {});
@@ -852,7 +911,7 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     EXPECT_GT(unseen, 10u);
     EXPECT_EQ(unseen_new, 0u);
     EXPECT_GT(kappa[0], 0.8) << "person";
-    EXPECT_GT(kappa[1], 0.8) << "box";  // 0.835 (0.794 with veil_grow)
+    EXPECT_GT(kappa[1], 0.8) << "box";  // 0.886 (per-point ranking 0.835, 0.794 with veil_grow)
     EXPECT_GT(kappa[2], 0.8) << "cylinder";
     // The box's own mixed pixels are what veil_surface gives back: without it they are never new.
     {
@@ -867,7 +926,8 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
                   kappa[1] - 0.05);
     }
     // Removed side, roles swapped: the box's scan as the reference, the reference as the scan.
-    // The box is gone, and its mixed pixels with it (measured 0.82; 0.74 without veil_surface).
+    // The box is gone, and its mixed pixels with it (measured with the per-point ranking: 0.82;
+    // 0.74 without veil_surface).
     {
         const sim::SimulatedScan& s = sim->scans[1];
         PointCloud box = transform_to_origin(s.cloud, s.true_pose, reference.origin);
@@ -898,7 +958,8 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     EXPECT_EQ(same->reference_veiled, expected);
 }
 
-// Seed 2's box: without veil_grow a light component fitted to the 33 mixed pixels the filter
+// Seed 2's box, splits ranked by the per-point gap (split_by_mass=false, the code of session 8):
+// without veil_grow a light component fitted to the 33 mixed pixels the filter
 // missed at the edge of a dense veil (227 it caught) explains 72 box points. Measured: 0.82 with,
 // 0.76 without. Not because the grown veil takes those 33 out (it takes 4 of them): the 259
 // points it leaves out move split-EM's greedy path (44 components instead of 40), and the
@@ -917,6 +978,7 @@ TEST(GmmSdp, GrownVeilFindsTheBoxOfSeed2) {
     for (bool grow : {true, false}) {
         gmm_sdp::Config config;
         config.removed = false;
+        config.split_by_mass = false;
         config.veil_grow = grow;
         auto model = gmm_sdp::build(reference, config, {});
         ASSERT_TRUE(model.ok()) << model.error().message;
@@ -926,6 +988,40 @@ TEST(GmmSdp, GrownVeilFindsTheBoxOfSeed2) {
     }
     EXPECT_GT(kappa[0], 0.8) << "with veil_grow";
     EXPECT_LT(kappa[1], kappa[0] - 0.03) << "without";
+}
+
+// Splits ranked by points times entropy gap (the default) against the per-point gap, seed 2's
+// box with the sensors given: the per-point ranking splits a component of about 40 points, fitted
+// to mixed pixels the filter missed, off from the rest, and it explains 72 box points (kappa
+// 0.760, 40 components, the lightest 42 points); ranked by mass no component is that light
+// (64 components, the lightest 70 points) and the box is found (0.889). Six seeds and random
+// points left out in docs/reproduction.md.
+TEST(GmmSdp, SplitByMassFindsTheBoxOfSeed2) {
+    auto sim = sim::simulate_scenario("office", 2, {}, {});
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    PointCloud reference = sim->reference;
+    reference.sensor_pose = sim->stations.front();
+    const sim::SimulatedScan& s = sim->scans[1];
+    PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
+    scan.sensor_pose = s.true_pose;
+    std::vector<double> kappa, lightest;
+    for (bool by_mass : {true, false}) {
+        gmm_sdp::Config config;
+        config.removed = false;
+        config.split_by_mass = by_mass;
+        auto model = gmm_sdp::build(reference, config, {});
+        ASSERT_TRUE(model.ok()) << model.error().message;
+        double w = 1;
+        for (const Component& c : model->mixture) w = std::min(w, c.weight);
+        lightest.push_back(w * static_cast<double>(model->em_points));
+        auto r = gmm_sdp::detect(*model, scan, config, {});
+        ASSERT_TRUE(r.ok());
+        kappa.push_back(kappa_of(r->scan_change, sim::change_labels(scan), finite_mask(scan)));
+    }
+    EXPECT_GT(kappa[0], 0.85) << "ranked by mass";
+    EXPECT_LT(kappa[1], 0.8) << "ranked by the per-point gap";
+    EXPECT_GT(lightest[0], 60.0);
+    EXPECT_LT(lightest[1], 50.0);
 }
 
 // The robot's own returns (the real room pair: 20 % of each scan within 0.5 m of its sensor).

@@ -145,6 +145,7 @@ std::string serialize(const gmm_sdp::Model& m) {
     line(out, "min_sigma_m", {c.min_sigma_m});
     line(out, "max_components", {static_cast<double>(c.max_components)});
     line(out, "split_attempts", {static_cast<double>(c.split_attempts)});
+    line(out, "split_by_mass", {c.split_by_mass ? 1.0 : 0.0});
     line(out, "max_em_iterations", {static_cast<double>(c.max_em_iterations)});
     line(out, "em_tolerance", {c.em_tolerance});
     line(out, "reference_sensor", {m.reference_sensor ? 1.0 : 0.0});
@@ -201,6 +202,7 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
     gmm_sdp::Model m;
     gmm_sdp::Config& c = m.built_with;
     double max_points = 0, max_components = 0, attempts = 0, iterations = 0, k = 0;
+    double by_mass = 0;  // version 4's code ranked splits by the per-point gap
     double ref = 0, em_points = 0, em_iterations = 0, tiles = 0;
     const double big = 9.0e15;  // integers exact in double
     if (!in.numbers("voxel_size_m", 1, &c.voxel_size_m) ||
@@ -209,6 +211,7 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
         !in.numbers("min_sigma_m", 1, &c.min_sigma_m) ||
         !in.integer("max_components", 1, 4096, max_components) ||
         !in.integer("split_attempts", 1, 2e9, attempts) ||
+        (version >= 5 && !in.integer("split_by_mass", 0, 1, by_mass)) ||
         !in.integer("max_em_iterations", 1, 2e9, iterations) ||
         !in.numbers("em_tolerance", 1, &c.em_tolerance) || (filters && !read_filters(in, m)) ||
         !in.numbers("origin", 3, m.origin.data()) || !in.integer("reference_points", 0, big, ref) ||
@@ -220,6 +223,7 @@ Expected<gmm_sdp::Model> deserialize(std::string_view text, const std::string& n
     c.max_points = static_cast<int>(max_points);
     c.max_components = static_cast<int>(max_components);
     c.split_attempts = static_cast<int>(attempts);
+    c.split_by_mass = by_mass == 1;
     c.max_em_iterations = static_cast<int>(iterations);
     m.reference_size = static_cast<std::size_t>(ref);
     m.em_points = static_cast<std::size_t>(em_points);

@@ -32,6 +32,8 @@ const std::vector<Param<Config>>& params() {
          "split-EM stops at this many Gaussians (per tile)"},
         {"split_attempts", &Config::split_attempts, "",
          "components (worst entropy gap first) tried before split-EM stops; 1 as in the paper"},
+        {"split_by_mass", &Config::split_by_mass, "",
+         "split the component of largest points x entropy gap; false: largest gap (the paper)"},
         {"max_em_iterations", &Config::max_em_iterations, "", "EM iterations per split at most"},
         {"em_tolerance", &Config::em_tolerance, "nats/point",
          "EM stops when the log-likelihood gains less than this per point"},
@@ -109,6 +111,7 @@ std::string build_settings_differ(const Model& model, const Config& b) {
     differs("min_sigma_m", a.min_sigma_m, b.min_sigma_m);
     differs("max_components", a.max_components, b.max_components);
     differs("split_attempts", a.split_attempts, b.split_attempts);
+    flag_differs("split_by_mass", a.split_by_mass, b.split_by_mass);
     differs("max_em_iterations", a.max_em_iterations, b.max_em_iterations);
     differs("em_tolerance", a.em_tolerance, b.em_tolerance);
     if (model.reference_sensor) {
@@ -146,6 +149,7 @@ gmm::SplitEmSettings split_settings(const Config& c) {
     s.em.min_variance_m2 = c.min_sigma_m * c.min_sigma_m;
     s.max_components = c.max_components;
     s.split_attempts = c.split_attempts;
+    s.split_by_mass = c.split_by_mass;
     return s;
 }
 

@@ -65,6 +65,18 @@ std::vector<double> entropy_gaps(const Mixture& mixture,
     return gaps;
 }
 
+std::vector<double> split_scores(const Mixture& mixture,
+                                 const Statistics& stats,
+                                 std::size_t points,
+                                 std::size_t min_points,
+                                 bool by_mass) {
+    std::vector<double> scores = entropy_gaps(mixture, stats, points, min_points);
+    if (by_mass)
+        for (std::size_t i = 0; i < scores.size(); ++i)
+            if (std::isfinite(scores[i])) scores[i] *= static_cast<double>(stats.moments[i].hard);
+    return scores;
+}
+
 Mixture split_component(const Mixture& mixture, std::size_t i) {
     const Component& c = mixture[i];
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(c.covariance);

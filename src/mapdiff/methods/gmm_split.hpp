@@ -18,6 +18,15 @@
 // The text's step 2 says "lowest Sp_i" where the paragraph before says the highest rate is
 // split; we split the highest gap, the one consistent with the entropy bound.
 //
+// Which, by mass (ours, the default; not in the paper): Sp_i is nats per point, so a component
+// of 20 scattered points can outrank a wall of 5,000 whose points are a little less Gaussian.
+// N_i Sp_i is what modelling component i's own N_i points by their real density instead of
+// phi(x | theta_i) would add to eq. 3's log-likelihood, the most that splitting i can gain on
+// eq. 6's first term; ranking by it splits the components whose misfit costs the mixture most.
+// On the simulated office the per-point ranking leaves components of 20 to 40 points fitted to
+// stray mixed pixels in free space, which then explain new objects there, and which of them
+// appear changes with any few points left out (docs/reproduction.md, Office).
+//
 // How: along the eigenvector v of the largest eigenvalue lambda of Sigma_i,
 //     pi' = pi_i / 2,  mu' = mu_i +- sqrt(lambda) v,  Sigma' = Sigma_i / 4.
 
@@ -46,6 +55,14 @@ std::vector<double> entropy_gaps(const Mixture& mixture,
                                  const Statistics& stats,
                                  std::size_t points,
                                  std::size_t min_points);
+
+// The score split-EM ranks components by: Sp_i (by_mass false, the paper) or N_i Sp_i, with N_i
+// the points the component explains best (Moments::hard); -inf where entropy_gaps gives it.
+std::vector<double> split_scores(const Mixture& mixture,
+                                 const Statistics& stats,
+                                 std::size_t points,
+                                 std::size_t min_points,
+                                 bool by_mass);
 
 // The mixture with component i replaced by its two halves (in place of i, then appended).
 Mixture split_component(const Mixture& mixture, std::size_t i);

@@ -19,13 +19,13 @@ void report(const RunContext& ctx, const SplitEmResult& r, int max_components) {
     ctx.report(line, static_cast<double>(r.mixture.size()) / max_components);
 }
 
-// Components in order of decreasing entropy gap, those too small to split left out.
-std::vector<std::size_t> split_order(const std::vector<double>& gaps) {
+// Components in order of decreasing split score, those too small to split left out.
+std::vector<std::size_t> split_order(const std::vector<double>& scores) {
     std::vector<std::size_t> order;
-    for (std::size_t i = 0; i < gaps.size(); ++i)
-        if (std::isfinite(gaps[i])) order.push_back(i);
+    for (std::size_t i = 0; i < scores.size(); ++i)
+        if (std::isfinite(scores[i])) order.push_back(i);
     std::stable_sort(order.begin(), order.end(),
-                     [&](std::size_t a, std::size_t b) { return gaps[a] > gaps[b]; });
+                     [&](std::size_t a, std::size_t b) { return scores[a] > scores[b]; });
     return order;
 }
 
@@ -101,8 +101,8 @@ Expected<SplitEmResult> split_em(std::span<const Eigen::Vector3f> points,
     // Each split needs two children with min_points each.
     const auto splittable = static_cast<std::size_t>(2 * min_points);
     while (static_cast<int>(best.mixture.size()) < settings.max_components) {
-        const std::vector<std::size_t> order =
-            split_order(entropy_gaps(current.mixture, current.stats, x.size(), splittable));
+        const std::vector<std::size_t> order = split_order(split_scores(
+            current.mixture, current.stats, x.size(), splittable, settings.split_by_mass));
         bool improved = false;
         const std::size_t tries =
             std::min<std::size_t>(order.size(), static_cast<std::size_t>(settings.split_attempts));
