@@ -128,7 +128,7 @@ void BM_GmmBuildFromStation(benchmark::State& state) {
 }
 
 // The merged reference with split_by_mass set to the argument (0: split-EM ranks by the
-// per-point entropy gap, as the paper and this code before session 9; 1: the default).
+// per-point entropy gap, as the paper and the default; 1: by points times gap).
 void BM_GmmBuildRank(benchmark::State& state) {
     gmm_sdp::Config config;
     config.removed = false;

@@ -631,17 +631,28 @@ TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
     EXPECT_EQ(back->built_with.tile_size_m, 1.5);
     EXPECT_EQ(back->tiles, 7u);
     EXPECT_TRUE(back->reference_points.empty());
-    EXPECT_TRUE(back->built_with.split_by_mass);
-    // Version 4 (no split_by_mass line) was built by the per-point gap.
-    std::string v4 = text;
-    v4.replace(0, v4.find('\n'), "mapdiff-gmm-model 4");
-    const std::size_t by_mass = v4.find("split_by_mass 1\n");
-    ASSERT_NE(by_mass, std::string::npos);
-    v4.erase(by_mass, std::string("split_by_mass 1\n").size());
-    auto old = deserialize(v4, "m.gmm");
-    ASSERT_TRUE(old.ok()) << old.error().message;
-    EXPECT_FALSE(old->built_with.split_by_mass);
-    EXPECT_EQ(old->mixture[0].mean, m.mixture[0].mean);
+    EXPECT_FALSE(back->built_with.split_by_mass);
+    {
+        gmm_sdp::Model mass = m;
+        mass.built_with.split_by_mass = true;
+        auto again = deserialize(serialize(mass), "m.gmm");
+        ASSERT_TRUE(again.ok()) << again.error().message;
+        EXPECT_TRUE(again->built_with.split_by_mass);
+        gmm_sdp::Config other;
+        other.voxel_size_m = 0.03;
+        other.tile_size_m = 1.5;
+        EXPECT_EQ(gmm_sdp::build_settings_differ(*again, other), "split_by_mass=true (now false)");
+        // Version 4 (no split_by_mass line) was built by the per-point gap.
+        std::string v4 = serialize(mass);
+        v4.replace(0, v4.find('\n'), "mapdiff-gmm-model 4");
+        const std::size_t by_mass = v4.find("split_by_mass 1\n");
+        ASSERT_NE(by_mass, std::string::npos);
+        v4.erase(by_mass, std::string("split_by_mass 1\n").size());
+        auto old = deserialize(v4, "m.gmm");
+        ASSERT_TRUE(old.ok()) << old.error().message;
+        EXPECT_FALSE(old->built_with.split_by_mass);
+        EXPECT_EQ(old->mixture[0].mean, m.mixture[0].mean);
+    }
 
     const auto rejects = [](std::string t, const std::string& what) {
         auto r = deserialize(t, "m.gmm");
@@ -775,7 +786,7 @@ TEST(GmmModelFile, KeepsTheReferencesRays) {
     std::string v3 = text;
     v3.replace(0, v3.find('\n'), "mapdiff-gmm-model 3");
     v3.erase(v3.find("\nview ") + 1, v3.find("end\n") - v3.find("\nview ") - 1);
-    v3.erase(v3.find("\nsplit_by_mass ") + 1, std::string("split_by_mass 1\n").size());
+    v3.erase(v3.find("\nsplit_by_mass ") + 1, std::string("split_by_mass 0\n").size());
     auto old = deserialize(v3, "m.gmm");
     ASSERT_TRUE(old.ok()) << old.error().message;
     EXPECT_FALSE(old->reference_view);
@@ -865,10 +876,9 @@ TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
 
 // With each cloud's sensor known (the reference's station, each scan's pose), the reference's
 // mixed pixels are left out of the fit and the scan's are not new unless the surface they belong
-// to is (veil_surface): the box is found. Measured, seed 1, defaults: box kappa 0.886, person
-// 0.95, cylinder 0.885; with splits ranked by the per-point gap (split_by_mass=false, session 8)
-// box 0.835 (0.82 without field_of_view, 0.74 when no mixed pixel is ever new, about 0 without
-// the filter), person 0.93, cylinder 0.87 (six seeds in docs/reproduction.md). The
+// to is (veil_surface): the box is found. Measured, seed 1, defaults: box kappa 0.835 (0.82
+// without field_of_view, 0.74 when no mixed pixel is ever new, about 0 without the filter),
+// person 0.93, cylinder 0.87 (six seeds in docs/reproduction.md). The
 // model's flags are veiled_points' and veil_surfaces' on the reference.
 TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto sim = sim::simulate_scenario("office", 1, {}, {});
@@ -911,7 +921,7 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     EXPECT_GT(unseen, 10u);
     EXPECT_EQ(unseen_new, 0u);
     EXPECT_GT(kappa[0], 0.8) << "person";
-    EXPECT_GT(kappa[1], 0.8) << "box";  // 0.886 (per-point ranking 0.835, 0.794 with veil_grow)
+    EXPECT_GT(kappa[1], 0.8) << "box";  // 0.835 (0.794 with veil_grow)
     EXPECT_GT(kappa[2], 0.8) << "cylinder";
     // The box's own mixed pixels are what veil_surface gives back: without it they are never new.
     {
@@ -926,8 +936,7 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
                   kappa[1] - 0.05);
     }
     // Removed side, roles swapped: the box's scan as the reference, the reference as the scan.
-    // The box is gone, and its mixed pixels with it (measured with the per-point ranking: 0.82;
-    // 0.74 without veil_surface).
+    // The box is gone, and its mixed pixels with it (measured 0.82; 0.74 without veil_surface).
     {
         const sim::SimulatedScan& s = sim->scans[1];
         PointCloud box = transform_to_origin(s.cloud, s.true_pose, reference.origin);
@@ -958,8 +967,7 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     EXPECT_EQ(same->reference_veiled, expected);
 }
 
-// Seed 2's box, splits ranked by the per-point gap (split_by_mass=false, the code of session 8):
-// without veil_grow a light component fitted to the 33 mixed pixels the filter
+// Seed 2's box: without veil_grow a light component fitted to the 33 mixed pixels the filter
 // missed at the edge of a dense veil (227 it caught) explains 72 box points. Measured: 0.82 with,
 // 0.76 without. Not because the grown veil takes those 33 out (it takes 4 of them): the 259
 // points it leaves out move split-EM's greedy path (44 components instead of 40), and the
@@ -978,7 +986,6 @@ TEST(GmmSdp, GrownVeilFindsTheBoxOfSeed2) {
     for (bool grow : {true, false}) {
         gmm_sdp::Config config;
         config.removed = false;
-        config.split_by_mass = false;
         config.veil_grow = grow;
         auto model = gmm_sdp::build(reference, config, {});
         ASSERT_TRUE(model.ok()) << model.error().message;
@@ -990,7 +997,7 @@ TEST(GmmSdp, GrownVeilFindsTheBoxOfSeed2) {
     EXPECT_LT(kappa[1], kappa[0] - 0.03) << "without";
 }
 
-// Splits ranked by points times entropy gap (the default) against the per-point gap, seed 2's
+// Splits ranked by points times entropy gap (split_by_mass) against the per-point gap, seed 2's
 // box with the sensors given: the per-point ranking splits a component of about 40 points, fitted
 // to mixed pixels the filter missed, off from the rest, and it explains 72 box points (kappa
 // 0.760, 40 components, the lightest 42 points); ranked by mass no component is that light

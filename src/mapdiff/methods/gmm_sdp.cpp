@@ -33,7 +33,7 @@ const std::vector<Param<Config>>& params() {
         {"split_attempts", &Config::split_attempts, "",
          "components (worst entropy gap first) tried before split-EM stops; 1 as in the paper"},
         {"split_by_mass", &Config::split_by_mass, "",
-         "split the component of largest points x entropy gap; false: largest gap (the paper)"},
+         "split the component of largest points x entropy gap, not the largest gap (the paper)"},
         {"max_em_iterations", &Config::max_em_iterations, "", "EM iterations per split at most"},
         {"em_tolerance", &Config::em_tolerance, "nats/point",
          "EM stops when the log-likelihood gains less than this per point"},

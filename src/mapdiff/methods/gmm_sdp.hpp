@@ -42,9 +42,11 @@ struct Config {
     int max_components = 64;     // per tile
     int split_attempts = 1;      // components tried per round before split-EM stops (paper: 1)
     // Rank split candidates by points times entropy gap (ours) instead of the gap (the paper's
-    // eq. 11): the per-point gap splits tiny components of stray mixed pixels first, which then
-    // explain new objects in free space (gmm_split.hpp; docs/reproduction.md, Office).
-    bool split_by_mass = true;
+    // eq. 11): the per-point gap splits off tiny components of stray mixed pixels, which then
+    // explain new objects in free space. Off: ranked by mass the mixture grows to max_components
+    // and its tighter components flag much of a static real scene seen from elsewhere
+    // (gmm_split.hpp; docs/reproduction.md, Office).
+    bool split_by_mass = false;
     int max_em_iterations = 100;
     double em_tolerance = 1e-3;  // nats per point: EM stops when it gains less
     // Detect.

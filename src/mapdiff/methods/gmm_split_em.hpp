@@ -1,8 +1,8 @@
 #pragma once
 // gmm-sdp, the split-EM loop (Silva Filho et al., Section IV-C; Drews-Jr et al.):
 //  1. one Gaussian, the sample mean and covariance; EM; its cost C (eq. 6);
-//  2. split the component with the largest entropy gap (gmm_split.hpp; by default the gap times
-//     the component's points, `split_by_mass`), EM (partial EM on the split component's points,
+//  2. split the component with the largest entropy gap (gmm_split.hpp; with `split_by_mass`,
+//     the gap times the component's points), EM (partial EM on the split component's points,
 //     then over the whole mixture), cost of the k + 1 mixture;
 //  3. if that cost is not higher, stop and keep the best mixture so far; else go back to 2.
 // `split_attempts` > 1 lets step 3 try the next worst components (in order of score) before it
@@ -25,7 +25,7 @@ struct SplitEmSettings {
     EmSettings em;
     int max_components = 64;
     int split_attempts = 1;
-    bool split_by_mass = true;   // rank by N_i Sp_i (gmm_split.hpp); false: Sp_i, as the paper
+    bool split_by_mass = false;  // rank by N_i Sp_i (gmm_split.hpp); false: Sp_i, as the paper
     int entropy_neighbours = 4;  // K of the entropy estimate
     int full_em_iterations = 1;  // whole-mixture EM passes after each split's partial EM
 };
