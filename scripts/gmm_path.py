@@ -1,6 +1,6 @@
 #!/usr/bin/python3
-"""How steady gmm-sdp's office kappas are against split-EM's path (docs/reproduction.md, "Less
-path-dependent split-EM"): per seed and draw, N random reference points that the veil filter did
+"""How steady gmm-sdp's office kappas are against split-EM's path (docs/reproduction.md, "Splits
+ranked by mass"): per seed and draw, N random reference points that the veil filter did
 not flag are left out of the file (numpy default_rng(100 + draw), the draws of gmm_perturb.py's
 `office`), the reference's mixture is built once (`--save-model`, on the box scan) and the box
 and cylinder scans are scored against it (the "new" direction of office_kappa.sh; the "gone"
