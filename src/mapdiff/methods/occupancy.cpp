@@ -9,6 +9,7 @@
 
 #include "mapdiff/core/veil.hpp"
 #include "mapdiff/methods/ground.hpp"
+#include "mapdiff/methods/occupancy_beams.hpp"
 #include "mapdiff/methods/occupancy_clusters.hpp"
 #include "mapdiff/methods/occupancy_distance.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
@@ -69,6 +70,9 @@ const std::vector<Param<Config>>& params() {
         {"ground_sensor_height_m", &Config::ground_sensor_height_m, "m",
          "sensor height above the ground (0: estimated from the scan)"},
         {"removed", &Config::removed, "", "also report occupied map voxels that disappeared"},
+        {"min_hit_fraction", &Config::min_hit_fraction, "",
+         "disappearing: a map voxel is never gone when fewer than this fraction of the reference "
+         "beams that reached it ended in it (0: off, the paper)"},
         {"veil_filter", &Config::veil_filter, "",
          "mixed pixels: leave reference scans' out of the map, do not report scan ones as new"},
         {"veil_neighbour_deg", &Config::veil_neighbour_deg, "deg",
@@ -108,6 +112,8 @@ std::string validate(const Config& c) {
         return "ground_max_slope, ground_max_distance_m and ground_sensor_height_m must be >= 0";
     if (!c.reference_origin.empty() && !parse_position(c.reference_origin))
         return "reference_origin must be three numbers 'x y z'";
+    if (!(c.min_hit_fraction >= 0 && c.min_hit_fraction <= 1))
+        return "min_hit_fraction must be in [0, 1]";
     if (c.min_cluster_size < 2) return "min_cluster_size must be >= 2";
     if (c.min_samples < 0) return "min_samples must be >= 0";
     if (auto rule = parse_rule(c.classifier); !rule) return rule.error().message;
@@ -155,7 +161,8 @@ constexpr std::array kFeatureSettings{
     "resolution_m",        "sigma_range_m",    "sigma_azimuth_deg",
     "sigma_elevation_deg", "threshold",        "k",
     "voxel_correction",    "ground",           "veil_filter",
-    "veil_angle_deg",      "min_cluster_size", "min_samples"};
+    "veil_angle_deg",      "min_cluster_size", "min_samples",
+    "min_hit_fraction"};
 
 // The last step of every build: number the occupied voxels (a map with none is an error) and
 // load the forest the classifier needs.
@@ -177,13 +184,28 @@ Expected<Model> indexed(Model m, const Config& c) {
     }
     return m;
 }
+
+// The see-through marks (occupancy_beams.hpp) from the beams that built the map: each scan's
+// kept points with its sensor, counted over the finished, indexed map.
+void mark_see_through(Model& m,
+                      std::span<const std::vector<Eigen::Vector3f>> points,
+                      std::span<const Eigen::Vector3f> sensors,
+                      const Config& c,
+                      int threads) {
+    if (!(c.min_hit_fraction > 0)) return;
+    BeamCounts counts = zero_counts(m.centres->size());
+    for (std::size_t k = 0; k < points.size(); ++k)
+        count_beams(m.map, m.occupied, points[k], sensors[k], c.max_range_m, threads, counts);
+    m.see_through = see_through(counts, c.min_hit_fraction);
+}
 }  // namespace
 
 std::string feature_settings(std::span<const ParamInfo> parameters) {
     std::string out;
     for (const char* key : kFeatureSettings)
         for (const ParamInfo& p : parameters)
-            if (p.key == key)
+            // Off (the paper's rule) it is left out, so forests trained before it existed match.
+            if (p.key == key && !(p.key == "min_hit_fraction" && p.value == "0"))
                 out.append(out.empty() ? "" : " ").append(key).append("=").append(p.value);
     return out;
 }
@@ -224,8 +246,13 @@ Expected<Model> build(const PointCloud& reference, const Config& c, const RunCon
         // A cloud with its own sensor pose is one scan, whose mixed pixels can be told from
         // its rays; a cloud placed at a given origin may be a merged map, whose rays are not
         // the sensor's.
-        m.map.insert_scan(map_points(reference.points, sensor, c, !given, ctx.threads), sensor,
-                          c.max_range_m, ctx.threads);
+        std::vector<Eigen::Vector3f> kept =
+            map_points(reference.points, sensor, c, !given, ctx.threads);
+        m.map.insert_scan(kept, sensor, c.max_range_m, ctx.threads);
+        auto done = indexed(std::move(m), c);
+        if (done)
+            mark_see_through(*done, std::span(&kept, 1), std::span(&sensor, 1), c, ctx.threads);
+        return done;
     }
     return indexed(std::move(m), c);
 }
@@ -236,6 +263,8 @@ Expected<Model> build_scans(std::span<const PointCloud> scans,
     if (scans.empty()) return make_error("no reference scans");
     Model m;
     m.map = OccupancyMap(c.resolution_m);
+    std::vector<std::vector<Eigen::Vector3f>> kept;  // for the see-through counts
+    std::vector<Eigen::Vector3f> sensors;
     for (std::size_t k = 0; k < scans.size(); ++k) {
         if (!scans[k].sensor_pose)
             return make_error("reference scan " + std::to_string(k) + " has no sensor pose");
@@ -243,11 +272,18 @@ Expected<Model> build_scans(std::span<const PointCloud> scans,
             return make_error("reference scan " + std::to_string(k) +
                               " has another origin than scan 0");
         const Eigen::Vector3f sensor = sensor_position(scans[k]);
-        m.map.insert_scan(map_points(scans[k].points, sensor, c, true, ctx.threads), sensor,
-                          c.max_range_m, ctx.threads);
+        std::vector<Eigen::Vector3f> points =
+            map_points(scans[k].points, sensor, c, true, ctx.threads);
+        m.map.insert_scan(points, sensor, c.max_range_m, ctx.threads);
+        if (c.min_hit_fraction > 0) {
+            kept.push_back(std::move(points));
+            sensors.push_back(sensor);
+        }
         ctx.report("occupancy: reference scans", double(k + 1) / double(scans.size()));
     }
-    return indexed(std::move(m), c);
+    auto done = indexed(std::move(m), c);
+    if (done) mark_see_through(*done, kept, sensors, c, ctx.threads);
+    return done;
 }
 
 namespace {
@@ -379,8 +415,10 @@ Expected<ChangeResult> detect(const Model& model,
     const std::vector<Eigen::Vector3f>& centres = *model.centres;
     std::vector<Eigen::Vector3f> crossed;
     std::vector<std::uint32_t> crossed_index;
+    // A see-through voxel (min_hit_fraction) stays observed, but a beam through it is no news.
+    const std::vector<std::uint8_t>& see = model.see_through;
     for (std::size_t v = 0; v < centres.size(); ++v)
-        if (vis.voxel_crossed[v]) {
+        if (vis.voxel_crossed[v] && (see.empty() || !see[v])) {
             crossed.push_back(centres[v]);
             crossed_index.push_back(static_cast<std::uint32_t>(v));
         }

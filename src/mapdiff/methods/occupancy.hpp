@@ -74,6 +74,12 @@ struct Config {
     double ground_max_distance_m = 0.1;
     double ground_sensor_height_m = 0.0;  // 0: estimated from the scan
     bool removed = true;
+    // Disappearing (ours, occupancy_beams.hpp): an occupied voxel of a map built here from
+    // reference scans is never reported gone when fewer than this fraction of the reference beams
+    // that reached it ended in it (a thin or edge surface in a corner of its voxel, a stray
+    // return in free space): a sortie's beam through it is no news. 0: every crossed voxel, the
+    // paper's rule. Chosen on the plant's training seeds (docs/reproduction.md, Plant).
+    double min_hit_fraction = 0.0;
     // Mixed pixels (core/veil.hpp): those of reference scans (each with its sensor pose)
     // are left out of the map, and appearing candidates that are mixed pixels are not changes.
     // Neighbours within 1 deg, a few steps of the LiDARs mapdiff simulates (UTM-30LX 0.25 deg,
@@ -105,6 +111,9 @@ struct Model {
     std::shared_ptr<const std::vector<Eigen::Vector3f>> centres =
         std::make_shared<const std::vector<Eigen::Vector3f>>();
     bool from_octomap = false;
+    // Per occupied voxel (centres order): 1 where it is see-through (min_hit_fraction); empty
+    // when the test is off or the map has no beams (an OctoMap file).
+    std::vector<std::uint8_t> see_through;
     std::shared_ptr<const Forest> forest;  // loaded when classifier = forest
 };
 
