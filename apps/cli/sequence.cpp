@@ -45,23 +45,33 @@ struct SequenceOptions {
     align::SequenceAlignConfig align_sequence;
     int threads = 0;
     int n_overlap = 2;
-    double evidence = -1;  // change mapping's evidence minimum; < 0: the forest's, else 0
+    double evidence = -1;       // change mapping's evidence minimum; < 0: the forest's, else 0
+    double seen_in_place = -1;  // change mapping's presence limit; < 0: the forest's, else 1
 };
 
-// The evidence minimum change mapping uses: the given one, else, for occupancy's forest, the one
-// its operating point was chosen with (saved in the model file), else 0 (the paper's rule).
-double evidence_minimum(const SequenceOptions& o, const Detector& detector) {
-    if (o.evidence >= 0) return o.evidence;
-    if (o.method != "occupancy") return 0.0;
+// The evidence minimum and presence limit change mapping uses: the given ones, else, for
+// occupancy's forest, those its operating point was chosen with (saved in the model file), else
+// the paper's rule (0 and 1: both off).
+change_map::Config mapping_settings(const SequenceOptions& o, const Detector& detector) {
+    change_map::Config m;
+    m.n_overlap = o.n_overlap;
+    std::optional<occupancy::Forest> forest;
     occupancy::Config c;
     for (const ParamInfo& p : detector.parameters()) {
         if (p.key == "classifier") c.classifier = p.value;
         if (p.key == "forest_model") c.forest_model = p.value;
     }
-    if (c.classifier != "forest") return 0.0;
-    auto forest = occupancy::Forest::load(occupancy::forest_model_path(c));
-    if (!forest) throw Failure(forest.error().message);
-    return forest->evidence_min;
+    if (o.method == "occupancy" && c.classifier == "forest" &&
+        (o.evidence < 0 || o.seen_in_place < 0)) {
+        auto loaded = occupancy::Forest::load(occupancy::forest_model_path(c));
+        if (!loaded) throw Failure(loaded.error().message);
+        forest = std::move(loaded).value();
+    }
+    m.evidence_min = o.evidence >= 0 ? o.evidence : forest ? forest->evidence_min : 0.0;
+    m.max_seen_in_place = o.seen_in_place >= 0 ? o.seen_in_place
+                          : forest             ? forest->max_seen_in_place
+                                               : 1.0;
+    return m;
 }
 
 std::string scan_name(std::size_t i, const std::string& extension) {
@@ -190,9 +200,7 @@ int run_sequence(const SequenceOptions& o) {
     if (ec) throw Failure(o.output + ": cannot create files there: " + ec.message());
     nlohmann::json per_scan = nlohmann::json::array();
     std::size_t total_points = 0, total_changed = 0;
-    change_map::Config tracking;
-    tracking.n_overlap = o.n_overlap;
-    tracking.evidence_min = evidence_minimum(o, **detector);
+    const change_map::Config tracking = mapping_settings(o, **detector);
     ChangeTracker tracker(tracking, reference.origin);
     bool tracks = false;  // some scan reported clusters
     // Confirmations are appended here as they happen (and printed on stdout).
@@ -279,6 +287,7 @@ int run_sequence(const SequenceOptions& o) {
     if (tracks) {
         summary["changes"] = {{"n_overlap", o.n_overlap},
                               {"evidence_min", tracking.evidence_min},
+                              {"max_seen_in_place", tracking.max_seen_in_place},
                               {"confirmed", tracker.json()}};
         summary["change_map"]["confirmed_clusters"] = tracker.confirmed();
     }
@@ -362,6 +371,11 @@ std::function<int()> add_sequence(CLI::App& app) {
                     "change mapping's evidence minimum (its score plus the best supporting score "
                     "of each supporting scan); default: occupancy's forest's saved one, else 0")
         ->check(CLI::Range(0.0, 1000.0));
+    cmd->add_option("--seen-in-place", o->seen_in_place,
+                    "change mapping: a disappearing cluster more than this share of whose members "
+                    "earlier scans saw in place is not mapped (1: off); default: occupancy's "
+                    "forest's saved one, else 1")
+        ->check(CLI::Range(0.0, 1.0));
     return [o] {
         if (o->bag.bag.empty() && (o->scans.empty() || o->poses.empty()))
             throw Failure("sequence: give --scans and --poses, or --bag with --topic");

@@ -58,6 +58,10 @@ struct TrainOptions {
     // the threshold; else the first, or with --model the model's when not given.
     std::string evidence;
     std::vector<double> evidences{0.0};
+    // Change mapping's presence limits (change_map.hpp max_seen_in_place; 1 off), chosen like
+    // the evidence minimum.
+    std::string seen_in_place;
+    std::vector<double> seen_limits{1.0};
 };
 
 // "1-4", "1,3,5" or a mix ("1-3,7").
@@ -298,7 +302,8 @@ class Binary {
     std::uint64_t left_;
 };
 
-constexpr std::uint32_t kCacheVersion = 2;  // 2: scans cast from their own sensor (main 9d9c4e2)
+// 2: scans cast from their own sensor (main 9d9c4e2); 3: clusters keep seen_in_place
+constexpr std::uint32_t kCacheVersion = 3;
 
 std::string cache_key(const TrainOptions& o, std::uint64_t seed) {
     std::string key = "mapdiff train cache v" + std::to_string(kCacheVersion) + "\n" + o.scenario +
@@ -345,6 +350,7 @@ void save_sortie(const TrainOptions& o, const Sortie& r) {
                 b.put<std::uint8_t>(c.appeared);
                 for (int d = 0; d < 3; ++d) b.put(c.box_min[d]), b.put(c.box_max[d]);
                 b.put(c.num_points);
+                b.put(c.seen_in_place);
                 b.put<std::uint64_t>(c.features.size());
                 for (float v : c.features) b.put(v);
                 b.put<std::uint64_t>(r.on_change[i][k].size());
@@ -396,6 +402,7 @@ std::optional<Sortie> load_sortie(const TrainOptions& o, std::uint64_t seed) {
             for (int d = 0; d < 3; ++d)
                 c.box_min[d] = b.get<float>(), c.box_max[d] = b.get<float>();
             c.num_points = b.get<std::uint32_t>();
+            c.seen_in_place = b.get<float>();
             c.features.resize(b.count());
             for (float& v : c.features) v = b.get<float>();
             OnChange on(b.count());
@@ -524,11 +531,15 @@ void write_curve(const fs::path& file, const Curve& c) {
 }
 
 // Change mapping's settings from the options, at one n_overlap and evidence minimum.
-change_map::Config mapping_config(const TrainOptions& o, int n_overlap, double evidence_min) {
+change_map::Config mapping_config(const TrainOptions& o,
+                                  int n_overlap,
+                                  double evidence_min,
+                                  double max_seen_in_place = 1.0) {
     change_map::Config cfg;
     cfg.n_overlap = n_overlap;
     cfg.box_padding_m = o.box_padding_m;
     cfg.evidence_min = evidence_min;
+    cfg.max_seen_in_place = max_seen_in_place;
     return cfg;
 }
 
@@ -713,10 +724,10 @@ Expected<occupancy::Forest> train_forest(const TrainOptions& o,
 // sortie is scored by a forest fit on the other training sorties (its own clusters would score
 // too well), mapped at n_overlap, and the threshold of a grid with the highest mapped-object F1
 // (precision and recall summed over the sorties) is taken; ties go to the higher threshold.
-// With several --evidence values, the pair of threshold and evidence minimum; ties go to the
-// earlier evidence value.
+// With several --evidence (or --seen-in-place) values, the threshold with the evidence minimum
+// and presence limit; ties go to the earlier values.
 struct OperatingPoint {
-    double threshold = 0.5, evidence_min = 0.0;
+    double threshold = 0.5, evidence_min = 0.0, max_seen_in_place = 1.0;
 };
 
 OperatingPoint choose_operating_point(const TrainOptions& o,
@@ -737,35 +748,37 @@ OperatingPoint choose_operating_point(const TrainOptions& o,
     }
     std::printf(
         "\noperating point on the training seeds (each scored by a forest fit on the "
-        "others), n_overlap %d:\n%9s %8s %6s %7s %9s %7s %7s\n",
-        n_overlap, "threshold", "evidence", "mapped", "correct", "precision", "recall", "F1");
+        "others), n_overlap %d:\n%9s %8s %8s %6s %7s %9s %7s %7s\n",
+        n_overlap, "threshold", "evidence", "in_place", "mapped", "correct", "precision", "recall",
+        "F1");
     OperatingPoint best;
     double best_f1 = -1;
-    for (double e : o.evidences) {
-        double best_here = -1;  // ties at one evidence value go to the higher threshold
-        OperatingPoint here;
-        for (int step = 1; step < 20; ++step) {
-            const double t = 0.05 * step;
-            eval::ObjectScore sum;
-            for (std::size_t k = 0; k < train.size(); ++k) {
-                folds[k].threshold = t;
-                add(sum,
-                    eval::score_objects(
-                        map_sortie(train[k], occupancy::Rule::Forest, classify_threshold, &folds[k],
-                                   mapping_config(o, n_overlap, e), o.object_margin_m),
-                        train[k].truth));
+    for (double s : o.seen_limits)
+        for (double e : o.evidences) {
+            double best_here = -1;  // ties at one evidence value go to the higher threshold
+            OperatingPoint here;
+            for (int step = 1; step < 20; ++step) {
+                const double t = 0.05 * step;
+                eval::ObjectScore sum;
+                for (std::size_t k = 0; k < train.size(); ++k) {
+                    folds[k].threshold = t;
+                    add(sum, eval::score_objects(
+                                 map_sortie(train[k], occupancy::Rule::Forest, classify_threshold,
+                                            &folds[k], mapping_config(o, n_overlap, e, s),
+                                            o.object_margin_m),
+                                 train[k].truth));
+                }
+                const double p = sum.mapped ? sum.precision() : 0.0;
+                const double r = sum.truth ? sum.recall() : 0.0;
+                const double f1 = p + r > 0 ? 2 * p * r / (p + r) : 0.0;
+                std::printf("%9.2f %8.3g %8.3g %6zu %7zu %9.3f %7.3f %7.3f\n", t, e, s, sum.mapped,
+                            sum.mapped_correct, p, r, f1);
+                if (f1 >= best_here) best_here = f1, here = {t, e, s};
             }
-            const double p = sum.mapped ? sum.precision() : 0.0;
-            const double r = sum.truth ? sum.recall() : 0.0;
-            const double f1 = p + r > 0 ? 2 * p * r / (p + r) : 0.0;
-            std::printf("%9.2f %8.3g %6zu %7zu %9.3f %7.3f %7.3f\n", t, e, sum.mapped,
-                        sum.mapped_correct, p, r, f1);
-            if (f1 >= best_here) best_here = f1, here = {t, e};
+            if (best_here > best_f1) best_f1 = best_here, best = here;
         }
-        if (best_here > best_f1) best_f1 = best_here, best = here;
-    }
-    std::printf("chosen: %.2f, evidence %.3g (F1 %.3f)\n", best.threshold, best.evidence_min,
-                best_f1);
+    std::printf("chosen: %.2f, evidence %.3g, in place %.3g (F1 %.3f)\n", best.threshold,
+                best.evidence_min, best.max_seen_in_place, best_f1);
     return best;
 }
 
@@ -807,11 +820,15 @@ int run_train(TrainOptions o) {
     if (!(o.label_share >= 0 && o.label_share < 1))
         throw Failure("--label-share: must be in [0, 1)");
     if (!o.evidence.empty()) o.evidences = parse_numbers(o.evidence, "--evidence");
+    if (!o.seen_in_place.empty()) o.seen_limits = parse_numbers(o.seen_in_place, "--seen-in-place");
     for (double e : o.evidences)
-        if (auto bad = change_map::validate(mapping_config(o, 2, e)); !bad.empty())
-            throw Failure("--evidence / --box-padding: " + bad);
+        for (double s : o.seen_limits)
+            if (auto bad = change_map::validate(mapping_config(o, 2, e, s)); !bad.empty())
+                throw Failure("--evidence / --seen-in-place / --box-padding: " + bad);
     if (o.evidences.size() > 1 && !(o.choose_on_train && o.model.empty()))
         throw Failure("--evidence: several values need --choose-on-train (and no --model)");
+    if (o.seen_limits.size() > 1 && !(o.choose_on_train && o.model.empty()))
+        throw Failure("--seen-in-place: several values need --choose-on-train (and no --model)");
     if (!(o.object_balance >= 0 && o.object_balance <= 1))
         throw Failure("--object-balance: must be in [0, 1]");
     if (!(o.forest.pos_weight > 0) || !std::isfinite(o.forest.pos_weight))
@@ -853,13 +870,16 @@ int run_train(TrainOptions o) {
     // The evidence minimum of the mapping below: chosen with the threshold, else the given one,
     // else (--model) the model's.
     double evidence = o.evidence.empty() && loaded ? forest->evidence_min : o.evidences.front();
+    double in_place =
+        o.seen_in_place.empty() && loaded ? forest->max_seen_in_place : o.seen_limits.front();
     if (o.choose_on_train && o.model.empty()) {
         const OperatingPoint p =
             choose_operating_point(o, train, overlaps.front(), classify_threshold, ctx, progress);
         chosen = p.threshold;
         evidence = p.evidence_min;
+        in_place = p.max_seen_in_place;
     }
-    if (!loaded) forest->evidence_min = evidence;
+    if (!loaded) forest->evidence_min = evidence, forest->max_seen_in_place = in_place;
     auto predicted = forest->predict(te.x, occupancy::kFeatureCount);
     if (!predicted) throw Failure(predicted.error().message);
 
@@ -885,8 +905,10 @@ int run_train(TrainOptions o) {
         std::printf("  %.4f %.4f %.4f\n", double(curves[0].points[i].threshold),
                     curves[0].points[i].fpr, curves[0].points[i].tpr);
 
-    std::printf("\nchange mapping on the test sorties (objects, margin %.2f m, evidence %.3g):\n",
-                o.object_margin_m, evidence);
+    std::printf(
+        "\nchange mapping on the test sorties (objects, margin %.2f m, evidence %.3g, in place "
+        "%.3g):\n",
+        o.object_margin_m, evidence, in_place);
     std::printf(
         "recall over all true changes, and over those observed (10 new points or 5 crossed "
         "voxels) in at least n_overlap + 1 scans\n");
@@ -924,8 +946,9 @@ int run_train(TrainOptions o) {
         for (int n : overlaps) {
             eval::ObjectScore all, observed, box;
             for (const Sortie& r : test) {
-                const auto mapped = map_sortie(r, rule, classify_threshold, &*forest,
-                                               mapping_config(o, n, evidence), o.object_margin_m);
+                const auto mapped =
+                    map_sortie(r, rule, classify_threshold, &*forest,
+                               mapping_config(o, n, evidence, in_place), o.object_margin_m);
                 add(all, eval::score_objects(mapped, r.truth));
                 add(observed,
                     eval::score_objects(mapped, r.truth, static_cast<std::size_t>(n) + 1));
@@ -966,7 +989,7 @@ int run_train(TrainOptions o) {
         if (chosen) operating.insert(operating.begin() + 1, *chosen);
         if (!o.model.empty()) operating.insert(operating.begin() + 1, model_threshold);
         dump_clusters(o.dump, runs, *forest, classify_threshold, operating,
-                      mapping_config(o, 2, evidence), o.object_margin_m);
+                      mapping_config(o, 2, evidence, in_place), o.object_margin_m);
     }
 
     if (!o.curves.empty()) {
@@ -980,6 +1003,7 @@ int run_train(TrainOptions o) {
                          {"classify_threshold", classify_threshold},
                          {"object_balance", o.object_balance},
                          {"evidence_min", evidence},
+                         {"max_seen_in_place", in_place},
                          {"mapping", mapping},
                          {"curves", nlohmann::json::array()}};
         for (const Curve& c : curves) {
@@ -1031,6 +1055,10 @@ std::function<int()> add_train(CLI::App& app) {
                     "change mapping: a cluster is confirmed only when its score plus the best "
                     "supporting score of each supporting scan reaches this (default 0: off; "
                     "with --model, the model's); a list, e.g. 0,1.5,2, with --choose-on-train");
+    cmd->add_option("--seen-in-place", o->seen_in_place,
+                    "change mapping: a disappearing cluster more than this share of whose "
+                    "members earlier scans saw in place is not mapped (default 1: off; with "
+                    "--model, the model's); a list, e.g. 1,0.5, with --choose-on-train");
     cmd->add_option("--object-balance", o->object_balance,
                     "weigh each dynamic cluster by (mean clusters per change / its change's)^B, "
                     "0 to 1 (default 0: unweighted)");

@@ -25,6 +25,9 @@ struct Cluster {
     // Indices of the members: into the scan points (appeared) or the reference entries.
     std::vector<std::uint32_t> members;
     std::vector<float> features;  // the classifier's inputs (occupancy_features.hpp); may be empty
+    // Disappearing clusters in a sequence (OnlineDetector, methods/presence.hpp): the share of
+    // the members an earlier scan of the sequence saw in place. 0 for a single detect.
+    float seen_in_place = 0.0f;
 };
 
 // Points a result shares with the model that made it instead of holding a copy (occupancy's

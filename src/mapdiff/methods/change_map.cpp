@@ -23,7 +23,8 @@ double intersection_volume(const Box& a, const Box& b) {
 bool usable(const Observation& o, const Config& cfg) {
     return o.box.min.allFinite() && o.box.max.allFinite() &&
            (o.box.min.array() <= o.box.max.array()).all() && std::isfinite(o.score) &&
-           o.score >= cfg.min_score;
+           o.score >= cfg.min_score &&
+           !(o.kind == Kind::Disappearing && o.seen_in_place > cfg.max_seen_in_place);
 }
 
 // Equation 4 for cluster a against cluster b, given their intersection volume.
@@ -55,6 +56,8 @@ std::string validate(const Config& config) {
     if (!std::isfinite(config.min_score)) return "change_map: min_score must be finite";
     if (!(config.evidence_min >= 0.0) || !std::isfinite(config.evidence_min))
         return "change_map: evidence_min must be finite and >= 0";
+    if (!(config.max_seen_in_place >= 0.0 && config.max_seen_in_place <= 1.0))
+        return "change_map: max_seen_in_place must be in [0, 1]";
     return "";
 }
 
@@ -103,6 +106,7 @@ std::vector<Observation> observations_from_clusters(std::span<const mapdiff::Clu
         o.kind = c.appeared ? Kind::Appearing : Kind::Disappearing;
         o.score = c.score;
         o.point_count = c.num_points;
+        o.seen_in_place = c.seen_in_place;
         out.push_back(o);
         if (taken) taken->push_back(k);
     }

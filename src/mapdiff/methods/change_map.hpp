@@ -15,6 +15,10 @@
 // Fringe clusters: a cluster, from any scan, that itself overlaps a support cluster by Equation 4
 // (its own volume and score) is a change too; it completes the object's outline. Fringe clusters
 // do not confirm further fringes.
+// Presence (ours, off by default): a disappearing cluster whose members earlier scans of the
+// sortie mostly saw in place is contradicted by the sortie itself and is not mapped (see
+// presence.hpp for why: a post at 8 to 19 m that one scan's lines miss, its edge voxels crossed
+// under a few centimetres of pose error, was seen by other scans).
 // Evidence (ours, off by default): with evidence_min > 0 a cluster with its n_overlap supports
 // becomes a support cluster only when its own score plus, for each supporting scan, the best
 // score among that scan's clusters that support it reaches evidence_min. A low operating point
@@ -51,6 +55,7 @@ struct Observation {
     Kind kind = Kind::Appearing;
     double score = 0.0;  // classification score in [0, 1], higher: more likely a real change
     std::uint32_t point_count = 0;
+    double seen_in_place = 0.0;  // disappearing: share of members earlier scans saw in place
 };
 
 struct Config {
@@ -62,6 +67,9 @@ struct Config {
     double min_score = 0.0;     // clusters scoring below this are not mapped at all
     bool fringe = true;         // also confirm clusters that overlap a support cluster
     double evidence_min = 0.0;  // own score + best support score per scan; 0: the paper's rule
+    // Presence (ours): a disappearing cluster more than this share of whose members an earlier
+    // scan of the sortie saw in place (methods/presence.hpp) is not mapped. 1: off (the paper).
+    double max_seen_in_place = 1.0;
 };
 
 enum class Status : std::uint8_t {
@@ -116,8 +124,9 @@ std::vector<Observation> observations_from_clusters(std::span<const mapdiff::Clu
                                                     const Eigen::Vector3d& origin,
                                                     std::vector<std::size_t>* taken = nullptr);
 
-// Adds one scan's clusters (observations with a score below min_score, a non-finite or inverted
-// box are skipped but keep their index) and returns the clusters confirmed now, in cluster order.
+// Adds one scan's clusters (observations with a score below min_score, disappearing ones seen in
+// place more than max_seen_in_place, a non-finite or inverted box are skipped but keep their index)
+// and returns the clusters confirmed now, in cluster order.
 std::vector<Confirmation> update(ChangeMap& map,
                                  std::span<const Observation> observations,
                                  const Config& config);

@@ -16,6 +16,7 @@ constexpr const char* kFeaturesKey = "mapdiff_features";
 constexpr const char* kThresholdKey = "mapdiff_threshold";
 constexpr const char* kTrainedWithKey = "mapdiff_trained_with";
 constexpr const char* kEvidenceKey = "mapdiff_evidence";
+constexpr const char* kInPlaceKey = "mapdiff_max_seen_in_place";
 
 Error xgb_error(const std::string& what) {
     std::string m(what);
@@ -164,18 +165,29 @@ Expected<Forest> Forest::load(const std::filesystem::path& path) {
         if (end == evidence || !(f.evidence_min >= 0) || !std::isfinite(f.evidence_min))
             return make_error(where + ": " + kEvidenceKey + " is not a number >= 0");
     }
+    const char* in_place = nullptr;
+    int found_in_place = 0;
+    if (XGBoosterGetAttr(f.booster_->h, kInPlaceKey, &in_place, &found_in_place) != 0)
+        return xgb_error(where);
+    if (found_in_place) {
+        f.max_seen_in_place = std::strtod(in_place, &end);
+        if (end == in_place || !(f.max_seen_in_place >= 0 && f.max_seen_in_place <= 1))
+            return make_error(where + ": " + kInPlaceKey + " is not a number in [0, 1]");
+    }
     return f;
 }
 
 Expected<void> Forest::save(const std::filesystem::path& path) const {
     const std::string where = "forest model " + path.string();
     if (!booster_) return make_error(where + ": no trained model");
-    char number[32], evidence[32];
+    char number[32], evidence[32], in_place[32];
     std::snprintf(number, sizeof number, "%.6g", threshold);
     std::snprintf(evidence, sizeof evidence, "%.6g", evidence_min);
+    std::snprintf(in_place, sizeof in_place, "%.6g", max_seen_in_place);
     if (XGBoosterSetAttr(booster_->h, kFeaturesKey, join(feature_names_).c_str()) != 0 ||
         XGBoosterSetAttr(booster_->h, kThresholdKey, number) != 0 ||
         XGBoosterSetAttr(booster_->h, kEvidenceKey, evidence) != 0 ||
+        XGBoosterSetAttr(booster_->h, kInPlaceKey, in_place) != 0 ||
         (!trained_with.empty() &&
          XGBoosterSetAttr(booster_->h, kTrainedWithKey, trained_with.c_str()) != 0))
         return xgb_error(where);

@@ -66,6 +66,9 @@ class Forest {
     // Change mapping's evidence minimum (change_map::Config::evidence_min) the operating point
     // was chosen with; 0 (the paper's rule) in files from before it was recorded.
     double evidence_min = 0.0;
+    // Change mapping's presence limit (change_map::Config::max_seen_in_place) chosen with it; 1
+    // (off) in files from before it was recorded.
+    double max_seen_in_place = 1.0;
     // The detector settings its features were computed with (occupancy::feature_settings);
     // empty in files from before they were recorded.
     std::string trained_with;

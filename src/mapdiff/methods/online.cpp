@@ -23,9 +23,13 @@ OnlineDetector::OnlineDetector(const Detector& detector) : detector_(detector) {
         class_config_ = d->config();
         crop_ = d->crop();
     }
+    if (detector.name() == "occupancy")
+        for (const ParamInfo& p : detector.parameters())
+            if (p.key == "threshold") presence_threshold_ = std::stof(p.value);
 }
 
 Expected<void> OnlineDetector::build(const PointCloud& reference, const RunContext& ctx) {
+    presence_ = {};
     model_.reset();
     class_model_.reset();
     votes_.reset();
@@ -53,6 +57,7 @@ Expected<void> OnlineDetector::build(const PointCloud& reference,
                                      const RunContext& ctx) {
     if (voting_ || reference_scans.empty() || !detector_.builds_from_scans())
         return build(reference, ctx);
+    presence_ = {};
     model_.reset();
     auto built = detector_.build_from_scans(reference_scans, ctx);
     if (!built) return built.error();
@@ -67,13 +72,18 @@ Expected<void> OnlineDetector::use(std::shared_ptr<const Model> model) {
     if (!model) return make_error("online detector: no model given");
     class_model_.reset();
     votes_.reset();
+    presence_ = {};
     model_ = std::move(model);
     return {};
 }
 
 Expected<ChangeResult> OnlineDetector::detect(const PointCloud& aligned, const RunContext& ctx) {
     if (!model_ && !class_model_) return make_error("online detector: no model built");
-    if (!voting_) return detector_.detect(*model_, aligned, ctx);
+    if (!voting_) {
+        auto r = detector_.detect(*model_, aligned, ctx);
+        if (r && presence_threshold_) note_presence(presence_, *r, *presence_threshold_);
+        return r;
+    }
     Stopwatch clock;
     const Platform platform = scan_platform(aligned, crop_);
     auto changes =

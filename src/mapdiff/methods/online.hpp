@@ -13,6 +13,7 @@
 
 #include "mapdiff/methods/detector.hpp"
 #include "mapdiff/methods/ndt_class.hpp"
+#include "mapdiff/methods/presence.hpp"
 
 namespace mapdiff {
 
@@ -42,7 +43,8 @@ class OnlineDetector {
     // A model loaded from a file (Detector::load_model) in place of build(). Voting builds its
     // own ndt-class map and needs the reference itself.
     Expected<void> use(std::shared_ptr<const Model> model);
-    // One scan, in the reference's frame and origin.
+    // One scan, in the reference's frame and origin. occupancy's disappearing clusters get their
+    // seen_in_place from the earlier scans since build() or use() (presence.hpp).
     Expected<ChangeResult> detect(const PointCloud& aligned, const RunContext& ctx);
 
   private:
@@ -54,6 +56,8 @@ class OnlineDetector {
     std::shared_ptr<const Model> model_;
     std::optional<ndt_class::Model> class_model_;
     std::optional<ndt_class::VoteGrid> votes_;
+    std::optional<float> presence_threshold_;  // occupancy's candidate D^2 threshold
+    Presence presence_;
 };
 
 // The change map of a sequence: for ndt-class with voting, the votes its OnlineDetector holds;

@@ -1,0 +1,148 @@
+// Presence over a sortie (methods/presence.hpp) and change mapping's presence limit: the share of
+// a disappearing cluster's members earlier scans saw in place against counts known by
+// construction, causality (a scan's own sightings do not count for it), and on a hand-built
+// scene through OnlineDetector: a removed plate never seen in place has share 0, the same plate
+// after a scan that saw it in place has share 1.
+
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "mapdiff/methods/change_map.hpp"
+#include "mapdiff/methods/online.hpp"
+#include "mapdiff/methods/presence.hpp"
+#include "mapdiff/methods/registry.hpp"
+
+using namespace mapdiff;
+
+namespace {
+
+ChangeResult result_with(std::vector<std::uint8_t> observed, std::vector<float> score) {
+    ChangeResult r;
+    r.reference_observed = std::move(observed);
+    r.reference_score = std::move(score);
+    return r;
+}
+
+Cluster gone_cluster(std::vector<std::uint32_t> members) {
+    Cluster c;
+    c.appeared = false;
+    c.members = std::move(members);
+    c.num_points = static_cast<std::uint32_t>(c.members.size());
+    return c;
+}
+
+}  // namespace
+
+TEST(Presence, ShareOfMembersEarlierScansSawInPlace) {
+    Presence memory;
+    // Scan 0 sees entries 0 and 3 in place (observed, D^2 <= 16); 1 is observed but a candidate,
+    // 2 unobserved. Its own cluster on {0, 3} gets share 0: nothing earlier saw them.
+    ChangeResult r0 = result_with({1, 1, 0, 1, 0, 0}, {3, 20, 0, 16, 0, 0});
+    r0.clusters.push_back(gone_cluster({0, 3}));
+    note_presence(memory, r0, 16.0f);
+    EXPECT_FLOAT_EQ(r0.clusters[0].seen_in_place, 0.0f);
+    // Scan 1: a cluster on {0, 1, 3, 4}: 0 and 3 seen in place before, so 0.5; an appearing
+    // cluster is left alone. Scan 1 sees 4 in place, which counts from scan 2 on.
+    ChangeResult r1 = result_with({0, 0, 0, 0, 1, 0}, {0, 0, 0, 0, 2, 0});
+    r1.clusters.push_back(gone_cluster({0, 1, 3, 4}));
+    Cluster appeared = gone_cluster({0, 3});
+    appeared.appeared = true;
+    r1.clusters.push_back(appeared);
+    note_presence(memory, r1, 16.0f);
+    EXPECT_FLOAT_EQ(r1.clusters[0].seen_in_place, 0.5f);
+    EXPECT_FLOAT_EQ(r1.clusters[1].seen_in_place, 0.0f);
+    ChangeResult r2 = result_with({0, 0, 0, 0, 0, 0}, {0, 0, 0, 0, 0, 0});
+    r2.clusters.push_back(gone_cluster({0, 1, 3, 4}));
+    note_presence(memory, r2, 16.0f);
+    EXPECT_FLOAT_EQ(r2.clusters[0].seen_in_place, 0.75f);
+    EXPECT_EQ(memory.seen, (std::vector<std::uint16_t>{1, 0, 0, 1, 1, 0}));
+    // A result of another model (other entry count) changes nothing.
+    ChangeResult other = result_with({1, 1}, {0, 0});
+    other.clusters.push_back(gone_cluster({0, 1}));
+    note_presence(memory, other, 16.0f);
+    EXPECT_FLOAT_EQ(other.clusters[0].seen_in_place, 0.0f);
+    EXPECT_EQ(memory.seen.size(), 6u);
+}
+
+// The same disappearing box in three scans confirms it at n_overlap 2; with the presence limit
+// 0.5 a box seen in place 0.8 is never mapped, one seen 0.4 still is, and appearing boxes are
+// not judged by it.
+TEST(ChangeMap, PresenceLimitLeavesOutClustersSeenInPlace) {
+    auto scan = [](double seen, change_map::Kind kind) {
+        change_map::Observation o;
+        o.box = {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 1, 1)};
+        o.score = 0.9;
+        o.kind = kind;
+        o.point_count = 50;
+        o.seen_in_place = seen;
+        return std::vector<change_map::Observation>{o};
+    };
+    for (double limit : {1.0, 0.5})
+        for (double seen : {0.8, 0.4})
+            for (auto kind : {change_map::Kind::Disappearing, change_map::Kind::Appearing}) {
+                change_map::Config c;
+                c.max_seen_in_place = limit;
+                change_map::ChangeMap map;
+                std::size_t confirmed = 0;
+                for (int s = 0; s < 3; ++s)
+                    confirmed += change_map::update(map, scan(seen, kind), c).size();
+                const bool left_out = kind == change_map::Kind::Disappearing && seen > limit;
+                EXPECT_EQ(confirmed, left_out ? 0u : 3u) << limit << " " << seen;
+            }
+    change_map::Config bad;
+    bad.max_seen_in_place = 1.5;
+    EXPECT_NE(change_map::validate(bad), "");
+}
+
+// A wall at x = 3 m and a plate at x = 2 m in front of part of it, seen from the origin; the
+// scans are taken from there too. Through OnlineDetector (occupancy, every cluster kept): with
+// the plate gone in the first scan, its cluster has share 0 (never seen in place); a scan that
+// sees the plate in place first gives the plate's cluster in the next scan share 1.
+TEST(Presence, OnlineDetectorRemembersWhatEarlierScansSaw) {
+    auto in_plate = [](float y, float z) {
+        return y >= 0.3f && y <= 0.6f && z >= 0.3f && z <= 0.6f;
+    };
+    PointCloud with_plate, without;
+    for (float y = -1.0f; y <= 1.0f; y += 0.02f)
+        for (float z = -1.0f; z <= 1.0f; z += 0.02f) {
+            const Eigen::Vector3f wall(3.0f, y, z), on_plate = wall * (2.0f / 3.0f);
+            without.points.push_back(wall);
+            with_plate.points.push_back(in_plate(on_plate.y(), on_plate.z()) ? on_plate : wall);
+        }
+    for (PointCloud* c : {&with_plate, &without}) {
+        c->width = static_cast<std::uint32_t>(c->size());
+        c->sensor_pose = Eigen::Isometry3d::Identity();
+    }
+    auto detector = make_detector("occupancy", {{"ground", "false"},
+                                                {"veil_filter", "false"},
+                                                {"classifier", "none"},
+                                                {"sigma_azimuth_deg", "0.25"},
+                                                {"sigma_elevation_deg", "0.25"}});
+    ASSERT_TRUE(detector.ok()) << detector.error().message;
+    // The plate's cluster: the disappearing one with most members near x = 2.
+    auto plate_share = [](const ChangeResult& r) {
+        const Cluster* best = nullptr;
+        for (const Cluster& c : r.clusters) {
+            if (c.appeared || c.box_max.x() > 2.2f || c.box_min.x() < 1.8f) continue;
+            if (!best || c.members.size() > best->members.size()) best = &c;
+        }
+        EXPECT_NE(best, nullptr);
+        return best ? best->seen_in_place : -1.0f;
+    };
+    OnlineDetector online(**detector);
+    ASSERT_TRUE(online.build(with_plate, {}).ok());
+    auto first = online.detect(without, {});
+    ASSERT_TRUE(first.ok()) << first.error().message;
+    EXPECT_FLOAT_EQ(plate_share(*first), 0.0f);
+    auto second = online.detect(without, {});
+    ASSERT_TRUE(second.ok());
+    EXPECT_FLOAT_EQ(plate_share(*second), 0.0f);  // gone in both: never in place
+
+    ASSERT_TRUE(online.build(with_plate, {}).ok());  // a fresh sortie forgets
+    auto in_place = online.detect(with_plate, {});
+    ASSERT_TRUE(in_place.ok());
+    auto after = online.detect(without, {});
+    ASSERT_TRUE(after.ok());
+    EXPECT_GT(plate_share(*after), 0.9f);
+}
