@@ -17,10 +17,12 @@ using namespace mapdiff;
 
 namespace {
 
-ChangeResult result_with(std::vector<std::uint8_t> observed, std::vector<float> score) {
+// Six reference entries: the centres of 1 m voxels (v, 0, 0), v = 0..5.
+ChangeResult result_of_six() {
     ChangeResult r;
-    r.reference_observed = std::move(observed);
-    r.reference_score = std::move(score);
+    std::vector<Eigen::Vector3f> centres;
+    for (int v = 0; v < 6; ++v) centres.emplace_back(float(v) + 0.5f, 0.5f, 0.5f);
+    r.reference_points = std::move(centres);
     return r;
 }
 
@@ -32,37 +34,52 @@ Cluster gone_cluster(std::vector<std::uint32_t> members) {
     return c;
 }
 
+// Scan points in the voxels of the entries listed (two in the first, to count a voxel once).
+std::vector<Eigen::Vector3f> points_in(std::vector<int> entries) {
+    std::vector<Eigen::Vector3f> p;
+    for (int v : entries) p.emplace_back(float(v) + 0.3f, 0.6f, 0.2f);
+    if (!entries.empty()) p.emplace_back(float(entries.front()) + 0.9f, 0.1f, 0.9f);
+    p.emplace_back(20.0f, 0.5f, 0.5f);  // in no entry's voxel
+    return p;
+}
+
 }  // namespace
 
 TEST(Presence, ShareOfMembersEarlierScansSawInPlace) {
     Presence memory;
-    // Scan 0 sees entries 0 and 3 in place (observed, D^2 <= 16); 1 is observed but a candidate,
-    // 2 unobserved. Its own cluster on {0, 3} gets share 0: nothing earlier saw them.
-    ChangeResult r0 = result_with({1, 1, 0, 1, 0, 0}, {3, 20, 0, 16, 0, 0});
+    // Scan 0 has points in the voxels of entries 0 and 3. Its own cluster on {0, 3} gets share
+    // 0: no earlier scan saw them.
+    ChangeResult r0 = result_of_six();
     r0.clusters.push_back(gone_cluster({0, 3}));
-    note_presence(memory, r0, 16.0f);
+    note_presence(memory, r0, points_in({0, 3}), 1.0);
     EXPECT_FLOAT_EQ(r0.clusters[0].seen_in_place, 0.0f);
     // Scan 1: a cluster on {0, 1, 3, 4}: 0 and 3 seen in place before, so 0.5; an appearing
-    // cluster is left alone. Scan 1 sees 4 in place, which counts from scan 2 on.
-    ChangeResult r1 = result_with({0, 0, 0, 0, 1, 0}, {0, 0, 0, 0, 2, 0});
+    // cluster is left alone. Scan 1 hits 4, which counts from scan 2 on.
+    ChangeResult r1 = result_of_six();
     r1.clusters.push_back(gone_cluster({0, 1, 3, 4}));
     Cluster appeared = gone_cluster({0, 3});
     appeared.appeared = true;
     r1.clusters.push_back(appeared);
-    note_presence(memory, r1, 16.0f);
+    note_presence(memory, r1, points_in({4}), 1.0);
     EXPECT_FLOAT_EQ(r1.clusters[0].seen_in_place, 0.5f);
     EXPECT_FLOAT_EQ(r1.clusters[1].seen_in_place, 0.0f);
-    ChangeResult r2 = result_with({0, 0, 0, 0, 0, 0}, {0, 0, 0, 0, 0, 0});
+    ChangeResult r2 = result_of_six();
     r2.clusters.push_back(gone_cluster({0, 1, 3, 4}));
-    note_presence(memory, r2, 16.0f);
+    note_presence(memory, r2, points_in({}), 1.0);
     EXPECT_FLOAT_EQ(r2.clusters[0].seen_in_place, 0.75f);
     EXPECT_EQ(memory.seen, (std::vector<std::uint16_t>{1, 0, 0, 1, 1, 0}));
     // A result of another model (other entry count) changes nothing.
-    ChangeResult other = result_with({1, 1}, {0, 0});
-    other.clusters.push_back(gone_cluster({0, 1}));
-    note_presence(memory, other, 16.0f);
+    ChangeResult other;
+    other.reference_points = std::vector<Eigen::Vector3f>{{0.5f, 0.5f, 0.5f}};
+    other.clusters.push_back(gone_cluster({0}));
+    note_presence(memory, other, points_in({0}), 1.0);
     EXPECT_FLOAT_EQ(other.clusters[0].seen_in_place, 0.0f);
     EXPECT_EQ(memory.seen.size(), 6u);
+    // Entries that are not centres of the given voxels (another resolution): no memory at all.
+    Presence fresh;
+    ChangeResult off = result_of_six();
+    note_presence(fresh, off, points_in({0}), 0.3);
+    EXPECT_TRUE(fresh.seen.empty());
 }
 
 // The same disappearing box in three scans confirms it at n_overlap 2; with the presence limit

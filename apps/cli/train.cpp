@@ -302,8 +302,9 @@ class Binary {
     std::uint64_t left_;
 };
 
-// 2: scans cast from their own sensor (main 9d9c4e2); 3: clusters keep seen_in_place
-constexpr std::uint32_t kCacheVersion = 3;
+// 2: scans cast from their own sensor (main 9d9c4e2); 3: clusters keep seen_in_place; 4: seen
+// in place means hit
+constexpr std::uint32_t kCacheVersion = 4;
 
 std::string cache_key(const TrainOptions& o, std::uint64_t seed) {
     std::string key = "mapdiff train cache v" + std::to_string(kCacheVersion) + "\n" + o.scenario +

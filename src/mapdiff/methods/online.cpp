@@ -25,7 +25,7 @@ OnlineDetector::OnlineDetector(const Detector& detector) : detector_(detector) {
     }
     if (detector.name() == "occupancy")
         for (const ParamInfo& p : detector.parameters())
-            if (p.key == "threshold") presence_threshold_ = std::stof(p.value);
+            if (p.key == "resolution_m") presence_voxel_m_ = std::stod(p.value);
 }
 
 Expected<void> OnlineDetector::build(const PointCloud& reference, const RunContext& ctx) {
@@ -81,7 +81,8 @@ Expected<ChangeResult> OnlineDetector::detect(const PointCloud& aligned, const R
     if (!model_ && !class_model_) return make_error("online detector: no model built");
     if (!voting_) {
         auto r = detector_.detect(*model_, aligned, ctx);
-        if (r && presence_threshold_) note_presence(presence_, *r, *presence_threshold_);
+        if (r && presence_voxel_m_)
+            note_presence(presence_, *r, aligned.points, *presence_voxel_m_);
         return r;
     }
     Stopwatch clock;

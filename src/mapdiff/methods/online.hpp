@@ -56,7 +56,7 @@ class OnlineDetector {
     std::shared_ptr<const Model> model_;
     std::optional<ndt_class::Model> class_model_;
     std::optional<ndt_class::VoteGrid> votes_;
-    std::optional<float> presence_threshold_;  // occupancy's candidate D^2 threshold
+    std::optional<double> presence_voxel_m_;  // occupancy's map resolution
     Presence presence_;
 };
 

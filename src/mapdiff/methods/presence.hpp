@@ -16,24 +16,35 @@
 // share of 1.0 seen in place by an earlier scan (81 % above 0.5); clusters mostly on removed
 // objects a median of 0.14 (21 % above 0.5).
 //
-// "Seen in place" by a scan: observed (a beam crossed or ended in the voxel) with D^2 <= the
-// detector's candidate threshold. The memory counts scans per occupied voxel of the model; it is
-// causal (earlier scans only), so changes are still reported as they are confirmed.
+// "Seen in place" by a scan: a point of the scan lies in the voxel (a beam ended there). Not
+// "observed with a small D^2": a removed object's low voxels lie within a few centimetres of the
+// floor's readings, so by D^2 they look in place (on the training seeds that rule cost two of the
+// 40 changes), while a beam ends in them only where they share a voxel with the floor. The memory
+// counts scans per occupied voxel of the model; it is causal (earlier scans only), so changes are
+// still reported as they are confirmed.
 
+#include <Eigen/Core>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "mapdiff/core/change_result.hpp"
+#include "mapdiff/core/voxel.hpp"
 
 namespace mapdiff {
 
 struct Presence {
-    std::vector<std::uint16_t> seen;  // per reference entry of the results: scans that saw it
+    std::vector<std::uint16_t> seen;     // per reference entry of the results: scans that saw it
+    VoxelMap<std::uint32_t> entry{1.0};  // voxel -> reference entry, made on first use
 };
 
 // Sets seen_in_place of each disappearing cluster of `result` from `memory` (earlier scans),
-// then adds this scan's entries seen in place. A result without reference entries, or whose
-// count differs from the memory's (another model), leaves both unchanged.
-void note_presence(Presence& memory, ChangeResult& result, float threshold_d2);
+// then adds this scan's: the entries (occupied voxel centres, `voxel_m` a side) holding one of
+// `points` (the scan, in the frame of the entries). A result without reference entries, or
+// whose count differs from the memory's (another model), leaves both unchanged.
+void note_presence(Presence& memory,
+                   ChangeResult& result,
+                   std::span<const Eigen::Vector3f> points,
+                   double voxel_m);
 
 }  // namespace mapdiff
