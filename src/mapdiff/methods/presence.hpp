@@ -9,12 +9,11 @@
 // that passes beside it crosses its edge voxels under a few centimetres of pose error (or a
 // voxel only partly filled by the surface), its nearest reading is a line away and Equation 1's
 // D^2 is large. From that scan alone this looks exactly like a removal. Other scans of the same
-// sortie did hit the post: its voxels were observed with D^2 at most the candidate threshold. A
-// removed object is never seen in place after it went (but where a reading lies near its old
-// voxels, e.g. the floor under it). On the plant's seed 4 (every disappearing cluster of 5 or
-// more voxels, the simulator's truth): clusters with no member on a removed object have a median
-// share of 1.0 seen in place by an earlier scan (81 % above 0.5); clusters mostly on removed
-// objects a median of 0.14 (21 % above 0.5).
+// sortie did hit the post. A removed object is never seen in place after it went. On the
+// plant's seed 4 (every disappearing cluster of 5 or more voxels, the simulator's truth, "in
+// place" read by D^2 as below): clusters with no member on a removed object have a median share
+// of 1.0 seen in place by an earlier scan (81 % above 0.5); clusters mostly on removed objects a
+// median of 0.14 (21 % above 0.5). Off by default: on the training seeds it changes nothing.
 //
 // "Seen in place" by a scan: a point of the scan lies in the voxel (a beam ended there). Not
 // "observed with a small D^2": a removed object's low voxels lie within a few centimetres of the
