@@ -148,6 +148,7 @@ TEST(Presence, OnlineDetectorRemembersWhatEarlierScansSaw) {
         return best ? best->seen_in_place : -1.0f;
     };
     OnlineDetector online(**detector);
+    online.track_presence(true);
     ASSERT_TRUE(online.build(with_plate, {}).ok());
     auto first = online.detect(without, {});
     ASSERT_TRUE(first.ok()) << first.error().message;

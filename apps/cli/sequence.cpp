@@ -201,6 +201,7 @@ int run_sequence(const SequenceOptions& o) {
     nlohmann::json per_scan = nlohmann::json::array();
     std::size_t total_points = 0, total_changed = 0;
     const change_map::Config tracking = mapping_settings(o, **detector);
+    online.track_presence(tracking.max_seen_in_place < 1.0);
     ChangeTracker tracker(tracking, reference.origin);
     bool tracks = false;  // some scan reported clusters
     // Confirmations are appended here as they happen (and printed on stdout).

@@ -191,6 +191,7 @@ Sortie run_sortie(const TrainOptions& o,
     }
     progress.stage(where + ": building the map");
     OnlineDetector online(detector);
+    online.track_presence(true);  // the cache keeps seen_in_place for any --seen-in-place
     if (auto built = online.build(s.reference, reference_scans, ctx); !built)
         throw Failure(where + ": " + built.error().message);
 

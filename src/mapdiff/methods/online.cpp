@@ -81,7 +81,7 @@ Expected<ChangeResult> OnlineDetector::detect(const PointCloud& aligned, const R
     if (!model_ && !class_model_) return make_error("online detector: no model built");
     if (!voting_) {
         auto r = detector_.detect(*model_, aligned, ctx);
-        if (r && presence_voxel_m_)
+        if (r && track_presence_ && presence_voxel_m_)
             note_presence(presence_, *r, aligned.points, *presence_voxel_m_);
         return r;
     }

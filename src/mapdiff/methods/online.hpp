@@ -43,8 +43,11 @@ class OnlineDetector {
     // A model loaded from a file (Detector::load_model) in place of build(). Voting builds its
     // own ndt-class map and needs the reference itself.
     Expected<void> use(std::shared_ptr<const Model> model);
-    // One scan, in the reference's frame and origin. occupancy's disappearing clusters get their
-    // seen_in_place from the earlier scans since build() or use() (presence.hpp).
+    // Presence (presence.hpp), off by default (it costs a lookup per scan point): with it on,
+    // occupancy's disappearing clusters get their seen_in_place from the earlier scans since
+    // build() or use().
+    void track_presence(bool on) { track_presence_ = on; }
+    // One scan, in the reference's frame and origin.
     Expected<ChangeResult> detect(const PointCloud& aligned, const RunContext& ctx);
 
   private:
@@ -56,6 +59,7 @@ class OnlineDetector {
     std::shared_ptr<const Model> model_;
     std::optional<ndt_class::Model> class_model_;
     std::optional<ndt_class::VoteGrid> votes_;
+    bool track_presence_ = false;
     std::optional<double> presence_voxel_m_;  // occupancy's map resolution
     Presence presence_;
 };
