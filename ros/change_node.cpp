@@ -34,7 +34,7 @@ PointCloud changed_only(const PointCloud& annotated) {
 
 Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& config,
                                                          const RunContext& ctx) {
-    if (config.n_overlap < 1)
+    if (config.n_overlap < 1)  // before loading anything
         return make_error("n_overlap " + std::to_string(config.n_overlap) + ": must be at least 1");
     std::unique_ptr<ChangeNode> node(new ChangeNode());
     node->ctx_ = ctx;
@@ -74,15 +74,11 @@ Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& confi
         node->aligner_.emplace(std::move(*prepared), config.align_sequence);
     }
     node->map_ = std::make_unique<SequenceChangeMap>(*node->online_, node->origin_);
-    change_map::Config tracking;
-    tracking.n_overlap = config.n_overlap;
-    tracking.evidence_min = config.evidence;
-    if (config.evidence < 0) {
-        auto e = default_evidence_min(*node->detector_);
-        if (!e) return e.error();
-        tracking.evidence_min = *e;
-    }
-    node->tracker_ = std::make_unique<ChangeTracker>(tracking, node->origin_);
+    auto tracking =
+        mapping_config(*node->detector_, config.n_overlap, config.evidence, config.seen_in_place);
+    if (!tracking) return tracking.error();
+    node->online_->track_presence(tracking->max_seen_in_place < 1.0);
+    node->tracker_ = std::make_unique<ChangeTracker>(*tracking, node->origin_);
     return node;
 }
 

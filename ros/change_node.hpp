@@ -33,10 +33,11 @@ struct NodeConfig {
     std::string align = "none";
     Settings align_settings;  // AlignConfig's parameters, key=value
     align::SequenceAlignConfig align_sequence;
-    // Change mapping of a method's clusters, as `sequence --n-overlap` and `--evidence`
-    // (evidence < 0: the detector's default, default_evidence_min).
+    // Change mapping of a method's clusters, as `sequence --n-overlap`, `--evidence` and
+    // `--seen-in-place` (negative: the detector's default, mapping_defaults).
     int n_overlap = 2;
     double evidence = -1;
+    double seen_in_place = -1;
 };
 
 struct NodeOutput {

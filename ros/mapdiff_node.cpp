@@ -13,8 +13,9 @@
 //             odometry), ~pose_tolerance (0.05 s), ~align (none | icp | ndt | pf: align each
 //             cloud to the reference from its pose first, as `mapdiff sequence --align`),
 //             ~align_set (list of "key=value"), ~allow_degenerate, ~align_chain (false),
-//             ~n_overlap (2) and ~evidence (-1: the forest's saved one, else 0): change mapping
-//             of a method's clusters (occupancy), as `mapdiff sequence --n-overlap --evidence`;
+//             ~n_overlap (2), ~evidence and ~seen_in_place (-1: the forest's saved ones, else
+//             0 and 1): change mapping of a method's clusters (occupancy), as `mapdiff
+//             sequence --n-overlap --evidence --seen-in-place`;
 //             each confirmed change is logged at once (ROS_INFO) and ~change_map then holds
 //             the confirmed clusters' members.
 // The work per cloud is ChangeNode::process (change_node.hpp), shared with the tests; the
@@ -239,6 +240,7 @@ int main(int argc, char** argv) {
     pnh.param<bool>("align_chain", config.align_sequence.chain, false);
     pnh.param<int>("n_overlap", config.n_overlap, 2);
     pnh.param<double>("evidence", config.evidence, -1.0);
+    pnh.param<double>("seen_in_place", config.seen_in_place, -1.0);
     std::vector<std::string> align_set;
     pnh.param<std::vector<std::string>>("align_set", align_set, {});
     for (const std::string& s : align_set) {

@@ -43,16 +43,9 @@ struct SequenceOptions {
     align::SequenceAlignConfig align_sequence;
     int threads = 0;
     int n_overlap = 2;
-    double evidence = -1;  // change mapping's evidence minimum; < 0: the forest's, else 0
+    double evidence = -1;       // change mapping's evidence minimum; < 0: the forest's, else 0
+    double seen_in_place = -1;  // change mapping's presence limit; < 0: the forest's, else 1
 };
-
-// The evidence minimum change mapping uses: the given one, else the detector's default.
-double evidence_minimum(const SequenceOptions& o, const Detector& detector) {
-    if (o.evidence >= 0) return o.evidence;
-    auto e = default_evidence_min(detector);
-    if (!e) throw Failure(e.error().message);
-    return *e;
-}
 
 // The confirmed clusters: id, scan, direction, status, supporting scans, score, points, box.
 nlohmann::json confirmed_json(const ChangeTracker& tracker) {
@@ -203,9 +196,10 @@ int run_sequence(const SequenceOptions& o) {
     if (ec) throw Failure(o.output + ": cannot create files there: " + ec.message());
     nlohmann::json per_scan = nlohmann::json::array();
     std::size_t total_points = 0, total_changed = 0;
-    change_map::Config tracking;
-    tracking.n_overlap = o.n_overlap;
-    tracking.evidence_min = evidence_minimum(o, **detector);
+    auto mapping = mapping_config(**detector, o.n_overlap, o.evidence, o.seen_in_place);
+    if (!mapping) throw Failure(mapping.error().message);
+    const change_map::Config tracking = *mapping;
+    online.track_presence(tracking.max_seen_in_place < 1.0);
     ChangeTracker tracker(tracking, reference.origin);
     bool tracks = false;  // some scan reported clusters
     // Confirmations are appended here as they happen (and printed on stdout).
@@ -292,6 +286,7 @@ int run_sequence(const SequenceOptions& o) {
     if (tracks) {
         summary["changes"] = {{"n_overlap", o.n_overlap},
                               {"evidence_min", tracking.evidence_min},
+                              {"max_seen_in_place", tracking.max_seen_in_place},
                               {"confirmed", confirmed_json(tracker)}};
         summary["change_map"]["confirmed_clusters"] = tracker.confirmed();
     }
@@ -375,6 +370,11 @@ std::function<int()> add_sequence(CLI::App& app) {
                     "change mapping's evidence minimum (its score plus the best supporting score "
                     "of each supporting scan); default: occupancy's forest's saved one, else 0")
         ->check(CLI::Range(0.0, 1000.0));
+    cmd->add_option("--seen-in-place", o->seen_in_place,
+                    "change mapping: a disappearing cluster more than this share of whose members "
+                    "earlier scans saw in place is not mapped (1: off); default: occupancy's "
+                    "forest's saved one, else 1")
+        ->check(CLI::Range(0.0, 1.0));
     return [o] {
         if (o->bag.bag.empty() && (o->scans.empty() || o->poses.empty()))
             throw Failure("sequence: give --scans and --poses, or --bag with --topic");

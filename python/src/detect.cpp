@@ -262,16 +262,14 @@ std::unique_ptr<Sequence> make_sequence(const std::string& method,
                                         bool align_chain,
                                         int n_overlap,
                                         double evidence,
+                                        double seen_in_place,
                                         const py::kwargs& params) {
     auto s = std::make_unique<Sequence>();
     s->detector = detector_for(method, settings_from(params));
     s->online = std::make_unique<OnlineDetector>(*s->detector);
-    if (n_overlap < 1)
-        raise_value("n_overlap " + std::to_string(n_overlap) + ": must be at least 1");
-    change_map::Config tracking;
-    tracking.n_overlap = n_overlap;
-    tracking.evidence_min =
-        evidence >= 0 ? evidence : value_or_raise(default_evidence_min(*s->detector));
+    const change_map::Config tracking =
+        value_or_raise(mapping_config(*s->detector, n_overlap, evidence, seen_in_place));
+    s->online->track_presence(tracking.max_seen_in_place < 1.0);
     s->threads = threads;
     std::optional<align::Method> how;
     align::AlignConfig align_cfg;
@@ -551,7 +549,7 @@ void bind_detect(py::module_& m) {
 
     py::class_<Sequence>(m, "Sequence", R"(Sequence(method, reference, *, threads=0, align='none',
          align_params=None, allow_degenerate=False, align_chain=False, n_overlap=2, evidence=-1,
-         **params)
+         seen_in_place=-1, **params)
 
 `mapdiff sequence`, one scan at a time: the model is built once from the reference, then
 detect(scan, scan_pose) judges each scan in turn, as the CLI does; ndt-class with voting
@@ -560,12 +558,14 @@ align='icp'|'ndt'|'pf' aligns each scan from scan_pose first (sequence --align; 
 mapdiff.align's keywords, allow_degenerate as --allow-degenerate, align_chain as --align-chain);
 a scan whose alignment is not used is judged in its pose (see `alignment`). A method that
 reports clusters (occupancy) has them mapped over the sortie as `sequence --n-overlap
---evidence` (evidence < 0: the forest model's saved value, else 0): see `confirmed`,
+--evidence --seen-in-place` (negative: the forest model's saved values, else the paper's rule):
+see `confirmed`,
 `last_confirmed` and `change_map`.)")
         .def(py::init(&make_sequence), py::arg("method"), py::arg("reference"), py::kw_only(),
              py::arg("threads") = 0, py::arg("align") = "none",
              py::arg("align_params") = py::none(), py::arg("allow_degenerate") = false,
-             py::arg("align_chain") = false, py::arg("n_overlap") = 2, py::arg("evidence") = -1.0)
+             py::arg("align_chain") = false, py::arg("n_overlap") = 2, py::arg("evidence") = -1.0,
+             py::arg("seen_in_place") = -1.0)
         .def("detect", &sequence_detect, py::arg("scan"), py::arg("scan_pose") = py::none(),
              "the next scan (scan_pose: scan -> reference, as detect's) -> Result")
         .def_property_readonly("method",

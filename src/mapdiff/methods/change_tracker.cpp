@@ -22,17 +22,36 @@ bool is_confirmed(const change_map::Cluster& c) {
     return c.status != change_map::Status::Candidate;
 }
 
-Expected<double> default_evidence_min(const Detector& detector) {
-    if (detector.name() != "occupancy") return 0.0;
+Expected<MappingDefaults> mapping_defaults(const Detector& detector) {
+    if (detector.name() != "occupancy") return MappingDefaults{};
     occupancy::Config c;
     for (const ParamInfo& p : detector.parameters()) {
         if (p.key == "classifier") c.classifier = p.value;
         if (p.key == "forest_model") c.forest_model = p.value;
     }
-    if (c.classifier != "forest") return 0.0;
+    if (c.classifier != "forest") return MappingDefaults{};
     auto forest = occupancy::Forest::load(occupancy::forest_model_path(c));
     if (!forest) return forest.error();
-    return forest->evidence_min;
+    return MappingDefaults{forest->evidence_min, forest->max_seen_in_place};
+}
+
+Expected<change_map::Config> mapping_config(const Detector& detector,
+                                            int n_overlap,
+                                            double evidence_min,
+                                            double max_seen_in_place) {
+    if (n_overlap < 1)
+        return make_error("n_overlap " + std::to_string(n_overlap) + ": must be at least 1");
+    change_map::Config m;
+    m.n_overlap = n_overlap;
+    m.evidence_min = evidence_min;
+    m.max_seen_in_place = max_seen_in_place;
+    if (evidence_min < 0 || max_seen_in_place < 0) {
+        auto defaults = mapping_defaults(detector);
+        if (!defaults) return defaults.error();
+        if (evidence_min < 0) m.evidence_min = defaults->evidence_min;
+        if (max_seen_in_place < 0) m.max_seen_in_place = defaults->max_seen_in_place;
+    }
+    return m;
 }
 
 std::vector<change_map::Confirmation> ChangeTracker::add(const ChangeResult& result,

@@ -22,9 +22,20 @@ namespace mapdiff {
 const char* status_name(change_map::Status s);
 bool is_confirmed(const change_map::Cluster& c);
 
-// The evidence minimum change mapping uses when none is given: for occupancy's forest, the one
-// its operating point was chosen with (saved in the model file), else 0 (the paper's rule).
-Expected<double> default_evidence_min(const Detector& detector);
+// The change-mapping settings a detector implies when none are given: for occupancy's forest,
+// the evidence minimum and presence limit its operating point was chosen with (saved in the
+// model file), else the paper's rule (0 and 1: both off).
+struct MappingDefaults {
+    double evidence_min = 0.0;
+    double max_seen_in_place = 1.0;
+};
+Expected<MappingDefaults> mapping_defaults(const Detector& detector);
+// Change mapping's settings for `detector`: n_overlap, and the evidence minimum and presence
+// limit given, each taken from mapping_defaults when negative. n_overlap below 1 is an error.
+Expected<change_map::Config> mapping_config(const Detector& detector,
+                                            int n_overlap,
+                                            double evidence_min,
+                                            double max_seen_in_place);
 
 class ChangeTracker {
   public:

@@ -13,6 +13,7 @@
 
 #include "mapdiff/methods/detector.hpp"
 #include "mapdiff/methods/ndt_class.hpp"
+#include "mapdiff/methods/presence.hpp"
 
 namespace mapdiff {
 
@@ -42,6 +43,10 @@ class OnlineDetector {
     // A model loaded from a file (Detector::load_model) in place of build(). Voting builds its
     // own ndt-class map and needs the reference itself.
     Expected<void> use(std::shared_ptr<const Model> model);
+    // Presence (presence.hpp), off by default (it costs a lookup per scan point): with it on,
+    // occupancy's disappearing clusters get their seen_in_place from the earlier scans since
+    // build() or use().
+    void track_presence(bool on) { track_presence_ = on; }
     // One scan, in the reference's frame and origin.
     Expected<ChangeResult> detect(const PointCloud& aligned, const RunContext& ctx);
 
@@ -54,6 +59,9 @@ class OnlineDetector {
     std::shared_ptr<const Model> model_;
     std::optional<ndt_class::Model> class_model_;
     std::optional<ndt_class::VoteGrid> votes_;
+    bool track_presence_ = false;
+    std::optional<double> presence_voxel_m_;  // occupancy's map resolution
+    Presence presence_;
 };
 
 // The change map of a sequence: for ndt-class with voting, the votes its OnlineDetector holds;
