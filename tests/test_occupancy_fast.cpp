@@ -181,63 +181,6 @@ TEST(VoxelTraversalBlocks, AllOrNothingAndStoppingEarly) {
     }
 }
 
-TEST(VoxelTraversalBlocks, TwoLevelWalkVisitsThePlainWalksVoxelsInTheCellsAndBlocksItNeeds) {
-    std::mt19937 rng(29);
-    const float res = 0.075f, inv = 1.0f / res;
-    for (int trial = 0; trial < 20000; ++trial) {
-        // Long segments too, so that many cells of 32 voxels are crossed whole.
-        const float extent = trial % 3 == 0 ? 0.5f : (trial % 3 == 1 ? 6.0f : 30.0f);
-        const Eigen::Vector3f a = random_point(rng, extent, res);
-        Eigen::Vector3f b = random_point(rng, extent, res);
-        if (trial % 10 == 0) b.z() = a.z();
-        if (trial % 20 == 0) b.y() = a.y();
-        if (trial % 97 == 0) b = a;
-        if (trial % 7 == 0)  // on a cell corner
-            b = (b / (32 * res)).array().round().matrix() * (32 * res);
-        const std::uint32_t salt = rng(), cell_salt = rng();
-        // Cells needed with probability 1/4 on most trials (long free runs), 3/4 on the others.
-        const bool sparse = trial % 4 != 0;
-        auto need_cell = [&](const VoxelKey& c) {
-            const std::uint32_t h = (VoxelKeyHash{}(c) ^ cell_salt) * 2654435761u >> 9;
-            return sparse ? (h & 3u) == 0 : (h & 3u) != 0;
-        };
-        auto need = [&](const VoxelKey& blk) {
-            return ((VoxelKeyHash{}(blk) ^ salt) * 2654435761u >> 7) & 1u;
-        };
-        std::vector<VoxelKey> expected;
-        const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
-            const VoxelKey cell{k.x >> 5, k.y >> 5, k.z >> 5};
-            if (need_cell(cell) && need(OccupancyMap::block_of(k))) expected.push_back(k);
-            return true;
-        });
-        std::vector<VoxelKey> got;
-        const std::uint32_t count =
-            traverse_segment_two_level<3, 5>(a, b, inv, need_cell, need, [&](const VoxelKey& k) {
-                got.push_back(k);
-                return true;
-            });
-        ASSERT_EQ(count, plain) << "trial " << trial;
-        ASSERT_EQ(got.size(), expected.size()) << "trial " << trial;
-        for (std::size_t i = 0; i < got.size(); ++i)
-            ASSERT_TRUE(got[i] == expected[i]) << "trial " << trial << " voxel " << i;
-        // Stopping early gives traverse_segment's count up to there.
-        if (!expected.empty()) {
-            const std::size_t stop_at = expected.size() / 2;
-            std::size_t seen = 0, steps_to_stop = 0;
-            traverse_segment(a, b, inv, [&](const VoxelKey& k) {
-                ++steps_to_stop;
-                const VoxelKey cell{k.x >> 5, k.y >> 5, k.z >> 5};
-                if (need_cell(cell) && need(OccupancyMap::block_of(k))) return seen++ != stop_at;
-                return true;
-            });
-            seen = 0;
-            const std::uint32_t stopped = traverse_segment_two_level<3, 5>(
-                a, b, inv, need_cell, need, [&](const VoxelKey&) { return seen++ != stop_at; });
-            ASSERT_EQ(stopped, steps_to_stop) << "trial " << trial;
-        }
-    }
-}
-
 // A random box of keys around c (grown at random up to 5 keys a side) with no busy key in it,
 // for the free-box walks: boxes of every shape, entered anywhere.
 template <class Busy>

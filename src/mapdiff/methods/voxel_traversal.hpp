@@ -290,37 +290,6 @@ std::uint32_t traverse_segment_blocks(const Eigen::Vector3f& a,
         if (const std::uint32_t done = walk_block<Bits>(w, total, need, visit)) return done;
 }
 
-// traverse_segment_blocks with a second, coarser level: cells of 2^CoarseBits voxels a side
-// (CoarseBits > Bits), each made of blocks of 2^Bits. need_cell(cell_key) (voxel key >>
-// CoarseBits) is asked once per cell the segment enters: false crosses the whole cell unseen
-// (long runs of free space in a few sums per axis and no block lookups), true walks it block by
-// block as traverse_segment_blocks does, with need(block_key) and visit(key). The same cross_block
-// proof holds at either size, so the voxels visited and the count are traverse_segment's.
-template <int Bits, int CoarseBits, class NeedCell, class Need, class Visit>
-std::uint32_t traverse_segment_two_level(const Eigen::Vector3f& a,
-                                         const Eigen::Vector3f& b,
-                                         float inv_voxel_size,
-                                         NeedCell&& need_cell,
-                                         Need&& need,
-                                         Visit&& visit) {
-    static_assert(CoarseBits > Bits);
-    SegmentWalk w(a, b, inv_voxel_size);
-    const auto total = static_cast<std::uint32_t>(w.steps_left()) + 1;
-    auto cell_of = [&] {
-        return VoxelKey{w.key[0] >> CoarseBits, w.key[1] >> CoarseBits, w.key[2] >> CoarseBits};
-    };
-    while (true) {
-        const VoxelKey cell = cell_of();
-        if (!need_cell(cell)) {
-            if (!w.template cross_block<CoarseBits>()) return total;
-            continue;
-        }
-        do {  // block by block until the walk leaves the cell
-            if (const std::uint32_t done = walk_block<Bits>(w, total, need, visit)) return done;
-        } while (cell_of() == cell);
-    }
-}
-
 // walk_block where a free block may stand for a box of free blocks: free_block(block_key, lo,
 // hi) -> bool, true with [lo, hi] (block keys, inclusive) a box of blocks that holds it and
 // that the walk needs none of (crossed in one step, cross_box); false visits the block.
@@ -345,8 +314,10 @@ std::uint32_t walk_block_box(SegmentWalk& w,
     }
 }
 
-// traverse_segment_two_level over free boxes: free_cell(cell_key, lo, hi) -> bool is asked once
-// per cell (voxel key >> CoarseBits) the segment enters, true meaning the cell is free and
+// traverse_segment_blocks with a second, coarser level, over free boxes: cells of 2^CoarseBits
+// voxels a side (CoarseBits > Bits), each made of blocks of 2^Bits. free_cell(cell_key, lo,
+// hi) -> bool is asked once per cell (voxel key >> CoarseBits) the segment enters, true meaning
+// the cell is free and
 // [lo, hi] (cell keys, inclusive) a box of free cells that holds it, crossed in one step as its
 // cells would have been one by one (cross_box); false walks the cell block by block, where
 // free_block(block_key, lo, hi) does the same for blocks (walk_block_box) and visit(key) sees
