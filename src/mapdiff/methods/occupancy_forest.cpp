@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 namespace mapdiff::occupancy {
@@ -137,42 +138,49 @@ Expected<Forest> Forest::load(const std::filesystem::path& path) {
     if (XGBoosterLoadModelFromBuffer(f.booster_->h, bytes.data(),
                                      static_cast<bst_ulong>(bytes.size())) != 0)
         return xgb_error(where + ": not an XGBoost model");
-    const char* names = nullptr;
-    const char* threshold = nullptr;
-    int found_names = 0, found_threshold = 0;
-    if (XGBoosterGetAttr(f.booster_->h, kFeaturesKey, &names, &found_names) != 0 || !found_names)
+    // Each attribute is copied out at once: XGBoost returns them all in one buffer.
+    auto attribute = [&](const char* key) -> Expected<std::optional<std::string>> {
+        const char* value = nullptr;
+        int found = 0;
+        if (XGBoosterGetAttr(f.booster_->h, key, &value, &found) != 0) return xgb_error(where);
+        return found ? std::optional<std::string>(value) : std::nullopt;
+    };
+    // strtod's reading of `text` when it starts with a number.
+    auto number = [](const std::string& text) -> std::optional<double> {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (end == text.c_str()) return std::nullopt;
+        return v;
+    };
+    const auto names = attribute(kFeaturesKey);
+    if (!names || !*names)
         return make_error(where + ": no " + kFeaturesKey + " attribute (not a mapdiff model)");
-    f.feature_names_ = split(names);
-    if (XGBoosterGetAttr(f.booster_->h, kThresholdKey, &threshold, &found_threshold) != 0 ||
-        !found_threshold)
+    f.feature_names_ = split(**names);
+    const auto threshold = attribute(kThresholdKey);
+    if (!threshold || !*threshold)
         return make_error(where + ": no " + kThresholdKey + " attribute");
-    char* end = nullptr;
-    f.threshold = std::strtod(threshold, &end);
-    if (end == threshold || !(f.threshold >= 0 && f.threshold <= 1))
+    const std::optional<double> t = number(**threshold);
+    if (!t || !(*t >= 0 && *t <= 1))
         return make_error(where + ": " + kThresholdKey + " is not a number in [0, 1]");
-    // Read after the threshold: XGBoost returns each attribute in the same buffer.
-    const char* trained_with = nullptr;
-    int found_trained_with = 0;
-    if (XGBoosterGetAttr(f.booster_->h, kTrainedWithKey, &trained_with, &found_trained_with) != 0)
-        return xgb_error(where);
-    if (found_trained_with) f.trained_with = trained_with;
-    const char* evidence = nullptr;
-    int found_evidence = 0;
-    if (XGBoosterGetAttr(f.booster_->h, kEvidenceKey, &evidence, &found_evidence) != 0)
-        return xgb_error(where);
-    if (found_evidence) {
-        f.evidence_min = std::strtod(evidence, &end);
-        if (end == evidence || !(f.evidence_min >= 0) || !std::isfinite(f.evidence_min))
+    f.threshold = *t;
+    const auto trained_with = attribute(kTrainedWithKey);
+    if (!trained_with) return trained_with.error();
+    if (*trained_with) f.trained_with = **trained_with;
+    const auto evidence = attribute(kEvidenceKey);
+    if (!evidence) return evidence.error();
+    if (*evidence) {
+        const std::optional<double> e = number(**evidence);
+        if (!e || !(*e >= 0) || !std::isfinite(*e))
             return make_error(where + ": " + kEvidenceKey + " is not a number >= 0");
+        f.evidence_min = *e;
     }
-    const char* in_place = nullptr;
-    int found_in_place = 0;
-    if (XGBoosterGetAttr(f.booster_->h, kInPlaceKey, &in_place, &found_in_place) != 0)
-        return xgb_error(where);
-    if (found_in_place) {
-        f.max_seen_in_place = std::strtod(in_place, &end);
-        if (end == in_place || !(f.max_seen_in_place >= 0 && f.max_seen_in_place <= 1))
+    const auto in_place = attribute(kInPlaceKey);
+    if (!in_place) return in_place.error();
+    if (*in_place) {
+        const std::optional<double> s = number(**in_place);
+        if (!s || !(*s >= 0 && *s <= 1))
             return make_error(where + ": " + kInPlaceKey + " is not a number in [0, 1]");
+        f.max_seen_in_place = *s;
     }
     return f;
 }
