@@ -491,6 +491,16 @@ float l2(const Eigen::Vector3f& q, const Eigen::Vector3f& p) {
     return r;
 }
 
+// Brute force: every point of `index` by (squared distance to w, id).
+std::vector<std::pair<float, std::uint32_t>> by_distance(const SphericalIndex& index,
+                                                         const Eigen::Vector3f& w) {
+    std::vector<std::pair<float, std::uint32_t>> all;
+    for (std::size_t i = 0; i < index.size(); ++i)
+        all.emplace_back(l2(w, index.whitened(i)), index.id(i));
+    std::sort(all.begin(), all.end());
+    return all;
+}
+
 std::vector<Eigen::Vector3f> cloud_around(std::mt19937& rng, std::size_t n, bool flat) {
     std::uniform_real_distribution<float> u(-1.0f, 1.0f);
     std::vector<Eigen::Vector3f> out;
@@ -637,10 +647,7 @@ TEST(SphericalIndexFast, KnnMatchesBruteForce) {
         for (const Eigen::Vector3f& q : cloud_around(rng, 300, false)) {
             const Eigen::Vector3f w = whiten(to_spherical(q, sensor), noise);
             // By distance, then id (the duplicates tie: the lower id first).
-            std::vector<std::pair<float, std::uint32_t>> all;
-            for (std::size_t i = 0; i < index.size(); ++i)
-                all.emplace_back(l2(w, index.whitened(i)), index.id(i));
-            std::sort(all.begin(), all.end());
+            const auto all = by_distance(index, w);
             for (const std::size_t k : {1u, 4u, 9u}) {
                 index.knn(w, k, got);
                 ASSERT_EQ(got.size(), std::min(k, all.size()));
@@ -705,10 +712,7 @@ TEST(SphericalIndexFast, HintedKnnOnADenseRangeImageMatchesBruteForce) {
         if (trial % 7 == 0) q += Eigen::Vector3f(0.0f, 0.0f, 1.5f + u(rng));  // above the rings
         if (trial % 11 == 0) q = sensor + Eigen::Vector3f(-9.0f, 0.01f * u(rng), 0.2f * u(rng));
         const Eigen::Vector3f w = whiten(to_spherical(q, sensor), noise);
-        std::vector<std::pair<float, std::uint32_t>> all;
-        for (std::size_t i = 0; i < index.size(); ++i)
-            all.emplace_back(l2(w, index.whitened(i)), index.id(i));
-        std::sort(all.begin(), all.end());
+        const auto all = by_distance(index, w);
         for (const std::size_t k : {1u, 4u, 9u}) {
             const float kth = all[k - 1].first;
             for (const float hint :
