@@ -967,6 +967,26 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     EXPECT_EQ(same->reference_veiled, expected);
 }
 
+namespace {
+
+// Office seed 2, scan 1 (the box), with both sensors given: the reference and the scan in its
+// frame.
+struct SensedPair {
+    PointCloud reference, scan;
+};
+Expected<SensedPair> office_seed2_box() {
+    auto sim = sim::simulate_scenario("office", 2, {}, {});
+    if (!sim) return sim.error();
+    SensedPair p{sim->reference, {}};
+    p.reference.sensor_pose = sim->stations.front();
+    const sim::SimulatedScan& s = sim->scans[1];
+    p.scan = transform_to_origin(s.cloud, s.true_pose, p.reference.origin);
+    p.scan.sensor_pose = s.true_pose;
+    return p;
+}
+
+}  // namespace
+
 // Seed 2's box: without veil_grow a light component fitted to the 33 mixed pixels the filter
 // missed at the edge of a dense veil (227 it caught) explains 72 box points. Measured: 0.82 with,
 // 0.76 without. Not because the grown veil takes those 33 out (it takes 4 of them): the 259
@@ -975,13 +995,10 @@ TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
 // this kappa as much (0.76 to 0.85 over five draws; docs/reproduction.md). A regression check of
 // the option, not evidence for it.
 TEST(GmmSdp, GrownVeilFindsTheBoxOfSeed2) {
-    auto sim = sim::simulate_scenario("office", 2, {}, {});
-    ASSERT_TRUE(sim.ok()) << sim.error().message;
-    PointCloud reference = sim->reference;
-    reference.sensor_pose = sim->stations.front();
-    const sim::SimulatedScan& s = sim->scans[1];
-    PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
-    scan.sensor_pose = s.true_pose;
+    auto pair = office_seed2_box();
+    ASSERT_TRUE(pair.ok()) << pair.error().message;
+    const PointCloud& reference = pair->reference;
+    const PointCloud& scan = pair->scan;
     std::vector<double> kappa;
     for (bool grow : {true, false}) {
         gmm_sdp::Config config;
@@ -1004,13 +1021,10 @@ TEST(GmmSdp, GrownVeilFindsTheBoxOfSeed2) {
 // (64 components, the lightest 70 points) and the box is found (0.889). Six seeds and random
 // points left out in docs/reproduction.md.
 TEST(GmmSdp, SplitByMassFindsTheBoxOfSeed2) {
-    auto sim = sim::simulate_scenario("office", 2, {}, {});
-    ASSERT_TRUE(sim.ok()) << sim.error().message;
-    PointCloud reference = sim->reference;
-    reference.sensor_pose = sim->stations.front();
-    const sim::SimulatedScan& s = sim->scans[1];
-    PointCloud scan = transform_to_origin(s.cloud, s.true_pose, reference.origin);
-    scan.sensor_pose = s.true_pose;
+    auto pair = office_seed2_box();
+    ASSERT_TRUE(pair.ok()) << pair.error().message;
+    const PointCloud& reference = pair->reference;
+    const PointCloud& scan = pair->scan;
     std::vector<double> kappa, lightest;
     for (bool by_mass : {true, false}) {
         gmm_sdp::Config config;
