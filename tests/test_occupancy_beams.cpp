@@ -11,6 +11,7 @@
 #include "mapdiff/methods/occupancy.hpp"
 #include "mapdiff/methods/occupancy_beams.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
+#include "wall_plate_test_util.hpp"
 
 using namespace mapdiff;
 using namespace mapdiff::occupancy;
@@ -74,24 +75,12 @@ TEST(OccupancyBeams, CountsEndsAndPassesPerOccupiedVoxel) {
 // ended there). The plate's voxels, which ended every reference beam that reached them, are
 // gone either way.
 TEST(OccupancyBeams, StrayReturnIsNotGoneButARemovedPlateIs) {
-    auto in_plate = [](float y, float z) {
-        return y >= 0.3f && y <= 0.6f && z >= 0.3f && z <= 0.6f;
-    };
-    PointCloud ref, scan;
-    for (float y = -1.0f; y <= 1.0f; y += 0.02f)
-        for (float z = -1.0f; z <= 1.0f; z += 0.02f) {
-            const Eigen::Vector3f wall(3.0f, y, z);
-            scan.points.push_back(wall);
-            // The plate hides the wall behind it: that beam ends on the plate (at 2/3 of its way).
-            const Eigen::Vector3f on_plate = wall * (2.0f / 3.0f);
-            ref.points.push_back(in_plate(on_plate.y(), on_plate.z()) ? on_plate : wall);
-        }
+    test::WallAndPlate scene = test::wall_and_plate();
+    PointCloud& ref = scene.with_plate;
+    const PointCloud& scan = scene.without;
     const Eigen::Vector3f stray(1.5f, 0.001f, 0.001f);
     ref.points.push_back(stray);
     ref.width = static_cast<std::uint32_t>(ref.size());
-    scan.width = static_cast<std::uint32_t>(scan.size());
-    ref.sensor_pose = Eigen::Isometry3d::Identity();
-    scan.sensor_pose = Eigen::Isometry3d::Identity();
 
     Config c;
     c.ground = false;
@@ -115,7 +104,7 @@ TEST(OccupancyBeams, StrayReturnIsNotGoneButARemovedPlateIs) {
                 stray_seen = true;
                 EXPECT_EQ(r->reference_observed[v], 1);
                 EXPECT_EQ(gone, fraction == 0.0) << fraction;
-            } else if (std::abs(p.x() - 2.0f) < 0.1f && in_plate(p.y(), p.z())) {
+            } else if (std::abs(p.x() - 2.0f) < 0.1f && test::in_plate(p.y(), p.z())) {
                 ++plate;
                 plate_gone += gone;
             } else {

@@ -12,6 +12,7 @@
 #include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/presence.hpp"
 #include "mapdiff/methods/registry.hpp"
+#include "wall_plate_test_util.hpp"
 
 using namespace mapdiff;
 
@@ -117,20 +118,7 @@ TEST(ChangeMap, PresenceLimitLeavesOutClustersSeenInPlace) {
 // the plate gone in the first scan, its cluster has share 0 (never seen in place); a scan that
 // sees the plate in place first gives the plate's cluster in the next scan share 1.
 TEST(Presence, OnlineDetectorRemembersWhatEarlierScansSaw) {
-    auto in_plate = [](float y, float z) {
-        return y >= 0.3f && y <= 0.6f && z >= 0.3f && z <= 0.6f;
-    };
-    PointCloud with_plate, without;
-    for (float y = -1.0f; y <= 1.0f; y += 0.02f)
-        for (float z = -1.0f; z <= 1.0f; z += 0.02f) {
-            const Eigen::Vector3f wall(3.0f, y, z), on_plate = wall * (2.0f / 3.0f);
-            without.points.push_back(wall);
-            with_plate.points.push_back(in_plate(on_plate.y(), on_plate.z()) ? on_plate : wall);
-        }
-    for (PointCloud* c : {&with_plate, &without}) {
-        c->width = static_cast<std::uint32_t>(c->size());
-        c->sensor_pose = Eigen::Isometry3d::Identity();
-    }
+    const auto [with_plate, without] = test::wall_and_plate();
     auto detector = make_detector("occupancy", {{"ground", "false"},
                                                 {"veil_filter", "false"},
                                                 {"classifier", "none"},
