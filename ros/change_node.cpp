@@ -34,8 +34,6 @@ PointCloud changed_only(const PointCloud& annotated) {
 
 Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& config,
                                                          const RunContext& ctx) {
-    if (config.n_overlap < 1)  // before loading anything
-        return make_error("n_overlap " + std::to_string(config.n_overlap) + ": must be at least 1");
     std::unique_ptr<ChangeNode> node(new ChangeNode());
     node->ctx_ = ctx;
     node->ctx_.threads = config.threads;
@@ -43,6 +41,11 @@ Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& confi
     if (!detector) return detector.error();
     node->detector_ = std::move(detector).value();
     node->online_ = std::make_unique<OnlineDetector>(*node->detector_);
+    // Before the reference is read: a bad setting fails at once.
+    auto tracking =
+        mapping_config(*node->detector_, config.n_overlap, config.evidence, config.seen_in_place);
+    if (!tracking) return tracking.error();
+    node->online_->track_presence(tracking->max_seen_in_place < 1.0);
     if (config.reference_path.empty() == config.model_path.empty())
         return make_error("give one of reference (a cloud file) or model (a saved model)");
     if (config.align != "none" && !config.model_path.empty())
@@ -74,10 +77,6 @@ Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& confi
         node->aligner_.emplace(std::move(*prepared), config.align_sequence);
     }
     node->map_ = std::make_unique<SequenceChangeMap>(*node->online_, node->origin_);
-    auto tracking =
-        mapping_config(*node->detector_, config.n_overlap, config.evidence, config.seen_in_place);
-    if (!tracking) return tracking.error();
-    node->online_->track_presence(tracking->max_seen_in_place < 1.0);
     node->tracker_ = std::make_unique<ChangeTracker>(*tracking, node->origin_);
     return node;
 }
