@@ -152,6 +152,10 @@ int run_sequence(const SequenceOptions& o) {
     Progress progress;
     auto detector = make_detector(o.method, collect_settings(o.sets, o.config));
     if (!detector) throw Failure(detector.error().message);
+    // Change mapping's settings before any file is read: a bad forest file fails at once.
+    auto mapping = mapping_config(**detector, o.n_overlap, o.evidence, o.seen_in_place);
+    if (!mapping) throw Failure(mapping.error().message);
+    const change_map::Config tracking = *mapping;
     progress.stage("reading " + o.reference);
     const PointCloud reference = load_reference(o.reference, o.method);
     if (std::string p = check_input(reference); !p.empty()) throw Failure(o.reference + ": " + p);
@@ -196,9 +200,6 @@ int run_sequence(const SequenceOptions& o) {
     if (ec) throw Failure(o.output + ": cannot create files there: " + ec.message());
     nlohmann::json per_scan = nlohmann::json::array();
     std::size_t total_points = 0, total_changed = 0;
-    auto mapping = mapping_config(**detector, o.n_overlap, o.evidence, o.seen_in_place);
-    if (!mapping) throw Failure(mapping.error().message);
-    const change_map::Config tracking = *mapping;
     online.track_presence(tracking.max_seen_in_place < 1.0);
     ChangeTracker tracker(tracking, reference.origin);
     bool tracks = false;  // some scan reported clusters
