@@ -147,5 +147,7 @@ def test_sequence_maps_occupancy_clusters_as_the_cli(tmp_path, cli):
     for k in range(3):
         three.detect(mapdiff.read_cloud(str(tmp_path / "scans" / f"s{k}.ply")), poses[k])
     assert three.confirmed == [] and len(three.change_map.points) == 0
-    with pytest.raises(ValueError, match="n_overlap 0: must be at least 1"):
+    with pytest.raises(ValueError, match="change_map: n_overlap must be at least 1"):
         mapdiff.Sequence("c2c", ref, n_overlap=0)
+    with pytest.raises(ValueError, match=r"change_map: max_seen_in_place must be in \[0, 1\]"):
+        mapdiff.Sequence("occupancy", ref, seen_in_place=1.5, **params)

@@ -195,6 +195,11 @@ TEST_F(NodeLogic, OccupancyConfirmsTheNewCubeOverTheSortie) {
     auto refused = ChangeNode::create(bad, {});
     ASSERT_FALSE(refused.ok());
     EXPECT_NE(refused.error().message.find("n_overlap"), std::string::npos);
+    bad.n_overlap = 2;
+    bad.seen_in_place = 1.5;
+    auto out_of_range = ChangeNode::create(bad, {});
+    ASSERT_FALSE(out_of_range.ok());
+    EXPECT_EQ(out_of_range.error().message, "change_map: max_seen_in_place must be in [0, 1]");
 }
 
 // ~align icp: each cloud of a simulated sortie, given with its estimated pose (7 cm off), is

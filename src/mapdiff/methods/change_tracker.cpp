@@ -39,8 +39,6 @@ Expected<change_map::Config> mapping_config(const Detector& detector,
                                             int n_overlap,
                                             double evidence_min,
                                             double max_seen_in_place) {
-    if (n_overlap < 1)
-        return make_error("n_overlap " + std::to_string(n_overlap) + ": must be at least 1");
     change_map::Config m;
     m.n_overlap = n_overlap;
     m.evidence_min = evidence_min;
@@ -51,6 +49,7 @@ Expected<change_map::Config> mapping_config(const Detector& detector,
         if (evidence_min < 0) m.evidence_min = defaults->evidence_min;
         if (max_seen_in_place < 0) m.max_seen_in_place = defaults->max_seen_in_place;
     }
+    if (std::string bad = change_map::validate(m); !bad.empty()) return make_error(bad);
     return m;
 }
 

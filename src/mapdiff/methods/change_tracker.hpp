@@ -31,7 +31,8 @@ struct MappingDefaults {
 };
 Expected<MappingDefaults> mapping_defaults(const Detector& detector);
 // Change mapping's settings for `detector`: n_overlap, and the evidence minimum and presence
-// limit given, each taken from mapping_defaults when negative. n_overlap below 1 is an error.
+// limit given, each taken from mapping_defaults when negative; change_map::validate's message
+// when they are out of range (n_overlap below 1, a presence limit above 1).
 Expected<change_map::Config> mapping_config(const Detector& detector,
                                             int n_overlap,
                                             double evidence_min,
