@@ -134,6 +134,34 @@ TEST_F(Cli, DemoRuns) {
     EXPECT_NE(r.out.find("kappa"), std::string::npos);
 }
 
+// occupancy needs each beam's sensor, which the sampled room has not: the demo runs it on the
+// simulated office, and writes that scene (truth in `change`) beside the method's outputs.
+TEST_F(Cli, DemoRunsRayCastingMethodsOnTheOffice) {
+    const CliRun r = run("demo --method c2c,occupancy --output " + path("demo"));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.out.find("c2c:"), std::string::npos);
+    EXPECT_NE(r.out.find("simulated office"), std::string::npos);
+    EXPECT_NE(r.out.find("person (appeared)"), std::string::npos);
+    for (const char* f : {"scan.ply", "c2c_scan.ply", "office_reference.ply", "office_scan_0.ply",
+                          "occupancy_office_0_scan.ply", "occupancy_office_2_removed.ply"})
+        EXPECT_TRUE(fs::exists(dir_ / "demo" / f)) << f;
+    // The office scan as written and the method's output on it: the same points, in order.
+    auto scan = io::read_cloud(path("demo/office_scan_0.ply"));
+    auto out = io::read_cloud(path("demo/occupancy_office_0_scan.ply"));
+    ASSERT_TRUE(scan.ok() && out.ok());
+    EXPECT_EQ(out->points, scan->points);
+    EXPECT_EQ(out->origin, scan->origin);
+    EXPECT_NE(out->field("score"), nullptr);
+}
+
+TEST_F(Cli, DemoWithAnUnknownMethodWritesNothing) {
+    const CliRun r = run("demo --method c2c,nope --output " + path("demo"));
+    EXPECT_NE(r.exit_code, 0);
+    EXPECT_NE(r.err.find("unknown method 'nope'"), std::string::npos) << r.err;
+    EXPECT_EQ(r.out.find("c2c:"), std::string::npos) << r.out;  // nothing ran
+    EXPECT_FALSE(fs::exists(dir_ / "demo"));
+}
+
 // Each bad input: exit != 0, exactly one line on stderr containing `must_name`, no output file.
 struct BadCase {
     std::string args;

@@ -24,7 +24,6 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "mapdiff/align/sequence_aligner.hpp"
-#include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/online.hpp"
 #include "mapdiff/methods/registry.hpp"
 #include "mapdiff/sim/scenario.hpp"
@@ -189,14 +188,8 @@ std::vector<ScenarioRun> parse_scenarios(const BenchOptions& o) {
 // builds_from_scans), the scans the merged reference was made of, in its frame and origin, each
 // with its station pose; empty for the others.
 std::vector<PointCloud> reference_scans(const Detector& detector, const sim::Simulation& s) {
-    std::vector<PointCloud> scans;
-    if (!detector.builds_from_scans()) return scans;
-    for (std::size_t k = 0; k < s.reference_scans.size() && k < s.stations.size(); ++k) {
-        PointCloud c = transform_to_origin(s.reference_scans[k], s.stations[k], s.reference.origin);
-        c.sensor_pose = s.stations[k];
-        scans.push_back(std::move(c));
-    }
-    return scans;
+    if (!detector.builds_from_scans()) return {};
+    return sim::station_scans(s);
 }
 
 std::vector<BenchObject> bench_objects(const sim::Simulation& s) {

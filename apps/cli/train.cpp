@@ -25,7 +25,6 @@
 
 #include "commands.hpp"
 #include "common.hpp"
-#include "mapdiff/core/transform.hpp"
 #include "mapdiff/eval/bench.hpp"
 #include "mapdiff/eval/curves.hpp"
 #include "mapdiff/eval/object_match.hpp"
@@ -183,16 +182,10 @@ Sortie run_sortie(const TrainOptions& o,
     out.origin = s.reference.origin;
     out.truth = truth_boxes(s);
 
-    std::vector<PointCloud> reference_scans;
-    for (std::size_t k = 0; k < s.reference_scans.size() && k < s.stations.size(); ++k) {
-        PointCloud c = transform_to_origin(s.reference_scans[k], s.stations[k], s.reference.origin);
-        c.sensor_pose = s.stations[k];
-        reference_scans.push_back(std::move(c));
-    }
     progress.stage(where + ": building the map");
     OnlineDetector online(detector);
     online.track_presence(true);  // the cache keeps seen_in_place for any --seen-in-place
-    if (auto built = online.build(s.reference, reference_scans, ctx); !built)
+    if (auto built = online.build(s.reference, sim::station_scans(s), ctx); !built)
         throw Failure(where + ": " + built.error().message);
 
     // Map voxels holding a point of a removed or moved object: the truth of the gone side.

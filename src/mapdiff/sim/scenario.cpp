@@ -313,6 +313,16 @@ VoxelMap<VoxelTruth> truth_voxels(const PointCloud& cloud,
     return map;
 }
 
+std::vector<PointCloud> station_scans(const Simulation& s) {
+    std::vector<PointCloud> scans;
+    for (std::size_t k = 0; k < s.reference_scans.size() && k < s.stations.size(); ++k) {
+        PointCloud c = transform_to_origin(s.reference_scans[k], s.stations[k], s.reference.origin);
+        c.sensor_pose = s.stations[k];
+        scans.push_back(std::move(c));
+    }
+    return scans;
+}
+
 std::vector<std::uint8_t> change_labels(const PointCloud& cloud) {
     const Field* f = cloud.field("change");
     if (!f) return {};

@@ -89,6 +89,10 @@ VoxelMap<VoxelTruth> truth_voxels(const PointCloud& cloud,
                                   std::span<const std::uint8_t> change,
                                   double voxel_size_m);
 
+// The reference scans in the merged reference's frame and origin, each with its station as
+// sensor_pose: what Detector::build_from_scans takes (methods that cast every scan's beams).
+std::vector<PointCloud> station_scans(const Simulation& s);
+
 // The `change` field of a cloud as bytes (empty when it has none).
 std::vector<std::uint8_t> change_labels(const PointCloud& cloud);
 
