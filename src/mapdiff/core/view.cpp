@@ -32,7 +32,7 @@ void SampledDirections::add(const Eigen::Vector3f& unit) {
 // Stable: rays of one cell keep their order, so directions() read back sort the same.
 void SampledDirections::sort_keys() {
     std::stable_sort(keyed_.begin(), keyed_.end(),
-              [](const auto& a, const auto& b) { return a.first < b.first; });
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
 }
 
 SampledDirections::SampledDirections(std::span<const Eigen::Vector3f> points,
