@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every method with its defaults on the real pairs of ../shared/data/real and prints a
 # markdown table of the fractions flagged (docs/real-data.md); a run over SURVEY_TIMEOUT_S
-# (default 120) seconds is stopped and reported as such; SURVEY_METHODS="a b" runs only those. Usage:
+# (default 120) seconds is stopped and reported as such; SURVEY_METHODS="a b" runs only those;
+# SURVEY_SET="k=v k2=v2" adds --set k=v ... to every run (settings of one method). Usage:
 #   scripts/real_data_survey.sh [BUILD_DIR=build] [OUT_DIR=/tmp/mapdiff_real]
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -35,6 +36,7 @@ for entry in "${pairs[@]}"; do
     [[ $m == m3c2 ]] && removed=""
     read -r -a args <<<"$extra"
     [[ $m == occupancy && -n $origin ]] && args+=(--set "reference_origin=$origin")
+    for kv in ${SURVEY_SET:-}; do args+=(--set "$kv"); done
     if timeout "${SURVEY_TIMEOUT_S:-120}" "$mapdiff" detect --method "$m" --reference "$ref" --scan "$scan" "${args[@]}" \
         --output "$out/out.ply" $removed --report "$report" 2>"$out/err.txt"; then
       cell=$(/usr/bin/python3 - "$report" <<'PY'

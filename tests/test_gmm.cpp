@@ -21,6 +21,7 @@
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/core/veil.hpp"
 #include "mapdiff/eval/metrics.hpp"
+#include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/methods/gmm_cost.hpp"
 #include "mapdiff/methods/gmm_detect.hpp"
 #include "mapdiff/methods/gmm_em.hpp"
@@ -631,19 +632,20 @@ TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
     EXPECT_EQ(back->built_with.tile_size_m, 1.5);
     EXPECT_EQ(back->tiles, 7u);
     EXPECT_TRUE(back->reference_points.empty());
-    EXPECT_FALSE(back->built_with.split_by_mass);
+    EXPECT_TRUE(back->built_with.split_by_mass);  // the default
+    gmm_sdp::Config built;                        // m's build settings but the ranking
+    built.voxel_size_m = 0.03;
+    built.tile_size_m = 1.5;
     {
-        gmm_sdp::Model mass = m;
-        mass.built_with.split_by_mass = true;
-        auto again = deserialize(serialize(mass), "m.gmm");
+        gmm_sdp::Model paper = m;
+        paper.built_with.split_by_mass = false;
+        auto again = deserialize(serialize(paper), "m.gmm");
         ASSERT_TRUE(again.ok()) << again.error().message;
-        EXPECT_TRUE(again->built_with.split_by_mass);
-        gmm_sdp::Config other;
-        other.voxel_size_m = 0.03;
-        other.tile_size_m = 1.5;
-        EXPECT_EQ(gmm_sdp::build_settings_differ(*again, other), "split_by_mass=true (now false)");
-        // Version 4 (no split_by_mass line) was built by the per-point gap.
-        std::string v4 = serialize(mass);
+        EXPECT_FALSE(again->built_with.split_by_mass);
+        EXPECT_EQ(gmm_sdp::build_settings_differ(*again, built), "split_by_mass=false (now true)");
+        // Version 4 (no split_by_mass line) was built by the per-point gap, so the defaults
+        // refuse it by name.
+        std::string v4 = serialize(m);
         v4.replace(0, v4.find('\n'), "mapdiff-gmm-model 4");
         const std::size_t by_mass = v4.find("split_by_mass 1\n");
         ASSERT_NE(by_mass, std::string::npos);
@@ -651,6 +653,7 @@ TEST(GmmModelFile, RoundTripsExactlyAndRejectsBadFiles) {
         auto old = deserialize(v4, "m.gmm");
         ASSERT_TRUE(old.ok()) << old.error().message;
         EXPECT_FALSE(old->built_with.split_by_mass);
+        EXPECT_EQ(gmm_sdp::build_settings_differ(*old, built), "split_by_mass=false (now true)");
         EXPECT_EQ(old->mixture[0].mean, m.mixture[0].mean);
     }
 
@@ -1003,6 +1006,7 @@ TEST(GmmSdp, GrownVeilFindsTheBoxOfSeed2) {
     for (bool grow : {true, false}) {
         gmm_sdp::Config config;
         config.removed = false;
+        config.split_by_mass = false;  // the path measured above; by mass see the next test
         config.veil_grow = grow;
         auto model = gmm_sdp::build(reference, config, {});
         ASSERT_TRUE(model.ok()) << model.error().message;
@@ -1159,4 +1163,60 @@ TEST(GmmSdp, PointsAtTheSensorAreNoReturns) {
     EXPECT_EQ(tail(padded.scan_change, scan.size()), 0u);
     EXPECT_EQ(tail(padded.reference_change, reference.size()), 0u);
     EXPECT_EQ(tail(padded.reference_observed, reference.size()), 0u);
+}
+
+// The real room pair (PCL's room_scan1 and room_scan2, a "nothing changed" pair: every flag is
+// false), placed with the pose of `mapdiff align --method ndt` from PCL's guess
+// (docs/real-data.md). What split_by_mass flags when the scanners' platforms count is the
+// scan's own scanner: most flags lie within 0.5 m of the scan's sensor (measured 21,512 of
+// 24,598; 20,038 at 0.10 to 0.12 m, the housing). With both platforms left out
+// (min_range_m, reference_origin) it flags fewer scan points than the per-point gap does
+// (measured 2,596 against 3,652; docs/reproduction.md, "The room pair, traced").
+TEST(GmmSdp, SplitByMassOnTheRealRoomFlagsTheScannersOwnHousing) {
+    const std::filesystem::path room = std::filesystem::path(MAPDIFF_REAL_DATA) / "pcl-room";
+    auto reference = io::read_cloud(room / "room_scan1.pcd");
+    auto raw = io::read_cloud(room / "room_scan2.pcd");
+    if (!reference || !raw) GTEST_SKIP() << "pcl-room not found under " << room.string();
+    Eigen::Matrix4d m;
+    m << 0.757444758, -0.652604990, 0.019600125, 1.967472074,  //
+        0.652426732, 0.757697360, 0.015299359, 0.058917113,    //
+        -0.024835401, 0.001199226, 0.999690835, 0.032697539,   //
+        0, 0, 0, 1;
+    Eigen::Isometry3d pose;
+    pose.matrix() = m;
+    PointCloud scan = transformed(*raw, pose);
+    scan.sensor_pose = pose;
+    const Eigen::Vector3f sensor = pose.translation().cast<float>();
+    const auto run = [&](gmm_sdp::Config config) {
+        config.removed = false;
+        auto model = gmm_sdp::build(*reference, config, {});
+        EXPECT_TRUE(model.ok()) << model.error().message;
+        auto r = gmm_sdp::detect(*model, scan, config, {});
+        EXPECT_TRUE(r.ok()) << r.error().message;
+        std::size_t flagged = 0, near = 0;
+        for (std::size_t i = 0; i < scan.size(); ++i) {
+            if (!r->scan_change[i]) continue;
+            ++flagged;
+            near += (scan.points[i] - sensor).norm() < 0.5f;
+        }
+        return std::pair{flagged, near};
+    };
+    gmm_sdp::Config mass;
+    ASSERT_TRUE(mass.split_by_mass);  // the default
+    const auto [all, near] = run(mass);
+    EXPECT_GT(all, scan.size() / 10);
+    EXPECT_GT(near, all * 8 / 10);
+    mass.reference_origin = "0 0 0";
+    mass.min_range_m = 0.5;
+    gmm_sdp::Config paper = mass;
+    paper.split_by_mass = false;
+    const auto [scene_mass, near_mass] = run(mass);
+    const auto [scene_paper, near_paper] = run(paper);
+    std::printf(
+        "room: by mass %zu new (%zu within 0.5 m of the scan's sensor); platforms left out: "
+        "by mass %zu, by the per-point gap %zu\n",
+        all, near, scene_mass, scene_paper);
+    EXPECT_EQ(near_mass, 0u);
+    EXPECT_LT(scene_mass, scan.size() * 3 / 100);
+    EXPECT_LT(scene_mass, scene_paper);
 }

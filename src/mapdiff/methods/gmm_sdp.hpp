@@ -42,11 +42,12 @@ struct Config {
     int max_components = 64;     // per tile
     int split_attempts = 1;      // components tried per round before split-EM stops (paper: 1)
     // Rank split candidates by points times entropy gap (ours) instead of the gap (the paper's
-    // eq. 11): the per-point gap splits off tiny components of stray mixed pixels, which then
-    // explain new objects in free space. Off: ranked by mass the mixture grows to max_components
-    // and its tighter components flag much of a static real scene seen from elsewhere
-    // (gmm_split.hpp; docs/reproduction.md, Office).
-    bool split_by_mass = false;
+    // eq. 11, false): the per-point gap splits off tiny components of stray mixed pixels, which
+    // then explain new objects in free space (gmm_split.hpp). Ranked by mass eq. 6 rarely stops
+    // split-EM before max_components, so the cap sets the mixture's size (docs/reproduction.md,
+    // Office: chosen on the training draws; without a cap eq. 6 stops at 67 to 190 components on
+    // the office, 234 on the real Velodyne pair, which then flags 3.5 % of a static street).
+    bool split_by_mass = true;
     int max_em_iterations = 100;
     double em_tolerance = 1e-3;  // nats per point: EM stops when it gains less
     // Detect.

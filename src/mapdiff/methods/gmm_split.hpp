@@ -18,18 +18,17 @@
 // The text's step 2 says "lowest Sp_i" where the paragraph before says the highest rate is
 // split; we split the highest gap, the one consistent with the entropy bound.
 //
-// Which, by mass (ours, `split_by_mass`, off by default; not in the paper): Sp_i is nats per
-// point, so a component
-// of 20 scattered points can outrank a wall of 5,000 whose points are a little less Gaussian.
-// N_i Sp_i is what modelling component i's own N_i points by their real density instead of
-// phi(x | theta_i) would add to eq. 3's log-likelihood, the most that splitting i can gain on
-// eq. 6's first term; ranking by it splits the components whose misfit costs the mixture most.
-// On the simulated office the per-point ranking leaves components of 20 to 40 points fitted to
-// stray mixed pixels in free space, which then explain new objects there, and which of them
-// appear changes with any few points left out (docs/reproduction.md, Office). Ranked by mass,
-// eq. 6 keeps rising to max_components there: the tighter mixture finds the office's novelties
-// on every seed, but flags far more of a static real scene seen from elsewhere (the room pair:
-// 21.8 % of the scan new instead of 3.3 %), so it is not the default.
+// Which, by mass (ours, `split_by_mass`, gmm-sdp's default; not in the paper): Sp_i is nats per
+// point, so a component of 20 scattered points can outrank a wall of 5,000 whose points are a
+// little less Gaussian. N_i Sp_i is what modelling component i's own N_i points by their real
+// density instead of phi(x | theta_i) would add to eq. 3's log-likelihood, the most that
+// splitting i can gain on eq. 6's first term; ranking by it splits the components whose misfit
+// costs the mixture most. On the simulated office the per-point ranking leaves components of 20
+// to 40 points fitted to stray mixed pixels in free space, which then explain new objects there,
+// and which of them appear changes with any few points left out (docs/reproduction.md, Office).
+// Ranked by mass, eq. 6 keeps rising past max_components on most clouds, so the cap, not the
+// cost, ends split-EM. (The 21.8 % of the real room scan it once flagged new was the scanner's
+// own housing, 0.11 m from the scan's sensor: min_range_m; docs/reproduction.md.)
 //
 // How: along the eigenvector v of the largest eigenvalue lambda of Sigma_i,
 //     pi' = pi_i / 2,  mu' = mu_i +- sqrt(lambda) v,  Sigma' = Sigma_i / 4.

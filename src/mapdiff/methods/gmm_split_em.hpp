@@ -25,7 +25,8 @@ struct SplitEmSettings {
     EmSettings em;
     int max_components = 64;
     int split_attempts = 1;
-    bool split_by_mass = false;  // rank by N_i Sp_i (gmm_split.hpp); false: Sp_i, as the paper
+    // Rank by N_i Sp_i (gmm_split.hpp; gmm-sdp's default); false: Sp_i, as the paper.
+    bool split_by_mass = true;
     int entropy_neighbours = 4;  // K of the entropy estimate
     int full_em_iterations = 1;  // whole-mixture EM passes after each split's partial EM
 };
