@@ -1169,7 +1169,7 @@ TEST(GmmSdp, PointsAtTheSensorAreNoReturns) {
 // false), placed with the pose of `mapdiff align --method ndt` from PCL's guess
 // (docs/real-data.md). What split_by_mass flags when the scanners' platforms count is the
 // scan's own scanner: most flags lie within 0.5 m of the scan's sensor (measured 21,512 of
-// 24,598; 20,038 at 0.10 to 0.12 m, the housing). With both platforms left out
+// 24,598; 20,150 at 0.10 to 0.20 m, the base under the scanner). With both platforms left out
 // (min_range_m, reference_origin) it flags fewer scan points than the per-point gap does
 // (measured 2,596 against 3,652; docs/reproduction.md, "The room pair, traced").
 TEST(GmmSdp, SplitByMassOnTheRealRoomFlagsTheScannersOwnHousing) {

@@ -45,7 +45,7 @@ struct Config {
     // eq. 11, false): the per-point gap splits off tiny components of stray mixed pixels, which
     // then explain new objects in free space (gmm_split.hpp). Ranked by mass eq. 6 rarely stops
     // split-EM before max_components, so the cap sets the mixture's size (docs/reproduction.md,
-    // Office: chosen on the training draws; without a cap eq. 6 stops at 67 to 190 components on
+    // Office: chosen on the training draws; without a cap eq. 6 stops at 67 to 203 components on
     // the office, 234 on the real Velodyne pair, which then flags 3.5 % of a static street).
     bool split_by_mass = true;
     int max_em_iterations = 100;

@@ -28,7 +28,7 @@
 // and which of them appear changes with any few points left out (docs/reproduction.md, Office).
 // Ranked by mass, eq. 6 keeps rising past max_components on most clouds, so the cap, not the
 // cost, ends split-EM. (The 21.8 % of the real room scan it once flagged new was the scanner's
-// own housing, 0.11 m from the scan's sensor: min_range_m; docs/reproduction.md.)
+// own base, 0.1 to 0.2 m from the scan's sensor: min_range_m; docs/reproduction.md.)
 //
 // How: along the eigenvector v of the largest eigenvalue lambda of Sigma_i,
 //     pi' = pi_i / 2,  mu' = mu_i +- sqrt(lambda) v,  Sigma' = Sigma_i / 4.
