@@ -835,10 +835,10 @@ std::vector<std::uint8_t> finite_mask(const PointCloud& cloud) {
 // world frame with their true poses: this measures the method, not the localisation. The bars
 // are the goal, kappa 0.8, for the person (the paper's weakest case, 0.34) on both
 // seeds, and 0.6 for the cylinder. The clouds carry no sensor pose here, so the veil filter has no
-// rays and stays off: the box, on the floor beside the meeting table, is then missed (kappa about
-// 0 on every seed: light, wide components over the floor, the furniture and the table edge's
-// mixed pixels explain it) and only checked not to be flagged wholesale wrong; the next test
-// gives the sensors.
+// rays and stays off: the box, on the floor beside the meeting table, is then missed by the
+// per-point gap (kappa about 0 on every seed: light, wide components over the floor, the furniture
+// and the table edge's mixed pixels explain it; by mass, the default, 0.495 on seed 1) and only
+// checked not to be flagged wholesale wrong; the next test gives the sensors.
 TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
     for (std::uint64_t seed : {1u, 2u}) {
         auto sim = sim::simulate_scenario("office", seed, {}, {});
@@ -879,9 +879,10 @@ TEST(GmmSdp, FindsTheOfficeNoveltiesInBothDirections) {
 
 // With each cloud's sensor known (the reference's station, each scan's pose), the reference's
 // mixed pixels are left out of the fit and the scan's are not new unless the surface they belong
-// to is (veil_surface): the box is found. Measured, seed 1, defaults: box kappa 0.835 (0.82
-// without field_of_view, 0.74 when no mixed pixel is ever new, about 0 without the filter),
-// person 0.93, cylinder 0.87 (six seeds in docs/reproduction.md). The
+// to is (veil_surface): the box is found. Measured, seed 1, by the per-point gap (the defaults
+// until session 10): box kappa 0.835 (0.82 without field_of_view, 0.74 when no mixed pixel is ever
+// new, about 0 without the filter), person 0.93, cylinder 0.87; by mass (now) 0.95 / 0.89 / 0.89
+// (scripts/office_kappa.sh; six seeds in docs/reproduction.md). The
 // model's flags are veiled_points' and veil_surfaces' on the reference.
 TEST(GmmSdp, VeilFilterFindsTheOfficeBoxGivenTheSensors) {
     auto sim = sim::simulate_scenario("office", 1, {}, {});
