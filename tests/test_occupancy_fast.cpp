@@ -599,6 +599,52 @@ TEST(OccupancyDistanceFast, InlineAtan2IsTheLibrarysAndWithinAnUlp) {
 #endif
 }
 
+// atan2_float4 (four lanes at once) against atan2_float lane by lane, bit for bit: random bit
+// patterns, metric coordinates, ratios at atanf's reduction bounds (7/16, 11/16, 19/16, 39/16)
+// and its exits (2^-29, 2^25), and the special cases mixed with ordinary lanes. (Checked once
+// further: every float y over x = 1.5, 2^32 lanes, and 8 x 10^6 random pairs; docs/benchmarks.md,
+// Round 7.)
+TEST(OccupancyDistanceFast, FourLaneAtan2IsTheOneLaneBitForBit) {
+    std::mt19937 rng(13);
+    std::uniform_real_distribution<float> metres(-60.0f, 60.0f), unit(0.999f, 1.001f);
+    const float inf = std::numeric_limits<float>::infinity();
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    std::vector<float> ys, xs;
+    auto add = [&](float y, float x) {
+        ys.push_back(y);
+        xs.push_back(x);
+    };
+    for (int i = 0; i < 200'000; ++i)
+        add(std::bit_cast<float>(static_cast<std::uint32_t>(rng())),
+            std::bit_cast<float>(static_cast<std::uint32_t>(rng())));
+    for (int i = 0; i < 200'000; ++i) add(metres(rng), metres(rng));
+    for (const float bound : {7.0f / 16, 11.0f / 16, 19.0f / 16, 39.0f / 16, 0x1p-29f, 0x1p25f})
+        for (int i = 0; i < 20'000; ++i) {
+            const float x = metres(rng);
+            add(x * bound * unit(rng) * (i % 2 ? -1.0f : 1.0f), x);
+        }
+    const float special[] = {0.0f, -0.0f, 1.0f, -1.0f, 1e-45f, 1e-38f, 3e38f, inf, -inf, nan};
+    for (const float y : special)
+        for (const float x : special) {
+            add(y, x);
+            add(metres(rng), x);
+            add(y, metres(rng));
+        }
+    while (ys.size() % 4 != 0) add(metres(rng), metres(rng));
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < ys.size(); i += 4) {
+        // Shuffled lanes, so special lanes sit beside ordinary ones.
+        const std::size_t j = rng() % (ys.size() / 4) * 4;
+        const Float4 y = {ys[i], ys[j + 1], ys[i + 2], ys[j + 3]};
+        const Float4 x = {xs[i], xs[j + 1], xs[i + 2], xs[j + 3]};
+        const Float4 got = atan2_float4(y, x);
+        for (int l = 0; l < 4; ++l)
+            differ += std::bit_cast<std::uint32_t>(got[l]) !=
+                      std::bit_cast<std::uint32_t>(atan2_float(y[l], x[l]));
+    }
+    EXPECT_EQ(differ, 0u);
+}
+
 // Algorithm 2 with p_corr computed once per query (VoxelCorrection) against the formula written
 // out per neighbour as before, bit for bit: random differences, ranges below and above the half
 // voxel, the correction off, and a zero difference.

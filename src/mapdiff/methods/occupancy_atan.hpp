@@ -111,4 +111,65 @@ inline float atan2_float(float y, float x) {
     }
 }
 
+
+// Four floats at once (GCC's vector extensions: SSE on x86-64 without -march).
+using Float4 = float __attribute__((vector_size(16)));
+using Int4 = std::int32_t __attribute__((vector_size(16)));
+
+// atan2_float of four pairs at once, bit for bit: the same float operations in the same order on
+// each lane, the argument reduction's five branches written as one quotient
+// (a t - b) / (a + b t) whose coefficients make each branch's operations exactly (1 t = t,
+// 0 t = 0, 0 - 1 = -1, 0 + t = t, t / 1 = t), and id < 0's x - x (s1 + s2) as 0 - ((x (s1 + s2) - 0) - x),
+// the same float (IEEE rounding is symmetric). Lanes that take atan2f's or atanf's other exits
+// (zeros, x = 1, infinities, NaN, |y / x| below 2^-29 or from 2^25 up) are computed one by one
+// with atan2_float. tests/test_occupancy_fast.cpp checks it against atan2_float.
+inline Float4 atan2_float4(Float4 y, Float4 x) {
+    constexpr float kPi = 3.1415927410e+00f, kPiLo = -8.7422776573e-08f;
+    const Int4 hx = std::bit_cast<Int4>(x), hy = std::bit_cast<Int4>(y);
+    const Int4 ix = hx & 0x7fffffff, iy = hy & 0x7fffffff;
+    const Float4 t = std::bit_cast<Float4>(std::bit_cast<Int4>(y / x) & 0x7fffffff);
+    const Int4 it = std::bit_cast<Int4>(t);
+    const Int4 special = (ix >= 0x7f800000) | (iy >= 0x7f800000) | (ix == 0) | (iy == 0) |
+                         (hx == 0x3f800000) | (it < 0x31000000) | (it >= 0x4c000000);
+    // atanf's reduction: id -1 below 7/16, then 0 to 3 from 7/16, 11/16, 19/16 and 39/16 up
+    // (masks: all ones where true). The quotient's a and b are 1, 0 (id -1); 2, 1; 1, 1;
+    // 1, 1.5; 0, 1, and c = a, d = b.
+    const Int4 ge0 = it >= 0x3ee00000, ge1 = it >= 0x3f300000, ge2 = it >= 0x3f980000,
+               ge3 = it >= 0x401c0000;
+    const Float4 zero = {0, 0, 0, 0}, one = zero + 1.0f;
+    const Float4 a = ge3 ? zero : ((ge0 & ~ge1) ? one + 1.0f : one);
+    const Float4 b = ge0 ? ((ge2 & ~ge3) ? one + 0.5f : one) : zero;
+    const Float4 hi = ge3   ? zero + 1.5707962513e+00f
+                      : ge2 ? zero + 9.8279368877e-01f
+                      : ge1 ? zero + 7.8539812565e-01f
+                      : ge0 ? zero + 4.6364760399e-01f
+                            : zero;
+    const Float4 lo = ge3   ? zero + 7.5497894159e-08f
+                      : ge2 ? zero + 3.4473217170e-08f
+                      : ge1 ? zero + 3.7748947079e-08f
+                      : ge0 ? zero + 5.0121582440e-09f
+                            : zero;
+    const Float4 xr = (a * t - b) / (a + b * t);
+    constexpr float kAt[] = {3.3333334327e-01f,  -2.0000000298e-01f, 1.4285714924e-01f,
+                             -1.1111110449e-01f, 9.0908870101e-02f,  -7.6918758452e-02f,
+                             6.6610731184e-02f,  -5.8335702866e-02f, 4.9768779427e-02f,
+                             -3.6531571299e-02f, 1.6285819933e-02f};
+    const Float4 z = xr * xr;
+    const Float4 w = z * z;
+    const Float4 s1 =
+        z * (kAt[0] + w * (kAt[2] + w * (kAt[4] + w * (kAt[6] + w * (kAt[8] + w * kAt[10])))));
+    const Float4 s2 = w * (kAt[1] + w * (kAt[3] + w * (kAt[5] + w * (kAt[7] + w * kAt[9]))));
+    const Float4 at = hi - ((xr * (s1 + s2) - lo) - xr);  // atan(t), t > 0
+    // The quadrant, m = 2 sign(x) + sign(y): z, -z, pi - (z - pi_lo), (z - pi_lo) - pi.
+    const Float4 shifted = at - kPiLo;
+    const Int4 x_neg = hx < 0, y_neg = hy < 0;
+    const Float4 left = y_neg ? shifted - kPi : kPi - shifted;
+    const Float4 right = y_neg ? -at : at;
+    Float4 out = x_neg ? left : right;
+    if ((special[0] | special[1] | special[2] | special[3]) == 0) return out;
+    for (int lane = 0; lane < 4; ++lane)
+        if (special[lane]) out[lane] = atan2_float(y[lane], x[lane]);
+    return out;
+}
+
 }  // namespace mapdiff::occupancy

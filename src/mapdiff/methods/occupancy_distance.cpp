@@ -5,7 +5,9 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <numbers>
+#include <utility>
 
 #include "mapdiff/core/parallel.hpp"
 #include "mapdiff/core/point_cloud.hpp"
@@ -47,6 +49,55 @@ int whiten_with_copy(const Eigen::Vector3f& s,
     return 1;
 }
 
+// to_spherical(points[idx[j]], sensor) into out[j] for j < n, the same floats: the two atan2
+// four points at a time (atan2_float4), the rest as to_spherical computes it.
+void to_spherical_batch(std::span<const Eigen::Vector3f> points,
+                        const std::uint32_t* idx,
+                        std::size_t n,
+                        const Eigen::Vector3f& sensor,
+                        Eigen::Vector3f* out) {
+    std::size_t j = 0;
+    for (; j + 4 <= n; j += 4) {
+        Float4 dx, dy, dz, horizontal;
+        for (int l = 0; l < 4; ++l) {
+            const Eigen::Vector3f d = points[idx[j + l]] - sensor;
+            dx[l] = d.x();
+            dy[l] = d.y();
+            dz[l] = d.z();
+            horizontal[l] = hypot_float(d.x(), d.y());
+            out[j + l].x() = d.norm();
+        }
+        const Float4 azimuth = atan2_float4(dy, dx), elevation = atan2_float4(dz, horizontal);
+        for (int l = 0; l < 4; ++l) {
+            out[j + l].y() = azimuth[l];
+            out[j + l].z() = elevation[l];
+        }
+    }
+    for (; j < n; ++j) out[j] = to_spherical(points[idx[j]], sensor);
+}
+
+// f(i, to_spherical(points[i], sensor)) for each i in [begin, end) with keep(i), in order; the
+// spherical coordinates computed in batches (to_spherical_batch). keep runs ahead of f by up to
+// a batch, so it must not depend on what f did.
+template <class Keep, class F>
+void for_each_spherical(std::span<const Eigen::Vector3f> points,
+                        std::size_t begin,
+                        std::size_t end,
+                        const Eigen::Vector3f& sensor,
+                        Keep&& keep,
+                        F&& f) {
+    constexpr std::size_t kBatch = 64;
+    std::uint32_t idx[kBatch];
+    Eigen::Vector3f s[kBatch];
+    for (std::size_t i = begin; i < end;) {
+        std::size_t n = 0;
+        for (; i < end && n < kBatch; ++i)
+            if (keep(i)) idx[n++] = static_cast<std::uint32_t>(i);
+        to_spherical_batch(points, idx, n, sensor, s);
+        for (std::size_t j = 0; j < n; ++j) f(static_cast<std::size_t>(idx[j]), s[j]);
+    }
+}
+
 // Whitened points of `points`, each followed by its shifted copy when it lies within `margin`
 // of the azimuth seam, non-finite ones left out; ids 2 i (point i) and 2 i + 1 (its copy).
 // Parallel; the order is the input's.
@@ -63,11 +114,11 @@ void whiten_all(std::span<const Eigen::Vector3f> points,
     parallel_for_chunks(
         n, threads,
         [&](std::size_t begin, std::size_t end) {
-            for (std::size_t i = begin; i < end; ++i) {
-                if (!is_finite(points[i])) continue;
-                const Eigen::Vector3f s = to_spherical(points[i], sensor);
-                count[i] = whiten_with_copy(s, noise, margin, main[i], shifted[i]);
-            }
+            for_each_spherical(
+                points, begin, end, sensor, [&](std::size_t i) { return is_finite(points[i]); },
+                [&](std::size_t i, const Eigen::Vector3f& s) {
+                    count[i] = whiten_with_copy(s, noise, margin, main[i], shifted[i]);
+                });
         },
         4096);
     out.clear();
@@ -87,21 +138,37 @@ void whiten_all(std::span<const Eigen::Vector3f> points,
     }
 }
 
-// 0 .. n - 1 ordered by all[i].x(), stable: a least-significant-digit radix sort (three passes
-// of 11 bits) on the float's bits mapped to an unsigned order.
-std::vector<std::uint32_t> order_by_range(const std::vector<Eigen::Vector3f>& all) {
+// 0 .. n - 1 ordered by all[i].x(), stable: a least-significant-digit radix sort on the float's
+// bits mapped to an unsigned order, less the smallest key: two passes of 13 bits where the keys
+// span under 2^26 (positive ranges within a factor of 2^8 of each other, as a scan's are), else
+// passes of 11 bits as needed (three, as before, for any floats). The arrays are left uninitialised (every
+// entry is written before it is read): value-initialised, they were zeroed on every detect.
+std::unique_ptr<std::uint32_t[]> order_by_range(const std::vector<Eigen::Vector3f>& all) {
     const std::size_t n = all.size();
-    std::vector<std::uint32_t> key(n), order(n), next(n);
+    auto key = std::make_unique_for_overwrite<std::uint32_t[]>(n);
+    auto order = std::make_unique_for_overwrite<std::uint32_t[]>(n);
+    auto next = std::make_unique_for_overwrite<std::uint32_t[]>(n);
+    std::uint32_t lo = std::numeric_limits<std::uint32_t>::max(), hi = 0;
     for (std::size_t i = 0; i < n; ++i) {
         const auto bits = std::bit_cast<std::uint32_t>(all[i].x());
         key[i] = bits ^ ((bits >> 31) ? 0xFFFFFFFFu : 0x80000000u);  // negatives reversed
+        lo = std::min(lo, key[i]);
+        hi = std::max(hi, key[i]);
         order[i] = static_cast<std::uint32_t>(i);
     }
-    for (int shift = 0; shift < 32; shift += 11) {
-        std::array<std::uint32_t, 2049> start{};
-        for (std::size_t i = 0; i < n; ++i) ++start[((key[i] >> shift) & 2047u) + 1];
-        for (std::size_t b = 0; b < 2048; ++b) start[b + 1] += start[b];
-        for (const std::uint32_t i : order) next[start[(key[i] >> shift) & 2047u]++] = i;
+    const int width = n == 0 ? 0 : std::bit_width(hi - lo);
+    const int digit = width <= 26 ? 13 : 11;
+    std::vector<std::uint32_t> start(std::size_t{1} << digit);
+    const std::uint32_t mask = (1u << digit) - 1;
+    for (int shift = 0; shift < width; shift += digit) {
+        std::fill(start.begin(), start.end(), 0u);
+        for (std::size_t i = 0; i < n; ++i) ++start[((key[i] - lo) >> shift) & mask];
+        std::uint32_t sum = 0;
+        for (std::uint32_t& c : start) sum += std::exchange(c, sum);
+        for (std::size_t j = 0; j < n; ++j) {
+            const std::uint32_t i = order[j];
+            next[start[((key[i] - lo) >> shift) & mask]++] = i;
+        }
         order.swap(next);
     }
     return order;
@@ -162,23 +229,30 @@ void SphericalIndex::build(const std::vector<Eigen::Vector3f>& all,
     // By range (a stable radix sort), then a stable counting sort by cell: each cell's points
     // come out sorted by range. Ties in range may come in any order: the k nearest are ordered
     // by (distance, id), not by where a point sits in its cell.
-    const std::vector<std::uint32_t> by_range = order_by_range(all);
+    const std::unique_ptr<std::uint32_t[]> by_range = order_by_range(all);
     g.start.assign(cells + 1, 0);
-    std::vector<std::uint32_t> cell_index(n);
+    auto cell_index = std::make_unique_for_overwrite<std::uint32_t[]>(n);
     for (std::size_t i = 0; i < n; ++i) {
         cell_index[i] = static_cast<std::uint32_t>(cell_of(all[i]));
         ++g.start[cell_index[i] + 1];
     }
     for (std::size_t c = 0; c < cells; ++c) g.start[c + 1] += g.start[c];
-    std::vector<std::uint32_t> order(n), fill(g.start.begin(), g.start.end() - 1);
-    for (const std::uint32_t i : by_range) order[fill[cell_index[i]]++] = i;
-    whitened_.resize(n);
-    ranges_.resize(n);
-    ids_.resize(n);
+    auto order = std::make_unique_for_overwrite<std::uint32_t[]>(n);
+    std::vector<std::uint32_t> fill(g.start.begin(), g.start.end() - 1);
+    for (std::size_t j = 0; j < n; ++j) {
+        const std::uint32_t i = by_range[j];
+        order[fill[cell_index[i]]++] = i;
+    }
+    whitened_.clear();
+    ranges_.clear();
+    ids_.clear();
+    whitened_.reserve(n);
+    ranges_.reserve(n);
+    ids_.reserve(n);
     for (std::size_t i = 0; i < n; ++i) {
-        whitened_[i] = all[order[i]];
-        ranges_[i] = whitened_[i].x();
-        ids_[i] = ids[order[i]];
+        whitened_.push_back(all[order[i]]);
+        ranges_.push_back(whitened_.back().x());
+        ids_.push_back(ids[order[i]]);
     }
 }
 
@@ -397,17 +471,19 @@ std::vector<float> distances(const SphericalIndex& set,
         [&](std::size_t begin, std::size_t end) {
             std::vector<SphericalNeighbor> neighbours;
             neighbours.reserve(k + 1);
-            for (std::size_t i = begin; i < end; ++i) {
+            auto keep = [&](std::size_t i) {
                 if (!is_finite(queries[i])) {
                     out[i] = std::numeric_limits<float>::quiet_NaN();
-                    continue;
+                    return false;
                 }
-                if (!observed.empty() && !observed[i]) continue;  // Algorithm 1: no change
-                const Eigen::Vector3f s = to_spherical(queries[i], sensor);
-                const Eigen::Vector3f w = whiten(s, config.noise);
-                set.knn(w, k, neighbours, hint_from(set, neighbours, k, w));
-                out[i] = score_of(set, neighbours, s, w, config);
-            }
+                return observed.empty() || observed[i] != 0;  // Algorithm 1: no change
+            };
+            for_each_spherical(queries, begin, end, sensor, keep,
+                               [&](std::size_t i, const Eigen::Vector3f& s) {
+                                   const Eigen::Vector3f w = whiten(s, config.noise);
+                                   set.knn(w, k, neighbours, hint_from(set, neighbours, k, w));
+                                   out[i] = score_of(set, neighbours, s, w, config);
+                               });
         },
         256);
     return out;
@@ -470,16 +546,20 @@ class OutsideTest {
     bool below_ = false, above_ = false;
 };
 
-// The set points `take(i, main, copy)` keeps (it whitens point i and returns 0, 1 or 2 points:
-// main, then its seam copy), with ids 2 i and 2 i + 1, in set order: blocks of points in parallel,
-// joined in order. No array over the whole set is whitened and then compacted (two 7.7 MB arrays
-// on the goal case, fresh pages on every detect).
-template <class Take>
-void gather(std::size_t n,
+// The set points `take(i, s, main, copy)` keeps (it whitens point i, at spherical s, and returns
+// 0, 1 or 2 points: main, then its seam copy) among those `pre(i)` lets through, with ids 2 i and
+// 2 i + 1, in set order: blocks of points in parallel, joined in order. No array over the whole
+// set is whitened and then compacted (two 7.7 MB arrays on the goal case, fresh pages on every
+// detect).
+template <class Pre, class Take>
+void gather(std::span<const Eigen::Vector3f> set,
+            const Eigen::Vector3f& sensor,
             int threads,
+            Pre&& pre,
             Take&& take,
             std::vector<Eigen::Vector3f>& out,
             std::vector<std::uint32_t>& ids) {
+    const std::size_t n = set.size();
     constexpr std::size_t kBlock = 8192;
     const std::size_t blocks = (n + kBlock - 1) / kBlock;
     std::vector<std::vector<Eigen::Vector3f>> part(blocks);
@@ -489,17 +569,18 @@ void gather(std::size_t n,
         [&](std::size_t b0, std::size_t b1) {
             Eigen::Vector3f main, copy;
             for (std::size_t b = b0; b < b1; ++b)
-                for (std::size_t i = b * kBlock; i < std::min(n, (b + 1) * kBlock); ++i) {
-                    const int c = take(i, main, copy);
-                    if (c == 0) continue;
-                    const auto id = static_cast<std::uint32_t>(2 * i);
-                    part[b].push_back(main);
-                    part_ids[b].push_back(id);
-                    if (c == 2) {
-                        part[b].push_back(copy);
-                        part_ids[b].push_back(id + 1);
-                    }
-                }
+                for_each_spherical(set, b * kBlock, std::min(n, (b + 1) * kBlock), sensor, pre,
+                                   [&](std::size_t i, const Eigen::Vector3f& s) {
+                                       const int c = take(i, s, main, copy);
+                                       if (c == 0) return;
+                                       const auto id = static_cast<std::uint32_t>(2 * i);
+                                       part[b].push_back(main);
+                                       part_ids[b].push_back(id);
+                                       if (c == 2) {
+                                           part[b].push_back(copy);
+                                           part_ids[b].push_back(id + 1);
+                                       }
+                                   });
         },
         1);
     std::size_t total = 0;
@@ -559,16 +640,19 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     parallel_for_chunks(
         nq, threads,
         [&](std::size_t begin, std::size_t end) {
-            for (std::size_t i = begin; i < end; ++i) {
+            auto keep = [&](std::size_t i) {
                 if (!is_finite(queries[i])) {
                     out[i] = std::numeric_limits<float>::quiet_NaN();
-                    continue;
+                    return false;
                 }
-                if (!observed.empty() && !observed[i]) continue;  // Algorithm 1: no change
-                qs[i] = to_spherical(queries[i], sensor);
-                qw[i] = whiten(qs[i], config.noise);
-                use[i] = 1;
-            }
+                return observed.empty() || observed[i] != 0;  // Algorithm 1: no change
+            };
+            for_each_spherical(queries, begin, end, sensor, keep,
+                               [&](std::size_t i, const Eigen::Vector3f& s) {
+                                   qs[i] = s;
+                                   qw[i] = whiten(s, config.noise);
+                                   use[i] = 1;
+                               });
         },
         1024);
     CullBox box;
@@ -593,10 +677,11 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     std::vector<Eigen::Vector3f> kept;
     std::vector<std::uint32_t> ids;
     gather(
-        n, threads,
-        [&](std::size_t i, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
-            if (!is_finite(set[i]) || outside(set[i], sensor) || !in_set(set[i])) return 0;
-            const Eigen::Vector3f s = to_spherical(set[i], sensor);
+        set, sensor, threads,
+        [&](std::size_t i) {
+            return is_finite(set[i]) && !outside(set[i], sensor) && in_set(set[i]);
+        },
+        [&](std::size_t i, const Eigen::Vector3f& s, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
             const int c = whiten_with_copy(s, config.noise, margin, main, copy);
             if (!box.contains(main)) return 0;
             count[i] = static_cast<std::uint8_t>(c);
@@ -667,12 +752,12 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     }
     const OutsideTest outside_second(second, config.noise);
     gather(
-        n, threads,
-        [&](std::size_t i, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
-            if (count[i] != 0 || !is_finite(set[i]) || outside_second(set[i], sensor) ||
-                !in_set(set[i]))
-                return 0;
-            const Eigen::Vector3f s = to_spherical(set[i], sensor);
+        set, sensor, threads,
+        [&](std::size_t i) {
+            return count[i] == 0 && is_finite(set[i]) && !outside_second(set[i], sensor) &&
+                   in_set(set[i]);
+        },
+        [&](std::size_t, const Eigen::Vector3f& s, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
             const int c = whiten_with_copy(s, config.noise, margin, main, copy);
             return second.contains(main) ? c : 0;
         },
