@@ -30,20 +30,24 @@ constexpr float kCellSlack = 1e-4f;  // in cells
 constexpr float kPointsPerCell = 256;
 
 // The whitened point of spherical s (main) and, within `margin` of the azimuth seam, its copy
-// shifted by -+2 pi (copy); returns how many (1 or 2).
+// shifted by -+2 pi (copy); returns how many (1 or 2). whiten's floats, its cosine computed once
+// for both (the copy differs from main only in azimuth).
 int whiten_with_copy(const Eigen::Vector3f& s,
                      const SphericalNoise& noise,
                      float margin,
                      Eigen::Vector3f& main,
                      Eigen::Vector3f& copy) {
     const auto pi = static_cast<float>(std::numbers::pi);
-    main = whiten(s, noise);
+    const float cos_e = std::cos(s.z());
+    const auto sigma_az = static_cast<float>(noise.sigma_azimuth_rad);
+    main = {s.x() / static_cast<float>(noise.sigma_range_m), s.y() * cos_e / sigma_az,
+            s.z() / static_cast<float>(noise.sigma_elevation_rad)};
     if (s.y() > pi - margin) {
-        copy = whiten({s.x(), s.y() - 2 * pi, s.z()}, noise);
+        copy = {main.x(), (s.y() - 2 * pi) * cos_e / sigma_az, main.z()};
         return 2;
     }
     if (s.y() < -pi + margin) {
-        copy = whiten({s.x(), s.y() + 2 * pi, s.z()}, noise);
+        copy = {main.x(), (s.y() + 2 * pi) * cos_e / sigma_az, main.z()};
         return 2;
     }
     return 1;
@@ -256,6 +260,44 @@ void SphericalIndex::build(const std::vector<Eigen::Vector3f>& all,
     }
 }
 
+namespace {
+
+// std::lower_bound(r + begin, r + end, x) - r over sorted, finite r (the partition point, unique):
+// from a guess by linear interpolation between the cell's first and last range (a cell's ranges
+// spread fairly evenly), widened by doubling steps until it brackets the point, then binary
+// search inside the bracket. Binary search over a cell of 256 took 8 to 9 probes.
+std::uint32_t first_not_below(const float* r, std::uint32_t begin, std::uint32_t end, float x) {
+    if (!(r[begin] < x)) return begin;
+    const std::uint32_t last = end - 1;
+    if (r[last] < x) return end;
+    // Now r[begin] < x <= r[last]: the point lies in (begin, last].
+    const float span = r[last] - r[begin];
+    const float f = std::clamp((x - r[begin]) / span, 0.0f, 1.0f);
+    std::uint32_t guess = begin + static_cast<std::uint32_t>(f * static_cast<float>(last - begin));
+    guess = std::clamp(guess, begin + 1, last);
+    std::uint32_t lo, hi;  // the point lies in [lo, hi]
+    if (r[guess] < x) {
+        std::uint32_t step = 1;
+        lo = guess + 1;
+        while (guess + step < last && r[guess + step] < x) {
+            lo = guess + step + 1;
+            step *= 2;
+        }
+        hi = std::min(guess + step, last);
+    } else {
+        std::uint32_t step = 1;
+        hi = guess;
+        while (guess - begin > step && !(r[guess - step] < x)) {
+            hi = guess - step;
+            step *= 2;
+        }
+        lo = guess - begin > step ? guess - step + 1 : begin + 1;
+    }
+    return static_cast<std::uint32_t>(std::lower_bound(r + lo, r + hi, x) - r);
+}
+
+}  // namespace
+
 inline float SphericalIndex::cell_gap_sq(std::int32_t iu,
                                          std::int32_t ie,
                                          const Eigen::Vector3f& q) const {
@@ -295,7 +337,7 @@ void SphericalIndex::search_cell(std::size_t c,
         bound = best.worst();
         return true;
     };
-    const auto mid = static_cast<std::uint32_t>(std::lower_bound(r + begin, r + end, q.x()) - r);
+    const std::uint32_t mid = first_not_below(r, begin, end, q.x());
     for (std::uint32_t i = mid; i < end && visit(i); ++i) {
     }
     for (std::uint32_t i = mid; i > begin && visit(i - 1); --i) {
