@@ -111,18 +111,17 @@ inline float atan2_float(float y, float x) {
     }
 }
 
-
 // Four floats at once (GCC's vector extensions: SSE on x86-64 without -march).
 using Float4 = float __attribute__((vector_size(16)));
 using Int4 = std::int32_t __attribute__((vector_size(16)));
 
-// atan2_float of four pairs at once, bit for bit: the same float operations in the same order on
-// each lane, the argument reduction's five branches written as one quotient
-// (a t - b) / (a + b t) whose coefficients make each branch's operations exactly (1 t = t,
-// 0 t = 0, 0 - 1 = -1, 0 + t = t, t / 1 = t), and id < 0's x - x (s1 + s2) as 0 - ((x (s1 + s2) - 0) - x),
-// the same float (IEEE rounding is symmetric). Lanes that take atan2f's or atanf's other exits
-// (zeros, x = 1, infinities, NaN, |y / x| below 2^-29 or from 2^25 up) are computed one by one
-// with atan2_float. tests/test_occupancy_fast.cpp checks it against atan2_float.
+// atan2_float of four pairs at once, bit for bit: each lane does the same float operations in the
+// same order. atanf's five reduction branches become one quotient (a t - b) / (a + b t) whose
+// coefficients give each branch's operations exactly (1 t = t, 0 t = 0, 0 - 1 = -1, 0 + t = t,
+// t / 1 = t); the unreduced branch's x - x (s1 + s2) is 0 - ((x (s1 + s2) - 0) - x), the same
+// float (IEEE rounding is symmetric). Lanes that take atan2f's or atanf's other exits (zeros,
+// x = 1, infinities, NaN, |y / x| below 2^-29 or from 2^25 up) are computed one by one with
+// atan2_float. tests/test_occupancy_fast.cpp checks it against atan2_float.
 inline Float4 atan2_float4(Float4 y, Float4 x) {
     constexpr float kPi = 3.1415927410e+00f, kPiLo = -8.7422776573e-08f;
     const Int4 hx = std::bit_cast<Int4>(x), hy = std::bit_cast<Int4>(y);

@@ -144,9 +144,9 @@ void whiten_all(std::span<const Eigen::Vector3f> points,
 
 // 0 .. n - 1 ordered by all[i].x(), stable: a least-significant-digit radix sort on the float's
 // bits mapped to an unsigned order, less the smallest key: two passes of 13 bits where the keys
-// span under 2^26 (positive ranges within a factor of 2^8 of each other, as a scan's are), else
-// passes of 11 bits as needed (three, as before, for any floats). The arrays are left uninitialised (every
-// entry is written before it is read): value-initialised, they were zeroed on every detect.
+// span under 2^26 (positive ranges within about a factor of 2^8 of each other), else
+// passes of 11 bits as needed (three, as before, for any floats). The arrays are left uninitialised
+// (every entry is written before it is read): value-initialised, they were zeroed on every detect.
 std::unique_ptr<std::uint32_t[]> order_by_range(const std::vector<Eigen::Vector3f>& all) {
     const std::size_t n = all.size();
     auto key = std::make_unique_for_overwrite<std::uint32_t[]>(n);
