@@ -131,8 +131,9 @@ inline Float4 atan2_float4(Float4 y, Float4 x) {
     const Int4 special = (ix >= 0x7f800000) | (iy >= 0x7f800000) | (ix == 0) | (iy == 0) |
                          (hx == 0x3f800000) | (it < 0x31000000) | (it >= 0x4c000000);
     // atanf's reduction: id -1 below 7/16, then 0 to 3 from 7/16, 11/16, 19/16 and 39/16 up
-    // (masks: all ones where true). The quotient's a and b are 1, 0 (id -1); 2, 1; 1, 1;
-    // 1, 1.5; 0, 1, and c = a, d = b.
+    // (masks: all ones where true). The quotient's a and b by id: 1, 0 (t / 1); 2, 1
+    // ((2 t - 1) / (2 + t)); 1, 1 ((t - 1) / (1 + t)); 1, 1.5 ((t - 1.5) / (1 + 1.5 t)); 0, 1
+    // (-1 / t).
     const Int4 ge0 = it >= 0x3ee00000, ge1 = it >= 0x3f300000, ge2 = it >= 0x3f980000,
                ge3 = it >= 0x401c0000;
     const Float4 zero = {0, 0, 0, 0}, one = zero + 1.0f;

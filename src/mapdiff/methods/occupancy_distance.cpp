@@ -1,7 +1,6 @@
 #include "mapdiff/methods/occupancy_distance.hpp"
 
 #include <algorithm>
-#include <array>
 #include <bit>
 #include <cmath>
 #include <limits>
