@@ -26,10 +26,19 @@
 // (a small object seen in 4 scans at 0.3 to 0.5 each), while one confident cluster among doubtful
 // neighbours is not confirmed by them alone.
 //
+// Retiring (ours, off by default): with retire_after_scans W > 0, a cluster not yet a change
+// that no cluster of its kind has overlapped for more than W scans (since its own scan or the
+// last one that did) is retired: it is no longer compared, can no longer be confirmed or support
+// another, and ChangeTracker drops its members. For a robot that runs for hours: without it
+// every doubtful cluster of the sortie is kept, compared and its points held, in case a much
+// later scan sees the same place again.
+//
 // The state is a plain struct the caller keeps; update() takes one scan's clusters and returns
 // the clusters confirmed by this scan, old or new, each once, so changes are reported while the
-// sortie runs. Cost: each new cluster is tested against every stored one of its kind (a box test
-// on contiguous memory), linear in the map's size per cluster.
+// sortie runs. Cost: a hash grid over the boxes (box_grid.hpp) gives each new cluster the
+// clusters of its kind whose cells meet its own, so a scan costs what its clusters overlap, not
+// the size of the map; the results are those of testing every stored cluster (the test keeps
+// that linear scan as its oracle). Give update() the same Config on every call of a sortie.
 
 #include <Eigen/Core>
 #include <cstddef>
@@ -39,6 +48,7 @@
 #include <vector>
 
 #include "mapdiff/core/change_result.hpp"
+#include "mapdiff/methods/box_grid.hpp"
 
 namespace mapdiff::change_map {
 
@@ -70,6 +80,9 @@ struct Config {
     // Presence (ours): a disappearing cluster more than this share of whose members an earlier
     // scan of the sortie saw in place (methods/presence.hpp) is not mapped. 1: off (the paper).
     double max_seen_in_place = 1.0;
+    // Retiring (ours): a candidate no cluster of its kind overlapped for more than this many
+    // scans is retired. 0: never (the paper; the default, see README "Change mapping").
+    int retire_after_scans = 0;
 };
 
 enum class Status : std::uint8_t {
@@ -89,11 +102,23 @@ struct Cluster {
     double last_support_score = 0.0;  // the best support from last_support_scan so far
     double evidence = 0.0;            // own score + the best support score of each scan
     Status status = Status::Candidate;
+    std::size_t last_seen_scan = 0;  // its own scan, or the last that overlapped it (retiring)
+    bool retired = false;
 };
 
 struct ChangeMap {
-    std::vector<Cluster> clusters;  // in arrival order; the index is the cluster's id
-    std::size_t scans = 0;          // update() calls so far
+    std::vector<Cluster> clusters;         // in arrival order; the index is the cluster's id
+    std::size_t scans = 0;                 // update() calls so far
+    std::vector<std::size_t> retired_now;  // the clusters the last update() retired
+    // What update() keeps to find clusters fast: the boxes by kind, the confirmation rule of
+    // the last call (when it changes, every cluster is checked again), and with retiring the
+    // candidates not yet retired and how many retired clusters the grids still list.
+    BoxGrid grid[2];
+    std::uint32_t last_required = 0;
+    double last_evidence_min = -1.0;
+    std::vector<std::uint32_t> open;
+    std::size_t retired_in_grid = 0;
+    std::size_t retired_total = 0;
 };
 
 struct Confirmation {
@@ -126,7 +151,8 @@ std::vector<Observation> observations_from_clusters(std::span<const mapdiff::Clu
 
 // Adds one scan's clusters (observations with a score below min_score, disappearing ones seen in
 // place more than max_seen_in_place, a non-finite or inverted box are skipped but keep their index)
-// and returns the clusters confirmed now, in cluster order.
+// and returns the clusters confirmed now, in cluster order. With retiring, the candidates it
+// retired first are in map.retired_now.
 std::vector<Confirmation> update(ChangeMap& map,
                                  std::span<const Observation> observations,
                                  const Config& config);
