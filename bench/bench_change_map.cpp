@@ -26,6 +26,10 @@ struct Stream {
     std::vector<Eigen::Vector3f> lo, size;  // the real changes (patrol: fixed; street: by 5 m)
     std::vector<bool> appeared;
     std::size_t scan = 0;
+    // The model's occupied voxel centres that disappearing members index, shared with every
+    // result as occupancy shares them (their places do not matter here).
+    std::shared_ptr<const std::vector<Eigen::Vector3f>> centres =
+        std::make_shared<const std::vector<Eigen::Vector3f>>(1 << 20, Eigen::Vector3f::Zero());
 
     explicit Stream(bool p) : patrol(p) {
         std::uniform_real_distribution<float> u(0.f, 1.f);
@@ -59,7 +63,6 @@ ScanData next_scan(Stream& s) {
     std::uniform_real_distribution<float> u(0.f, 1.f);
     std::normal_distribution<float> jitter(0.f, 0.03f);
     ScanData d;
-    std::vector<Eigen::Vector3f> gone;
     const Eigen::Vector2f at = s.robot();
     auto add = [&](const Eigen::Vector3f& lo, const Eigen::Vector3f& hi, bool appeared,
                    float score) {
@@ -70,10 +73,17 @@ ScanData next_scan(Stream& s) {
         c.box_min = lo;
         c.box_max = hi;
         c.num_points = static_cast<std::uint32_t>(30 + 270 * u(s.rng));
-        auto& pts = appeared ? d.aligned.points : gone;
         for (std::uint32_t k = 0; k < c.num_points; ++k) {
-            c.members.push_back(static_cast<std::uint32_t>(pts.size()));
-            pts.push_back(lo + Eigen::Vector3f(u(s.rng), u(s.rng), u(s.rng)).cwiseProduct(hi - lo));
+            // Drawn for both kinds, so the stream is the one bench_change_map gave before the
+            // disappearing members became indices (the figures in docs/benchmarks.md).
+            const Eigen::Vector3f p = Eigen::Vector3f(u(s.rng), u(s.rng), u(s.rng));
+            if (!appeared) {
+                c.members.push_back(
+                    static_cast<std::uint32_t>((s.scan * 7919 + k) % s.centres->size()));
+                continue;
+            }
+            c.members.push_back(static_cast<std::uint32_t>(d.aligned.points.size()));
+            d.aligned.points.push_back(lo + p.cwiseProduct(hi - lo));
         }
         d.result.clusters.push_back(std::move(c));
     };
@@ -105,7 +115,7 @@ ScanData next_scan(Stream& s) {
                                    0.1f + 0.7f * u(s.rng));
         add(lo, lo + size, u(s.rng) < 0.5f, 0.6f * u(s.rng));
     }
-    d.result.reference_points = std::move(gone);
+    d.result.reference_points = SharedPoints(s.centres);
     d.aligned.width = static_cast<std::uint32_t>(d.aligned.points.size());
     ++s.scan;
     return d;
@@ -124,14 +134,16 @@ std::vector<ScanData> next_scans(Stream& s, std::size_t count) {
     return confirmed;
 }
 
-void BM_ChangeTrackerAfter(benchmark::State& state, bool patrol) {
+void BM_ChangeTrackerAfter(benchmark::State& state, bool patrol, int retire_after_scans) {
     const auto before = static_cast<std::size_t>(state.range(0));
     constexpr std::size_t kTimed = 100;
-    std::size_t clusters = 0, members = 0;
+    std::size_t clusters = 0, members = 0, member_bytes = 0, retired = 0;
+    change_map::Config config;
+    config.retire_after_scans = retire_after_scans;
     for (auto _ : state) {
         state.PauseTiming();
         Stream s(patrol);
-        ChangeTracker tracker(change_map::Config{}, Eigen::Vector3d::Zero());
+        ChangeTracker tracker(config, Eigen::Vector3d::Zero());
         for (std::size_t k = 0; k < before; ++k) {
             const ScanData d = next_scan(s);
             tracker.add(d.result, d.aligned);
@@ -141,19 +153,23 @@ void BM_ChangeTrackerAfter(benchmark::State& state, bool patrol) {
         benchmark::DoNotOptimize(timed_scans(tracker, scans));
         state.PauseTiming();
         clusters = tracker.map().clusters.size();
-        for (const auto& c : tracker.map().clusters) members += c.observation.point_count;
+        members = tracker.member_points() + tracker.member_indices();
+        member_bytes = 12 * tracker.member_points() + 4 * tracker.member_indices();
+        retired = tracker.map().retired_total;
         state.ResumeTiming();
     }
     state.counters["per_scan"] = benchmark::Counter(
         static_cast<double>(kTimed),
         benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
     state.counters["clusters"] = static_cast<double>(clusters);
-    state.counters["member_points"] = static_cast<double>(members);
+    state.counters["members"] = static_cast<double>(members);
+    state.counters["member_MB"] = static_cast<double>(member_bytes) * 1e-6;
+    state.counters["retired"] = static_cast<double>(retired);
 }
 
 }  // namespace
 
-BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, street, false)
+BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, street, false, 0)
     ->Arg(1000)
     ->Arg(3000)
     ->Arg(10000)
@@ -161,11 +177,18 @@ BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, street, false)
     ->Arg(100000)
     ->Iterations(1)
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, patrol, true)
+BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, patrol, true, 0)
     ->Arg(1000)
     ->Arg(3000)
     ->Arg(10000)
     ->Arg(30000)
+    ->Arg(100000)
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
+// Retiring candidates not overlapped for 50 scans (change_map::Config::retire_after_scans).
+BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, patrol_retire50, true, 50)
+    ->Arg(1000)
+    ->Arg(10000)
     ->Arg(100000)
     ->Iterations(1)
     ->Unit(benchmark::kMillisecond);

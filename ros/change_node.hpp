@@ -34,10 +34,12 @@ struct NodeConfig {
     Settings align_settings;  // AlignConfig's parameters, key=value
     align::SequenceAlignConfig align_sequence;
     // Change mapping of a method's clusters, as `sequence --n-overlap`, `--evidence` and
-    // `--seen-in-place` (negative: the detector's default, mapping_defaults).
+    // `--seen-in-place` (negative: the detector's default, mapping_defaults), and
+    // `--retire-after` (0: never).
     int n_overlap = 2;
     double evidence = -1;
     double seen_in_place = -1;
+    int retire_after_scans = 0;
 };
 
 struct NodeOutput {

@@ -15,7 +15,8 @@
 //             ~align_set (list of "key=value"), ~allow_degenerate, ~align_chain (false),
 //             ~n_overlap (2), ~evidence and ~seen_in_place (-1: the forest's saved ones, else
 //             0 and 1): change mapping of a method's clusters (occupancy), as `mapdiff
-//             sequence --n-overlap --evidence --seen-in-place`;
+//             sequence --n-overlap --evidence --seen-in-place`; ~retire_after_scans (0:
+//             never) as `--retire-after`;
 //             each confirmed change is logged at once (ROS_INFO) and ~change_map then holds
 //             the confirmed clusters' members.
 // The work per cloud is ChangeNode::process (change_node.hpp), shared with the tests; the
@@ -241,6 +242,7 @@ int main(int argc, char** argv) {
     pnh.param<int>("n_overlap", config.n_overlap, 2);
     pnh.param<double>("evidence", config.evidence, -1.0);
     pnh.param<double>("seen_in_place", config.seen_in_place, -1.0);
+    pnh.param<int>("retire_after_scans", config.retire_after_scans, 0);
     std::vector<std::string> align_set;
     pnh.param<std::vector<std::string>>("align_set", align_set, {});
     for (const std::string& s : align_set) {

@@ -14,6 +14,7 @@
 #include "mapdiff/io/cloud_io.hpp"
 #include "mapdiff/methods/occupancy.hpp"
 #include "mapdiff/methods/occupancy_forest.hpp"
+#include "plate_sortie_test_util.hpp"
 
 namespace fs = std::filesystem;
 using namespace mapdiff;
@@ -276,4 +277,46 @@ TEST_F(Sequence, BagInputSaysWhatIsMissing) {
     EXPECT_EQ(run(base, &err), 1);
     EXPECT_NE(err.find("give --scans and --poses, or --bag"), std::string::npos) << err;
     EXPECT_FALSE(fs::exists(dir_ / "out"));
+}
+
+// Presence (--seen-in-place): on the plate sortie (plate_sortie_test_util.hpp) the plate, gone
+// in scans 1 to 3, is confirmed at scan 3 with presence off (1); with 0.5 it is never mapped,
+// since scan 0 saw it in place; the limit is recorded in summary.json. --retire-after 1 changes
+// nothing here (the plate is seen gone in consecutive scans) and is recorded too.
+TEST(SequencePresence, SeenInPlaceKeepsAPlateAnEarlierScanSawOutOfTheMap) {
+    const fs::path dir = test::fresh_test_dir("mapdiff_seq_");
+    test::write_plate_sortie(dir);
+    auto summary = [&] {
+        std::ifstream in(dir / "out" / "summary.json");
+        return nlohmann::json::parse(in);
+    };
+    const test::CliRun off = test::run_cli(test::plate_sequence_args(dir, "1"), dir);
+    ASSERT_EQ(off.exit_code, 0) << off.err;
+    const nlohmann::json s = summary();
+    ASSERT_EQ(s["changes"]["confirmed"].size(), 3u) << off.out;
+    for (const auto& c : s["changes"]["confirmed"]) {
+        EXPECT_EQ(c["direction"], "disappearing");
+        EXPECT_NEAR(c["box_min"][0].get<double>(), 2.0, 0.05);  // on the plate
+    }
+    EXPECT_NE(off.out.find("scan 3: disappearing change confirmed"), std::string::npos);
+    EXPECT_EQ(s["changes"]["max_seen_in_place"].get<double>(), 1.0);
+    EXPECT_EQ(s["changes"]["retire_after_scans"].get<int>(), 0);
+
+    fs::remove_all(dir / "out");
+    const test::CliRun on = test::run_cli(test::plate_sequence_args(dir, "0.5"), dir);
+    ASSERT_EQ(on.exit_code, 0) << on.err;
+    EXPECT_EQ(on.out.find("confirmed"), std::string::npos) << on.out;
+    EXPECT_EQ(summary()["changes"]["confirmed"].size(), 0u);
+    EXPECT_EQ(summary()["changes"]["max_seen_in_place"].get<double>(), 0.5);
+
+    fs::remove_all(dir / "out");
+    const test::CliRun retiring =
+        test::run_cli(test::plate_sequence_args(dir, "1") + " --retire-after 1", dir);
+    ASSERT_EQ(retiring.exit_code, 0) << retiring.err;
+    EXPECT_EQ(summary()["changes"]["confirmed"], s["changes"]["confirmed"]);
+    EXPECT_EQ(summary()["changes"]["retire_after_scans"].get<int>(), 1);
+    const test::CliRun bad =
+        test::run_cli(test::plate_sequence_args(dir, "1") + " --retire-after -1", dir);
+    EXPECT_NE(bad.exit_code, 0);
+    EXPECT_NE(bad.err.find("--retire-after"), std::string::npos) << bad.err;
 }

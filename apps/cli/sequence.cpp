@@ -45,6 +45,7 @@ struct SequenceOptions {
     int n_overlap = 2;
     double evidence = -1;       // change mapping's evidence minimum; < 0: the forest's, else 0
     double seen_in_place = -1;  // change mapping's presence limit; < 0: the forest's, else 1
+    int retire_after = 0;       // change mapping's retiring window in scans; 0: never
 };
 
 // The confirmed clusters: id, scan, direction, status, supporting scans, score, points, box.
@@ -155,7 +156,8 @@ int run_sequence(const SequenceOptions& o) {
     // Change mapping's settings before any file is read: a bad forest file fails at once.
     auto mapping = mapping_config(**detector, o.n_overlap, o.evidence, o.seen_in_place);
     if (!mapping) throw Failure(mapping.error().message);
-    const change_map::Config tracking = *mapping;
+    change_map::Config tracking = *mapping;
+    tracking.retire_after_scans = o.retire_after;
     progress.stage("reading " + o.reference);
     const PointCloud reference = load_reference(o.reference, o.method);
     if (std::string p = check_input(reference); !p.empty()) throw Failure(o.reference + ": " + p);
@@ -285,10 +287,16 @@ int run_sequence(const SequenceOptions& o) {
         summary["totals"]["timings_ms"]["prepare_alignment"] = prepare_ms;
     }
     if (tracks) {
-        summary["changes"] = {{"n_overlap", o.n_overlap},
-                              {"evidence_min", tracking.evidence_min},
-                              {"max_seen_in_place", tracking.max_seen_in_place},
-                              {"confirmed", confirmed_json(tracker)}};
+        summary["changes"] = {
+            {"n_overlap", o.n_overlap},
+            {"evidence_min", tracking.evidence_min},
+            {"max_seen_in_place", tracking.max_seen_in_place},
+            {"retire_after_scans", tracking.retire_after_scans},
+            {"clusters_mapped", tracker.map().clusters.size()},
+            {"clusters_retired", tracker.map().retired_total},
+            {"members_kept",
+             {{"points", tracker.member_points()}, {"voxel_indices", tracker.member_indices()}}},
+            {"confirmed", confirmed_json(tracker)}};
         summary["change_map"]["confirmed_clusters"] = tracker.confirmed();
     }
     save_text(staging.path() / "summary.json", summary.dump(2) + "\n");
@@ -376,6 +384,12 @@ std::function<int()> add_sequence(CLI::App& app) {
                     "earlier scans saw in place is not mapped (1: off); default: occupancy's "
                     "forest's saved one, else 1")
         ->check(CLI::Range(0.0, 1.0));
+    cmd->add_option(
+           "--retire-after", o->retire_after,
+           "change mapping: a candidate cluster no cluster of its kind overlapped for this "
+           "many scans is retired, no longer compared and its points dropped (bounds "
+           "memory on long runs; 0: never, the default)")
+        ->check(CLI::Range(0, 1000000));
     return [o] {
         if (o->bag.bag.empty() && (o->scans.empty() || o->poses.empty()))
             throw Failure("sequence: give --scans and --poses, or --bag with --topic");

@@ -54,6 +54,7 @@ struct TrainOptions {
     occupancy::ForestConfig forest;
     double object_margin_m = 0.1;
     double box_padding_m = change_map::Config{}.box_padding_m;  // change mapping's box growth
+    int retire_after_scans = 0;  // change mapping's retiring window (0: off)
     // Change mapping's evidence minima (change_map.hpp; 0 off): --choose-on-train picks one with
     // the threshold; else the first, or with --model the model's when not given.
     std::string evidence;
@@ -542,6 +543,7 @@ change_map::Config mapping_config(const TrainOptions& o,
     cfg.box_padding_m = o.box_padding_m;
     cfg.evidence_min = evidence_min;
     cfg.max_seen_in_place = max_seen_in_place;
+    cfg.retire_after_scans = o.retire_after_scans;
     return cfg;
 }
 
@@ -1051,6 +1053,10 @@ std::function<int()> add_train(CLI::App& app) {
     cmd->add_option("--box-padding", o->box_padding_m,
                     "change mapping: metres each cluster box grows on every side (default 0.0375)")
         ->check(CLI::Range(0.0, 10.0));
+    cmd->add_option("--retire-after", o->retire_after_scans,
+                    "change mapping: retire a candidate no cluster overlapped for this many scans "
+                    "(default 0: never)")
+        ->check(CLI::Range(0, 1000000));
     cmd->add_option("--pos-weight", o->forest.pos_weight,
                     "weight of a dynamic cluster against a static one in training");
     cmd->add_option("--evidence", o->evidence,

@@ -263,12 +263,15 @@ std::unique_ptr<Sequence> make_sequence(const std::string& method,
                                         int n_overlap,
                                         double evidence,
                                         double seen_in_place,
+                                        int retire_after,
                                         const py::kwargs& params) {
     auto s = std::make_unique<Sequence>();
     s->detector = detector_for(method, settings_from(params));
     s->online = std::make_unique<OnlineDetector>(*s->detector);
-    const change_map::Config tracking =
+    change_map::Config tracking =
         value_or_raise(mapping_config(*s->detector, n_overlap, evidence, seen_in_place));
+    tracking.retire_after_scans = retire_after;
+    if (std::string bad = change_map::validate(tracking); !bad.empty()) raise_value(bad);
     s->online->track_presence(tracking.max_seen_in_place < 1.0);
     s->threads = threads;
     std::optional<align::Method> how;
@@ -549,7 +552,7 @@ void bind_detect(py::module_& m) {
 
     py::class_<Sequence>(m, "Sequence", R"(Sequence(method, reference, *, threads=0, align='none',
          align_params=None, allow_degenerate=False, align_chain=False, n_overlap=2, evidence=-1,
-         seen_in_place=-1, **params)
+         seen_in_place=-1, retire_after=0, **params)
 
 `mapdiff sequence`, one scan at a time: the model is built once from the reference, then
 detect(scan, scan_pose) judges each scan in turn, as the CLI does; ndt-class with voting
@@ -558,14 +561,14 @@ align='icp'|'ndt'|'pf' aligns each scan from scan_pose first (sequence --align; 
 mapdiff.align's keywords, allow_degenerate as --allow-degenerate, align_chain as --align-chain);
 a scan whose alignment is not used is judged in its pose (see `alignment`). A method that
 reports clusters (occupancy) has them mapped over the sortie as `sequence --n-overlap
---evidence --seen-in-place` (negative: the forest model's saved values, else the paper's rule):
-see `confirmed`,
+--evidence --seen-in-place --retire-after` (negative: the forest model's saved values, else the
+paper's rule; retire_after 0: never): see `confirmed`,
 `last_confirmed` and `change_map`.)")
         .def(py::init(&make_sequence), py::arg("method"), py::arg("reference"), py::kw_only(),
              py::arg("threads") = 0, py::arg("align") = "none",
              py::arg("align_params") = py::none(), py::arg("allow_degenerate") = false,
              py::arg("align_chain") = false, py::arg("n_overlap") = 2, py::arg("evidence") = -1.0,
-             py::arg("seen_in_place") = -1.0)
+             py::arg("seen_in_place") = -1.0, py::arg("retire_after") = 0)
         .def("detect", &sequence_detect, py::arg("scan"), py::arg("scan_pose") = py::none(),
              "the next scan (scan_pose: scan -> reference, as detect's) -> Result")
         .def_property_readonly("method",

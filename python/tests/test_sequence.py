@@ -151,3 +151,59 @@ def test_sequence_maps_occupancy_clusters_as_the_cli(tmp_path, cli):
         mapdiff.Sequence("c2c", ref, n_overlap=0)
     with pytest.raises(ValueError, match=r"change_map: max_seen_in_place must be in \[0, 1\]"):
         mapdiff.Sequence("occupancy", ref, seen_in_place=1.5, **params)
+
+
+def wall_and_plate():
+    """tests/wall_plate_test_util.hpp's scene: a 2 m x 2 m wall at x = 3 m every 2 cm seen from
+    the origin, and the same with a plate at x = 2 m in front of part of it (the beams it covers
+    end on it). One point per beam, the same order in both."""
+    y, z = np.meshgrid(np.arange(-1.0, 1.0 + 1e-6, 0.02), np.arange(-1.0, 1.0 + 1e-6, 0.02),
+                       indexing="ij")
+    wall = np.c_[np.full(y.size, 3.0), y.ravel(), z.ravel()].astype(np.float32)
+    on_plate = wall * np.float32(2.0 / 3.0)
+    inside = ((on_plate[:, 1] >= 0.3) & (on_plate[:, 1] <= 0.6) & (on_plate[:, 2] >= 0.3)
+              & (on_plate[:, 2] <= 0.6))
+    with_plate = np.where(inside[:, None], on_plate, wall)
+    return with_plate, wall
+
+
+def test_sequence_seen_in_place_maps_as_the_cli(tmp_path, cli):
+    """seen_in_place has the effect of `sequence --seen-in-place`: the plate, seen in place by
+    scan 0 and gone in scans 1 to 3, is confirmed at scan 3 with presence off (1), never with 0.5;
+    confirmations, their scans and the change map equal the CLI's at both."""
+    with_plate, without = wall_and_plate()
+    (tmp_path / "scans").mkdir()
+    mapdiff.write_cloud(str(tmp_path / "ref.ply"), mapdiff.Cloud(with_plate))
+    scans = [with_plate, without, without, without]
+    for k, s in enumerate(scans):
+        mapdiff.write_cloud(str(tmp_path / "scans" / f"s{k}.ply"), mapdiff.Cloud(s))
+    (tmp_path / "poses.txt").write_text("".join(f"{k} 0 0 0 0 0 0 1\n" for k in range(4)))
+    params = dict(reference_origin="0 0 0", ground=False, veil_filter=False, classifier="none",
+                  sigma_azimuth_deg=0.25, sigma_elevation_deg=0.25)
+    ref = mapdiff.read_cloud(str(tmp_path / "ref.ply"))
+    for seen in (1.0, 0.5):
+        out = tmp_path / f"out{seen}"
+        cli("sequence", "--method", "occupancy", "--reference", tmp_path / "ref.ply", "--scans",
+            tmp_path / "scans", "--poses", tmp_path / "poses.txt", "--output", out,
+            "--seen-in-place", seen,
+            *[a for k, v in params.items() for a in ("--set", f"{k}={str(v).lower()}")])
+        seq = mapdiff.Sequence("occupancy", ref, seen_in_place=seen, **params)
+        lines = []
+        for k in range(4):
+            seq.detect(mapdiff.read_cloud(str(tmp_path / "scans" / f"s{k}.ply")),
+                       [0, 0, 0, 0, 0, 0, 1])
+            lines += seq.last_confirmed
+        assert "".join(f"{x}\n" for x in lines) == (out / "changes.log").read_text()
+        summary = json.loads((out / "summary.json").read_text())
+        assert [c["id"] for c in seq.confirmed] == [c["id"] for c in
+                                                    summary["changes"]["confirmed"]]
+        theirs = mapdiff.read_cloud(str(out / "change_map.ply"))
+        assert np.array_equal(seq.change_map.points, theirs.points)
+        if seen == 1.0:
+            assert lines and all(x.startswith("scan 3: disappearing change confirmed")
+                                 for x in lines), lines
+            assert np.all(np.abs(seq.change_map.points[:, 0] - 2.0) < 0.05)  # on the plate
+        else:
+            assert lines == [] and len(seq.change_map.points) == 0
+    with pytest.raises(ValueError, match="change_map: retire_after_scans must be >= 0"):
+        mapdiff.Sequence("occupancy", ref, retire_after=-1, **params)

@@ -22,6 +22,7 @@
 #include "mapdiff/io/trajectory_io.hpp"
 #include "mapdiff/methods/annotate.hpp"
 #include "mapdiff/methods/registry.hpp"
+#include "plate_sortie_test_util.hpp"
 
 namespace fs = std::filesystem;
 using namespace mapdiff;
@@ -200,6 +201,54 @@ TEST_F(NodeLogic, OccupancyConfirmsTheNewCubeOverTheSortie) {
     auto out_of_range = ChangeNode::create(bad, {});
     ASSERT_FALSE(out_of_range.ok());
     EXPECT_EQ(out_of_range.error().message, "change_map: max_seen_in_place must be in [0, 1]");
+}
+
+// ~seen_in_place has the effect of `mapdiff sequence --seen-in-place` on the plate sortie
+// (plate_sortie_test_util.hpp): the same confirmation lines at the same scans and the same change
+// map as the CLI, at 1 (presence off: the plate, gone in scans 1 to 3, confirmed at scan 3) and
+// at 0.5 (never mapped: scan 0 saw it in place); ~retire_after_scans is refused below 0.
+TEST_F(NodeLogic, SeenInPlaceMapsAsTheCliDoes) {
+    const std::vector<PointCloud> scans = test::write_plate_sortie(dir_ / "plate");
+    for (const std::string seen : {"1", "0.5"}) {
+        fs::remove_all(dir_ / "plate" / "out");
+        const test::CliRun cli =
+            test::run_cli(test::plate_sequence_args(dir_ / "plate", seen), dir_);
+        ASSERT_EQ(cli.exit_code, 0) << cli.err;
+        NodeConfig config;
+        config.method = "occupancy";
+        for (const auto& kv : test::kPlateSettings) config.settings.emplace_back(kv[0], kv[1]);
+        config.reference_path = (dir_ / "plate" / "ref.ply").string();
+        config.seen_in_place = std::stod(seen);
+        auto node = ChangeNode::create(config, {});
+        ASSERT_TRUE(node.ok()) << node.error().message;
+        std::string lines;
+        PointCloud change_map;
+        for (const PointCloud& scan : scans) {
+            auto out = (*node)->process(scan, Eigen::Isometry3d::Identity());
+            ASSERT_TRUE(out.ok()) << out.error().message;
+            for (const std::string& line : out->confirmed) lines += line + "\n";
+            change_map = out->change_map;
+        }
+        EXPECT_EQ(lines, test::slurp(dir_ / "plate" / "out" / "changes.log")) << seen;
+        auto theirs = io::read_cloud(dir_ / "plate" / "out" / "change_map.ply");
+        ASSERT_TRUE(theirs.ok()) << theirs.error().message;
+        EXPECT_EQ(change_map.points, theirs->points) << seen;
+        if (seen == "1") {
+            EXPECT_NE(lines.find("scan 3: disappearing change confirmed"), std::string::npos)
+                << lines;
+            EXPECT_EQ(change_map.size(), 24u);  // three sightings of the plate's 8 voxels
+        } else {
+            EXPECT_EQ(lines, "");
+            EXPECT_EQ(change_map.size(), 0u);
+        }
+    }
+    NodeConfig bad;
+    bad.method = "occupancy";
+    bad.reference_path = (dir_ / "plate" / "ref.ply").string();
+    bad.retire_after_scans = -1;
+    auto refused = ChangeNode::create(bad, {});
+    ASSERT_FALSE(refused.ok());
+    EXPECT_EQ(refused.error().message, "change_map: retire_after_scans must be >= 0");
 }
 
 // ~align icp: each cloud of a simulated sortie, given with its estimated pose (7 cm off), is

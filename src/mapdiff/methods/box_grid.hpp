@@ -22,7 +22,7 @@ class BoxGrid {
   public:
     static constexpr double kMaxCells = 512;
 
-    explicit BoxGrid(double cell_m = 1.0) : heads_(cell_m), inv_cell_(1.0 / cell_m) {}
+    explicit BoxGrid(double cell_m = 2.0) : heads_(cell_m), inv_cell_(1.0 / cell_m) {}
 
     // Box ids are the callers' (change_map: the cluster's index); 2^32 clusters would take a
     // terabyte of cluster records first.

@@ -60,15 +60,41 @@ std::vector<change_map::Confirmation> ChangeTracker::add(const ChangeResult& res
         change_map::observations_from_clusters(result.clusters, origin_, &taken);
     const std::size_t before = map_.clusters.size();
     auto confirmations = change_map::update(map_, obs, config_);
+    for (const std::size_t i : map_.retired_now) {
+        members_[i] = {};
+        member_indices_[i] = {};
+    }
+    if (reference_.empty() && !result.reference_points.empty())
+        reference_ = result.reference_points;
+    // The same shared centres as before: indices suffice (a result's own copy is not shared).
+    const bool shared = !reference_.empty() && result.reference_points.data() == reference_.data();
     for (std::size_t j = before; j < map_.clusters.size(); ++j) {
         const Cluster& c = result.clusters[taken[map_.clusters[j].index_in_scan]];
         std::vector<Eigen::Vector3f> pts;
-        pts.reserve(c.members.size());
-        for (std::uint32_t m : c.members)
-            pts.push_back(c.appeared ? aligned.points[m] : result.reference_points[m]);
+        std::vector<std::uint32_t> idx;
+        if (!c.appeared && shared) {
+            idx = c.members;
+        } else {
+            pts.reserve(c.members.size());
+            for (std::uint32_t m : c.members)
+                pts.push_back(c.appeared ? aligned.points[m] : result.reference_points[m]);
+        }
         members_.push_back(std::move(pts));
+        member_indices_.push_back(std::move(idx));
     }
     return confirmations;
+}
+
+std::size_t ChangeTracker::member_points() const {
+    std::size_t n = 0;
+    for (const auto& m : members_) n += m.size();
+    return n;
+}
+
+std::size_t ChangeTracker::member_indices() const {
+    std::size_t n = 0;
+    for (const auto& m : member_indices_) n += m.size();
+    return n;
 }
 
 std::string ChangeTracker::describe(const change_map::Confirmation& c, std::size_t now) const {
@@ -99,12 +125,14 @@ PointCloud ChangeTracker::cloud() const {
     for (std::size_t i = 0; i < map_.clusters.size(); ++i) {
         const change_map::Cluster& c = map_.clusters[i];
         if (!is_confirmed(c)) continue;
-        for (const Eigen::Vector3f& p : members_[i]) {
+        auto put_point = [&](const Eigen::Vector3f& p) {
             out.points.push_back(p);
             gone.push_back(c.observation.kind == change_map::Kind::Disappearing);
             scan.push_back(static_cast<std::uint32_t>(c.scan));
             cluster.push_back(static_cast<std::uint32_t>(i));
-        }
+        };
+        for (const Eigen::Vector3f& p : members_[i]) put_point(p);
+        for (const std::uint32_t m : member_indices_[i]) put_point(reference_[m]);
     }
     out.width = static_cast<std::uint32_t>(out.points.size());
     auto put = [&](const std::string& name, const auto& values) {

@@ -4,7 +4,10 @@
 // clusters it confirms (old or new) are reported at once, one line each, while the sequence runs.
 // The members of every mapped cluster are kept (world-frame points: scan points for appearing
 // clusters, map voxel centres for disappearing ones) so the confirmed changes can be given as a
-// cloud.
+// cloud. Memory for long runs: a disappearing cluster keeps the indices of its voxels in the
+// model's centres (4 bytes a member, not a 12-byte copy) while the detector shares them
+// (occupancy does), and a retired cluster (change_map::Config::retire_after_scans) drops its
+// members; the cloud is the same either way.
 
 #include <Eigen/Core>
 #include <string>
@@ -54,12 +57,19 @@ class ChangeTracker {
     // cluster (its index in the change map).
     PointCloud cloud() const;
     const change_map::ChangeMap& map() const { return map_; }
+    // Members held now: points copied and voxel indices kept (for the memory figures).
+    std::size_t member_points() const;
+    std::size_t member_indices() const;
 
   private:
     change_map::Config config_;
     Eigen::Vector3d origin_;
     change_map::ChangeMap map_;
-    std::vector<std::vector<Eigen::Vector3f>> members_;  // per map cluster, relative to origin
+    // Per map cluster, one of the two: its members relative to origin, or (disappearing, while
+    // the detector shares its centres) their indices in reference_.
+    std::vector<std::vector<Eigen::Vector3f>> members_;
+    std::vector<std::vector<std::uint32_t>> member_indices_;
+    SharedPoints reference_;  // the first shared centres seen
 };
 
 }  // namespace mapdiff
