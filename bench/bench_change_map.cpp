@@ -169,6 +169,8 @@ void BM_ChangeTrackerAfter(benchmark::State& state, bool patrol, int retire_afte
 
 }  // namespace
 
+// Patrol time grows with the laps (every sighting of an object overlaps all its earlier ones),
+// so its longest run is 30k scans.
 BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, street, false, 0)
     ->Arg(1000)
     ->Arg(3000)
@@ -182,14 +184,19 @@ BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, patrol, true, 0)
     ->Arg(3000)
     ->Arg(10000)
     ->Arg(30000)
-    ->Arg(100000)
     ->Iterations(1)
     ->Unit(benchmark::kMillisecond);
 // Retiring candidates not overlapped for 50 scans (change_map::Config::retire_after_scans).
-BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, patrol_retire50, true, 50)
+BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, street_retire50, false, 50)
     ->Arg(1000)
     ->Arg(10000)
     ->Arg(100000)
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ChangeTrackerAfter, patrol_retire50, true, 50)
+    ->Arg(1000)
+    ->Arg(10000)
+    ->Arg(30000)
     ->Iterations(1)
     ->Unit(benchmark::kMillisecond);
 
