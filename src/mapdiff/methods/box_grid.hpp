@@ -22,6 +22,9 @@ class BoxGrid {
   public:
     static constexpr double kMaxCells = 512;
 
+    // 2 m: about the size of a change cluster (0.3 to 2 m objects), so a box lists in 1 to 8
+    // cells. In bench_change_map's patrol after 10k scans (load 9) 1 m cells took 1.6 ms a
+    // scan, 2 m and 4 m 1.1 ms.
     explicit BoxGrid(double cell_m = 2.0) : heads_(cell_m), inv_cell_(1.0 / cell_m) {}
 
     // Box ids are the callers' (change_map: the cluster's index); 2^32 clusters would take a
