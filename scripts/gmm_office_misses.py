@@ -23,22 +23,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.stats import chi2
 
-TYPES = {'float': '<f4', 'double': '<f8', 'int': '<i4', 'uint': '<u4', 'uchar': 'u1'}
-
-
-def read_ply(path):
-    with open(path, 'rb') as f:
-        props, n = [], 0
-        while True:
-            line = f.readline().decode().strip()
-            if line.startswith('element vertex'):
-                n = int(line.split()[2])
-            elif line.startswith('property'):
-                _, t, name = line.split()
-                props.append((name, TYPES[t]))
-            elif line == 'end_header':
-                break
-        return np.frombuffer(f.read(), dtype=np.dtype(props), count=n)
+from plyio import read_ply  # noqa: E402  (scripts/plyio.py)
 
 
 def xyz(c):
