@@ -254,6 +254,63 @@ TEST(GmmEm, ReplayAfterASplitEqualsTheFullEStepBitForBit) {
     }
 }
 
+void expect_same_terms(const Statistics& a, const Statistics& b) {
+    ASSERT_EQ(a.terms.chunks.size(), b.terms.chunks.size());
+    for (std::size_t c = 0; c < a.terms.chunks.size(); ++c) {
+        const PointTerms::Chunk &x = a.terms.chunks[c], &y = b.terms.chunks[c];
+        EXPECT_EQ(x.begin, y.begin) << c;
+        EXPECT_EQ(x.best, y.best) << c;
+        EXPECT_EQ(x.log_likelihood, y.log_likelihood) << c;
+        ASSERT_EQ(x.terms.size(), y.terms.size()) << c;
+        for (std::size_t e = 0; e < x.terms.size(); ++e) {
+            EXPECT_EQ(x.terms[e].component, y.terms[e].component) << c << " " << e;
+            EXPECT_EQ(x.terms[e].posterior, y.terms[e].posterior) << c << " " << e;
+        }
+    }
+}
+
+// The E-step pruned by cells (gmm_em.cpp) against every component evaluated at every point:
+// the same statistics and kept terms bit for bit, on 1 and 3 threads, with under two thirds of the
+// densities evaluated; points far from every component included. The replayed E-step after a
+// split reuses the cells and equals the full one too.
+TEST(GmmEm, PruningByCellsEqualsTheFullEStepBitForBit) {
+    const Mixture m = scattered(61, 21);
+    Drawn d = draw(m, 30000, 22);
+    sim::Rng rng(23);
+    for (int t = 0; t < 300; ++t)
+        d.points.emplace_back(rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-5, 10));
+    std::vector<double> term(d.points.size());
+    for (std::size_t t = 0; t < term.size(); ++t) term[t] = std::cos(0.21 * static_cast<double>(t));
+    Replay all;
+    all.keep_terms = true;
+    all.prune_by_cells = false;
+    Replay pruned;
+    pruned.keep_terms = true;
+    Statistics full, one, three;
+    ASSERT_TRUE(expectation(d.points, m, term, 1, full, all));
+    ASSERT_TRUE(expectation(d.points, m, term, 1, one, pruned));
+    ASSERT_TRUE(expectation(d.points, m, term, 3, three, pruned));
+    EXPECT_EQ(full.evaluated, d.points.size() * 64);  // 61 components, padded to 64
+    EXPECT_LT(3 * one.evaluated, 2 * full.evaluated);
+    EXPECT_EQ(three.evaluated, one.evaluated);
+    expect_same_statistics(full, one);
+    expect_same_statistics(full, three);
+    expect_same_terms(full, one);
+    expect_same_terms(full, three);
+
+    const Mixture next = split_component(m, 7);
+    Statistics full_split, replayed;
+    ASSERT_TRUE(expectation(d.points, next, term, 1, full_split, all));
+    Replay r = pruned;
+    r.previous = &one;
+    r.replaced = 7;
+    ASSERT_TRUE(expectation(d.points, next, term, 1, replayed, r));
+    EXPECT_GT(replayed.replayed, 0u);
+    EXPECT_EQ(replayed.cells, one.cells);
+    expect_same_statistics(full_split, replayed);
+    expect_same_terms(full_split, replayed);
+}
+
 TEST(GmmEm, AComponentThatLosesItsPointsIsRemoved) {
     const Mixture truth{{1.0, {0, 0, 0}, Eigen::Matrix3d::Identity()}};
     const Drawn d = draw(truth, 2000, 3);

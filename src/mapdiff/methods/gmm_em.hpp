@@ -25,6 +25,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -60,12 +61,18 @@ struct PointTerms {
     std::vector<Chunk> chunks;
 };
 
+// The points binned into cells for the E-step's pruning (gmm_em.cpp); computed once per point
+// set and handed on to the later E-steps over the same points.
+struct PointCells;
+
 struct Statistics {
-    std::vector<Moments> moments;      // one per component
-    double log_likelihood = 0;         // eq. 3 at the mixture the E-step used
-    std::vector<std::uint32_t> owner;  // per point, the component of highest posterior
-    PointTerms terms;                  // filled when the E-step was asked to keep them
-    std::size_t replayed = 0;          // points whose terms came from Replay::previous
+    std::vector<Moments> moments;             // one per component
+    double log_likelihood = 0;                // eq. 3 at the mixture the E-step used
+    std::vector<std::uint32_t> owner;         // per point, the component of highest posterior
+    PointTerms terms;                         // filled when the E-step was asked to keep them
+    std::size_t replayed = 0;                 // points whose terms came from Replay::previous
+    std::shared_ptr<const PointCells> cells;  // the cells this E-step pruned by, if any
+    std::size_t evaluated = 0;  // densities evaluated (points times listed components, padded)
 };
 
 // Lets an E-step reuse an earlier one (`previous`, over the same points) whose mixture had the
@@ -80,6 +87,9 @@ struct Replay {
     const Statistics* previous = nullptr;
     std::size_t replaced = 0;
     bool keep_terms = false;  // fill out.terms (for a later replay)
+    // The same points' cells from an earlier E-step (else previous->cells, else binned anew).
+    std::shared_ptr<const PointCells> cells;
+    bool prune_by_cells = true;  // false: every component at every point (the tests' oracle)
 };
 
 // One E-step over `points`: posteriors (eq. 4) and their moments. `point_term`, when not empty,

@@ -2,10 +2,8 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
-#include <bit>
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <limits>
 #include <numbers>
 
@@ -62,13 +60,18 @@ PreparedArrays as_arrays(const std::vector<Prepared>& prepared) {
 // instruction instead of SSE2's two. AVX adds no fused multiply-add, so both versions round
 // every operation the same way and give the same values.
 __attribute__((target_clones("avx", "default"))) std::size_t log_weighted_densities(
-    const PreparedArrays& a, const Eigen::Vector3d& x, double* __restrict l) {
-    const std::size_t k = a.size();
+    const PreparedArrays& a,
+    std::size_t begin,
+    std::size_t end,
+    const Eigen::Vector3d& x,
+    double* __restrict l) {
+    const std::size_t k = end - begin;
     const double x0 = x.x(), x1 = x.y(), x2 = x.z();
-    const double *mx = a.mx.data(), *my = a.my.data(), *mz = a.mz.data();
-    const double *w00 = a.w00.data(), *w10 = a.w10.data(), *w11 = a.w11.data();
-    const double *w20 = a.w20.data(), *w21 = a.w21.data(), *w22 = a.w22.data();
-    const double* log_scale = a.log_scale.data();
+    const double *mx = a.mx.data() + begin, *my = a.my.data() + begin, *mz = a.mz.data() + begin;
+    const double *w00 = a.w00.data() + begin, *w10 = a.w10.data() + begin;
+    const double *w11 = a.w11.data() + begin, *w20 = a.w20.data() + begin;
+    const double *w21 = a.w21.data() + begin, *w22 = a.w22.data() + begin;
+    const double* log_scale = a.log_scale.data() + begin;
     for (std::size_t i = 0; i < k; ++i) {  // mahalanobis_sq and log_weighted_density, inlined
         const double dx = x0 - mx[i], dy = x1 - my[i], dz = x2 - mz[i];
         const double y0 = w00[i] * dx;
@@ -82,22 +85,8 @@ __attribute__((target_clones("avx", "default"))) std::size_t log_weighted_densit
     return best;
 }
 
-__attribute__((target_clones("avx", "default"))) std::size_t indices_above(
-    const double* __restrict l,
-    std::size_t k,
-    double best,
-    double log_floor,
-    std::uint8_t* __restrict flag,
-    std::uint32_t* __restrict out) {
-    for (std::size_t i = 0; i < k; ++i) flag[i] = l[i] - best > log_floor;
-    std::size_t n = 0;
-    for (std::size_t g = 0; g < k; g += 8) {
-        std::uint64_t word;
-        std::memcpy(&word, flag + g, sizeof word);  // each flag byte is 0 or 1: one bit each
-        for (; word != 0; word &= word - 1)
-            out[n++] = static_cast<std::uint32_t>(g + std::countr_zero(word) / 8);
-    }
-    return n;
+std::size_t log_weighted_densities(const PreparedArrays& a, const Eigen::Vector3d& x, double* l) {
+    return log_weighted_densities(a, 0, a.size(), x, l);
 }
 
 Eigen::Matrix3d regularise(const Eigen::Matrix3d& covariance, double min_variance_m2) {

@@ -67,20 +67,13 @@ PreparedArrays as_arrays(const std::vector<Prepared>& prepared);
 // largest (the first, on a tie).
 std::size_t log_weighted_densities(const PreparedArrays& a, const Eigen::Vector3d& x, double* l);
 
-// The indices i, in increasing order, with l[i] - best > log_floor, into `out`; returns how many.
-// `flag` is scratch of at least kept_flag_bytes(k) bytes, those from k on 0. Flags first (a
-// loop the compiler vectorises), then eight at a time: most components are far below the best,
-// and a branch per component cost more than their densities.
-std::size_t indices_above(const double* l,
-                          std::size_t k,
-                          double best,
-                          double log_floor,
-                          std::uint8_t* flag,
-                          std::uint32_t* out);
-
-inline std::size_t kept_flag_bytes(std::size_t k) {
-    return (k + 7) / 8 * 8;
-}
+// The same for the components [begin, end) of `a` only: l[j] and the returned index are
+// relative to begin (the E-step's per-cell candidate lists, gmm_em.cpp).
+std::size_t log_weighted_densities(const PreparedArrays& a,
+                                   std::size_t begin,
+                                   std::size_t end,
+                                   const Eigen::Vector3d& x,
+                                   double* l);
 
 // The sample mean and covariance of the finite points (the split-EM's first component), the
 // covariance divided by n (maximum likelihood, as the M-step) and regularised.
