@@ -309,6 +309,16 @@ TEST(GmmEm, PruningByCellsEqualsTheFullEStepBitForBit) {
     EXPECT_EQ(replayed.cells, one.cells);
     expect_same_statistics(full_split, replayed);
     expect_same_terms(full_split, replayed);
+
+    // No points, and a non-finite one (no cells then): the same answers as without pruning.
+    Statistics none;
+    EXPECT_TRUE(expectation({}, m, {}, 1, none));
+    const std::vector<Eigen::Vector3d> bad = {
+        d.points[0], Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN())};
+    Statistics a, b;
+    Replay unpruned;
+    unpruned.prune_by_cells = false;
+    EXPECT_EQ(expectation(bad, m, {}, 1, a), expectation(bad, m, {}, 1, b, unpruned));
 }
 
 TEST(GmmEm, AComponentThatLosesItsPointsIsRemoved) {

@@ -96,6 +96,7 @@ PointCells point_cells(std::span<const Eigen::Vector3d> points) {
         lo = lo.cwiseMin(x);
         hi = hi.cwiseMax(x);
     }
+    if (points.empty() || !(hi - lo).allFinite()) return pc;  // no cells: nothing is pruned
     // A dense grid of at most 4 cells per point: coarser cells where the points are spread out.
     double size = kCellM;
     std::array<std::size_t, 3> dims{};
@@ -392,9 +393,10 @@ bool expectation(std::span<const Eigen::Vector3d> points,
     CellCandidates lists;
     out.cells = replay.cells ? replay.cells : replay.previous ? replay.previous->cells : nullptr;
     if (out.cells && out.cells->cell_of.size() != points.size()) out.cells = nullptr;
-    const bool by_cells = replay.prune_by_cells && mixture.size() >= kCellMinComponents;
+    bool by_cells = replay.prune_by_cells && mixture.size() >= kCellMinComponents;
+    if (by_cells && !out.cells) out.cells = std::make_shared<const PointCells>(point_cells(points));
+    if (by_cells && out.cells->cell_of.size() != points.size()) by_cells = false;  // no cells
     if (by_cells) {
-        if (!out.cells) out.cells = std::make_shared<const PointCells>(point_cells(points));
         lists = cell_candidates(points, *out.cells, prepared, arrays);
     } else {
         lists = one_list(arrays);
