@@ -42,11 +42,9 @@ Expected<std::unique_ptr<ChangeNode>> ChangeNode::create(const NodeConfig& confi
     node->detector_ = std::move(detector).value();
     node->online_ = std::make_unique<OnlineDetector>(*node->detector_);
     // Before the reference is read: a bad setting fails at once.
-    auto tracking =
-        mapping_config(*node->detector_, config.n_overlap, config.evidence, config.seen_in_place);
+    auto tracking = mapping_config(*node->detector_, config.n_overlap, config.evidence,
+                                   config.seen_in_place, config.retire_after_scans);
     if (!tracking) return tracking.error();
-    tracking->retire_after_scans = config.retire_after_scans;
-    if (std::string bad = change_map::validate(*tracking); !bad.empty()) return make_error(bad);
     node->online_->track_presence(tracking->max_seen_in_place < 1.0);
     if (config.reference_path.empty() == config.model_path.empty())
         return make_error("give one of reference (a cloud file) or model (a saved model)");

@@ -154,10 +154,10 @@ int run_sequence(const SequenceOptions& o) {
     auto detector = make_detector(o.method, collect_settings(o.sets, o.config));
     if (!detector) throw Failure(detector.error().message);
     // Change mapping's settings before any file is read: a bad forest file fails at once.
-    auto mapping = mapping_config(**detector, o.n_overlap, o.evidence, o.seen_in_place);
+    auto mapping =
+        mapping_config(**detector, o.n_overlap, o.evidence, o.seen_in_place, o.retire_after);
     if (!mapping) throw Failure(mapping.error().message);
-    change_map::Config tracking = *mapping;
-    tracking.retire_after_scans = o.retire_after;
+    const change_map::Config tracking = *mapping;
     progress.stage("reading " + o.reference);
     const PointCloud reference = load_reference(o.reference, o.method);
     if (std::string p = check_input(reference); !p.empty()) throw Failure(o.reference + ": " + p);

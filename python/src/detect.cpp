@@ -268,10 +268,8 @@ std::unique_ptr<Sequence> make_sequence(const std::string& method,
     auto s = std::make_unique<Sequence>();
     s->detector = detector_for(method, settings_from(params));
     s->online = std::make_unique<OnlineDetector>(*s->detector);
-    change_map::Config tracking =
-        value_or_raise(mapping_config(*s->detector, n_overlap, evidence, seen_in_place));
-    tracking.retire_after_scans = retire_after;
-    if (std::string bad = change_map::validate(tracking); !bad.empty()) raise_value(bad);
+    const change_map::Config tracking = value_or_raise(
+        mapping_config(*s->detector, n_overlap, evidence, seen_in_place, retire_after));
     s->online->track_presence(tracking.max_seen_in_place < 1.0);
     s->threads = threads;
     std::optional<align::Method> how;

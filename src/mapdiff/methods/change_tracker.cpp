@@ -38,9 +38,11 @@ Expected<MappingDefaults> mapping_defaults(const Detector& detector) {
 Expected<change_map::Config> mapping_config(const Detector& detector,
                                             int n_overlap,
                                             double evidence_min,
-                                            double max_seen_in_place) {
+                                            double max_seen_in_place,
+                                            int retire_after_scans) {
     change_map::Config m;
     m.n_overlap = n_overlap;
+    m.retire_after_scans = retire_after_scans;
     m.evidence_min = evidence_min;
     m.max_seen_in_place = max_seen_in_place;
     if (evidence_min < 0 || max_seen_in_place < 0) {

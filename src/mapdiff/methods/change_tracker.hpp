@@ -33,13 +33,15 @@ struct MappingDefaults {
     double max_seen_in_place = 1.0;
 };
 Expected<MappingDefaults> mapping_defaults(const Detector& detector);
-// Change mapping's settings for `detector`: n_overlap, and the evidence minimum and presence
-// limit given, each taken from mapping_defaults when negative; change_map::validate's message
-// when they are out of range (n_overlap below 1, a presence limit above 1).
+// Change mapping's settings for `detector`: n_overlap and the retiring window as given, and the
+// evidence minimum and presence limit given, each taken from mapping_defaults when negative;
+// change_map::validate's message when they are out of range (n_overlap below 1, a presence limit
+// above 1, a negative window).
 Expected<change_map::Config> mapping_config(const Detector& detector,
                                             int n_overlap,
                                             double evidence_min,
-                                            double max_seen_in_place);
+                                            double max_seen_in_place,
+                                            int retire_after_scans);
 
 class ChangeTracker {
   public:
