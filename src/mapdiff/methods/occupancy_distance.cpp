@@ -25,7 +25,8 @@ constexpr float kCellSlack = 1e-4f;  // in cells
 // Points a cell were they spread evenly. On the goal case (bench_occupancy's BM_GoalDetect/1,
 // callgrind, instructions per detect): 256 gives 1,934 M, 1,024 1,976 M; before the radix sort
 // 128 gave 2,025 M and 256 1,980 M; the old 48, before the nearest-first rings too, 2,222 M.
-// Big cells pay: a cell is searched from the query's range by binary search.
+// Big cells pay: a cell is searched from the query's range (first_not_below: an interpolated guess,
+// then a bracketed binary search).
 constexpr float kPointsPerCell = 256;
 
 // The whitened point of spherical s (main) and, within `margin` of the azimuth seam, its copy
@@ -38,15 +39,13 @@ int whiten_with_copy(const Eigen::Vector3f& s,
                      Eigen::Vector3f& copy) {
     const auto pi = static_cast<float>(std::numbers::pi);
     const float cos_e = std::cos(s.z());
-    const auto sigma_az = static_cast<float>(noise.sigma_azimuth_rad);
-    main = {s.x() / static_cast<float>(noise.sigma_range_m), s.y() * cos_e / sigma_az,
-            s.z() / static_cast<float>(noise.sigma_elevation_rad)};
+    main = whiten(s, cos_e, noise);
     if (s.y() > pi - margin) {
-        copy = {main.x(), (s.y() - 2 * pi) * cos_e / sigma_az, main.z()};
+        copy = whiten({s.x(), s.y() - 2 * pi, s.z()}, cos_e, noise);
         return 2;
     }
     if (s.y() < -pi + margin) {
-        copy = {main.x(), (s.y() + 2 * pi) * cos_e / sigma_az, main.z()};
+        copy = whiten({s.x(), s.y() + 2 * pi, s.z()}, cos_e, noise);
         return 2;
     }
     return 1;
@@ -200,7 +199,7 @@ void SphericalIndex::build(const std::vector<Eigen::Vector3f>& all,
     const std::size_t n = all.size();
     if (n == 0) return;
     // The grid: about kPointsPerCell points a cell were they spread evenly (a cell is searched
-    // by range, so a full one costs a binary search), at most 4 n + 64 cells.
+    // by range, so a full one costs a few probes of first_not_below), at most 4 n + 64 cells.
     float lo_u = all[0].y(), hi_u = lo_u, lo_e = all[0].z(), hi_e = lo_e;
     for (const Eigen::Vector3f& w : all) {
         lo_u = std::min(lo_u, w.y());

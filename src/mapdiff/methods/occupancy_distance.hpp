@@ -77,11 +77,17 @@ inline Eigen::Vector3f to_spherical(const Eigen::Vector3f& p, const Eigen::Vecto
     return {d.norm(), atan2_float(d.y(), d.x()), atan2_float(d.z(), horizontal)};
 }
 
-// (range / sigma_r, azimuth cos(elevation) / sigma_az, elevation / sigma_el).
-inline Eigen::Vector3f whiten(const Eigen::Vector3f& s, const SphericalNoise& n) {
+// (range / sigma_r, azimuth cos(elevation) / sigma_az, elevation / sigma_el), given
+// cos(elevation) (a point and its seam copy share it).
+inline Eigen::Vector3f whiten(const Eigen::Vector3f& s,
+                              float cos_elevation,
+                              const SphericalNoise& n) {
     return {s.x() / static_cast<float>(n.sigma_range_m),
-            s.y() * std::cos(s.z()) / static_cast<float>(n.sigma_azimuth_rad),
+            s.y() * cos_elevation / static_cast<float>(n.sigma_azimuth_rad),
             s.z() / static_cast<float>(n.sigma_elevation_rad)};
+}
+inline Eigen::Vector3f whiten(const Eigen::Vector3f& s, const SphericalNoise& n) {
+    return whiten(s, std::cos(s.z()), n);
 }
 
 // Algorithm 2 for one query at range `range_m`: p_corr, the whitened half extent along range,
