@@ -116,6 +116,7 @@ std::vector<Observation> observations_from_clusters(std::span<const mapdiff::Clu
 
 namespace {
 
+// One grid per kind: every cluster a query returns is of the query's kind.
 BoxGrid& grid_of(ChangeMap& map, Kind kind) {
     return map.grid[kind == Kind::Appearing ? 0 : 1];
 }
@@ -124,7 +125,6 @@ BoxGrid& grid_of(ChangeMap& map, Kind kind) {
 // before `scan` are retired; the grids are rebuilt once they list more retired clusters than
 // live ones, so a query's cost follows the live clusters.
 void retire(ChangeMap& map, std::size_t scan, std::size_t window) {
-    map.retired_now.clear();
     auto& cl = map.clusters;
     std::size_t kept = 0;
     for (const std::uint32_t i : map.open) {
@@ -189,7 +189,7 @@ std::vector<Confirmation> update(ChangeMap& map,
         grid_of(map, cj.observation.kind).query(cj.padded, near);  // earlier clusters only
         for (const std::uint32_t i : near) {
             Cluster& ci = cl[i];
-            if (ci.retired || ci.observation.kind != cj.observation.kind) continue;
+            if (ci.retired) continue;
             const double v = intersection_volume(ci.padded, cj.padded);
             if (v <= 0.0) continue;
             ci.last_seen_scan = scan;
@@ -235,7 +235,6 @@ std::vector<Confirmation> update(ChangeMap& map,
         auto try_fringe = [&](std::size_t k, std::size_t s) {
             Cluster& ck = cl[k];
             if (k == s || ck.retired || ck.status != Status::Candidate) return false;
-            if (ck.observation.kind != cl[s].observation.kind) return false;
             if (!covers(ck, intersection_volume(ck.padded, cl[s].padded))) return false;
             ck.status = Status::Fringe;
             confirmed_now.push_back(k);
