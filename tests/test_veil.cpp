@@ -115,6 +115,13 @@ TEST(Veil, MatchesBruteForceOnRandomClouds) {
             const auto slow = brute_force(points, sensor, c);
             ASSERT_EQ(fast, slow) << "trial " << trial << " neighbour " << c.neighbour_deg;
             EXPECT_EQ(veiled_points(points, sensor, c, 1), fast);  // every point tested
+            // A few tested points: only the rays around them are filed, and each judgement
+            // must be the one over every ray.
+            std::vector<std::uint8_t> some(points.size(), 0);
+            for (auto& t : some) t = u(rng) < 0.05;
+            std::vector<std::uint8_t> expected(points.size(), 0);
+            for (std::size_t i = 0; i < points.size(); ++i) expected[i] = some[i] && slow[i];
+            ASSERT_EQ(veiled_points(points, some, sensor, c, 1 + trial % 2), expected);
             const auto surfaces = veil_surfaces(points, fast, sensor, c, 1 + trial % 2);
             ASSERT_EQ(surfaces, brute_surfaces(points, sensor, c)) << "trial " << trial;
             EXPECT_GT(std::count_if(surfaces.begin(), surfaces.end(),

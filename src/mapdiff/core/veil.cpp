@@ -1,5 +1,7 @@
 #include "mapdiff/core/veil.hpp"
 
+#include <tsl/hopscotch_set.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -30,14 +32,33 @@ bool veils(const Ray& a, const Ray& b, float cos_min) {
     return near.dir.dot(seg) > cos_min * len;
 }
 
+// Packed cell keys hashed with splitmix64's finaliser: the plain identity put whole rows of
+// cells in one bucket run.
+struct CellHash {
+    std::size_t operator()(std::uint64_t k) const {
+        k = (k ^ (k >> 30)) * 0xbf58476d1ce4e5b9ULL;
+        k = (k ^ (k >> 27)) * 0x94d049bb133111ebULL;
+        return static_cast<std::size_t>(k ^ (k >> 31));
+    }
+};
+using CellSet = tsl::hopscotch_set<std::uint64_t, CellHash>;
+
 constexpr int kSupport = 2;  // neighbours on a common surface that keep a point (header)
 
 // Every finite point's ray, in a grid over unit directions, and the test of the header on it.
 class RayGrid {
   public:
+    // Only the points whose cell lies within `reach` cells (each axis) of a cell holding a
+    // point of `around` are filed: judging a point reads the 27 cells around its own, so with
+    // reach 1 (2 to judge its neighbours too) every judgement of a point of `around` is the
+    // one over the whole grid, cell contents and order included. A detect tests a few
+    // thousand candidates of a 100k-point scan: sorting every ray was most of the stage.
+    // An empty `around` files every point.
     RayGrid(std::span<const Eigen::Vector3f> points,
             const Eigen::Vector3f& sensor,
-            const VeilConfig& config)
+            const VeilConfig& config,
+            std::span<const std::uint8_t> around = {},
+            int reach = 1)
         : rays_(points.size(), Ray{Eigen::Vector3f::Zero(), 0.0f}), config_(config) {
         constexpr double kDeg = std::numbers::pi / 180.0;
         // A chord of the unit sphere is shorter than its angle, so cells of the angle's size
@@ -45,15 +66,18 @@ class RayGrid {
         inv_cell_ = static_cast<float>(1.0 / (config.neighbour_deg * kDeg));
         cos_neighbour_ = static_cast<float>(std::cos(config.neighbour_deg * kDeg));
         cos_min_ = static_cast<float>(std::cos(config.min_angle_deg * kDeg));
-        keyed_.reserve(points.size());
         for (std::size_t i = 0; i < points.size(); ++i) {
             if (!is_finite(points[i])) continue;
             const Eigen::Vector3f d = points[i] - sensor;
             const float r = d.norm();
-            if (!(r > 0)) continue;
-            rays_[i] = {d / r, r};
-            keyed_.emplace_back(packed_key21(voxel_key(rays_[i].dir, inv_cell_)),
-                                static_cast<std::uint32_t>(i));
+            if (r > 0) rays_[i] = {d / r, r};
+        }
+        const CellSet near = cells_around(around, reach);
+        keyed_.reserve(around.empty() ? points.size() : near.size());
+        for (std::size_t i = 0; i < points.size(); ++i) {
+            if (!has_ray(i)) continue;
+            const std::uint64_t key = packed_key21(voxel_key(rays_[i].dir, inv_cell_));
+            if (around.empty() || near.count(key)) keyed_.emplace_back(key, std::uint32_t(i));
         }
         std::sort(keyed_.begin(), keyed_.end());
     }
@@ -108,6 +132,21 @@ class RayGrid {
     }
 
   private:
+    // The cells within `reach` of the cells of the points flagged in `around`.
+    CellSet cells_around(std::span<const std::uint8_t> around, int reach) const {
+        CellSet out, seen;  // the flagged points' own cells
+        for (std::size_t i = 0; i < around.size(); ++i) {
+            if (!around[i] || !has_ray(i)) continue;
+            const VoxelKey c = voxel_key(rays_[i].dir, inv_cell_);
+            if (!seen.insert(packed_key21(c)).second) continue;
+            for (int dx = -reach; dx <= reach; ++dx)
+                for (int dy = -reach; dy <= reach; ++dy)
+                    for (int dz = -reach; dz <= reach; ++dz)
+                        out.insert(packed_key21(c + VoxelKey{dx, dy, dz}));
+        }
+        return out;
+    }
+
     std::vector<Ray> rays_;
     std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed_;
     VeilConfig config_;
@@ -123,7 +162,9 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
                                         int threads) {
     std::vector<std::uint8_t> out(points.size(), 0);
     if (std::none_of(test.begin(), test.end(), [](std::uint8_t t) { return t != 0; })) return out;
-    const RayGrid grid(points, sensor, config);
+    // Every point tested (a reference scan's filter): all are filed, without the cells' set.
+    const bool every = std::all_of(test.begin(), test.end(), [](std::uint8_t t) { return t; });
+    const RayGrid grid(points, sensor, config, every ? std::span<const std::uint8_t>{} : test, 1);
     parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
         std::vector<std::pair<float, std::uint32_t>> near;
         for (std::size_t i = begin; i < end; ++i)
@@ -167,7 +208,8 @@ std::vector<std::int64_t> veil_surfaces(std::span<const Eigen::Vector3f> points,
     std::vector<std::int64_t> out(points.size(), -1);
     if (std::none_of(veiled.begin(), veiled.end(), [](std::uint8_t t) { return t != 0; }))
         return out;
-    const RayGrid grid(points, sensor, config);
+    // A veiled point's partners are among the 27 cells around it, and they are judged too.
+    const RayGrid grid(points, sensor, config, veiled, 2);
     parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
         std::vector<std::pair<float, std::uint32_t>> near;
         std::vector<std::uint32_t> partners;
