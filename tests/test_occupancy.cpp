@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <filesystem>
 #include <numbers>
@@ -483,6 +484,85 @@ TEST(OccupancyMethod, FindsAppearingAndDisappearingBoxes) {
     for (const auto& t : result->timings) stages.push_back(t.stage);
     for (const char* s : {"ground", "raycast", "appearing", "disappearing"})
         EXPECT_NE(std::find(stages.begin(), stages.end(), s), stages.end()) << s;
+}
+
+// zero_inside_voxels against the searched D^2 on the same kind of scene: exactly the observed
+// scan points inside an occupied map voxel (keys computed here from the voxel centres) and the
+// crossed voxels holding one score 0; every other score is the search's, bit for bit.
+TEST(OccupancyMethod, ZeroInsideVoxelsZeroesOnlyTheHits) {
+    const Eigen::Vector3f lo(-4, -3, -0.5f), hi(5, 4, 2.5f);
+    const Eigen::Vector3f old_lo(1, 1, -0.5f), old_hi(1.6f, 1.8f, 0.7f);
+    const Eigen::Vector3f new_lo(2, -2, -0.5f), new_hi(2.5f, -1.4f, 0.5f);
+    const Eigen::Vector3f o(0.1f, 0.2f, 0.9f), o2(-0.5f, 0.4f, 0.8f);
+    PointCloud ref, scan;
+    ref.points = scan_room(o, lo, hi, old_lo, old_hi, 100000, 1);
+    scan.points = scan_room(o2, lo, hi, new_lo, new_hi, 30000, 2);
+    ref.width = static_cast<std::uint32_t>(ref.size());
+    scan.width = static_cast<std::uint32_t>(scan.size());
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    pose.translation() = o.cast<double>();
+    ref.sensor_pose = pose;
+    pose.translation() = o2.cast<double>();
+    scan.sensor_pose = pose;
+    auto run = [&](const char* zero) {
+        auto detector = make_detector("occupancy", {{"ground", "false"},
+                                                    {"sigma_azimuth_deg", "0.25"},
+                                                    {"sigma_elevation_deg", "0.25"},
+                                                    {"clusters", "false"},
+                                                    {"zero_inside_voxels", zero}});
+        EXPECT_TRUE(detector.ok()) << detector.error().message;
+        return detect_change(**detector, ref, scan, Eigen::Isometry3d::Identity(), {});
+    };
+    auto on = run("true"), off = run("false");
+    ASSERT_TRUE(on.ok() && off.ok());
+    const float inv = 1.0f / 0.075f;
+    std::set<Key3> occupied;
+    for (std::size_t v = 0; v < off->reference_points.size(); ++v)
+        occupied.insert(tup(voxel_key(off->reference_points[v], inv)));
+    const Field* observed = nullptr;
+    for (const Field& f : off->scan_fields)
+        if (f.name == "observed") observed = &f;
+    ASSERT_NE(observed, nullptr);
+    const auto seen = observed->as<std::uint8_t>();
+    std::set<Key3> held;
+    std::size_t inside = 0;
+    std::vector<std::uint8_t> hit(scan.size(), 0);
+    for (std::size_t i = 0; i < scan.size(); ++i) {
+        const Key3 key = tup(voxel_key(scan.points[i], inv));
+        hit[i] = seen[i] && occupied.count(key);
+        if (hit[i]) held.insert(key);
+        inside += hit[i];
+        if (hit[i]) {
+            EXPECT_EQ(on->scan_score[i], 0.0f) << i;
+        } else {
+            EXPECT_EQ(std::bit_cast<std::uint32_t>(on->scan_score[i]),
+                      std::bit_cast<std::uint32_t>(off->scan_score[i]))
+                << i;
+        }
+        // A flag can only go, at a hit the approximation scored above the threshold (here: a
+        // few points 1.5 to 1.7 m from the sensor, whose voxels span 2.5 sigmas of angle).
+        if (on->scan_change[i] != off->scan_change[i]) {
+            EXPECT_TRUE(hit[i] && off->scan_change[i]) << i;
+        }
+    }
+    EXPECT_GT(inside, scan.size() / 2);  // most points hit the map's surfaces
+    std::size_t zeroed = 0;
+    for (std::size_t v = 0; v < off->reference_points.size(); ++v) {
+        EXPECT_EQ(on->reference_observed[v], off->reference_observed[v]);
+        const bool holds = held.count(tup(voxel_key(off->reference_points[v], inv))) > 0;
+        if (holds) {
+            EXPECT_EQ(on->reference_score[v], 0.0f) << v;
+            ++zeroed;
+        } else {
+            EXPECT_EQ(std::bit_cast<std::uint32_t>(on->reference_score[v]),
+                      std::bit_cast<std::uint32_t>(off->reference_score[v]))
+                << v;
+        }
+        if (on->reference_change[v] != off->reference_change[v]) {
+            EXPECT_TRUE(holds && off->reference_change[v]) << v;
+        }
+    }
+    EXPECT_GT(zeroed, 1000u);
 }
 
 // Clusters (HDBSCAN over the candidates, T_med rule) on the same kind of scene: the dynamic

@@ -298,8 +298,8 @@ class Binary {
 };
 
 // 2: scans cast from their own sensor (main 9d9c4e2); 3: clusters keep seen_in_place; 4: seen
-// in place means hit
-constexpr std::uint32_t kCacheVersion = 4;
+// in place means hit; 5: hits inside occupied voxels score 0 (zero_inside_voxels)
+constexpr std::uint32_t kCacheVersion = 5;
 
 std::string cache_key(const TrainOptions& o, std::uint64_t seed) {
     std::string key = "mapdiff train cache v" + std::to_string(kCacheVersion) + "\n" + o.scenario +

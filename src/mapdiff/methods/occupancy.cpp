@@ -7,6 +7,7 @@
 #include <optional>
 #include <sstream>
 
+#include "mapdiff/core/parallel.hpp"
 #include "mapdiff/core/veil.hpp"
 #include "mapdiff/methods/ground.hpp"
 #include "mapdiff/methods/occupancy_beams.hpp"
@@ -60,6 +61,9 @@ const std::vector<Param<Config>>& params() {
         {"k", &Config::k, "points", "nearest neighbours tried for the voxel correction"},
         {"voxel_correction", &Config::voxel_correction, "",
          "subtract the voxel centre-to-boundary distance (Algorithm 2)"},
+        {"zero_inside_voxels", &Config::zero_inside_voxels, "",
+         "observed scan points inside occupied map voxels, and crossed voxels holding one, "
+         "score 0 without a search (the distance Algorithm 2 approximates)"},
         {"max_range_m", &Config::max_range_m, "m", "beams are followed this far (0: no limit)"},
         {"min_range_m", &Config::min_range_m, "m",
          "returns closer to their sensor are the robot itself: left out (0: only those at it)"},
@@ -288,6 +292,33 @@ Expected<Model> build_scans(std::span<const PointCloud> scans,
 
 namespace {
 
+// zero_inside_voxels: the observed scan points that lie inside an occupied map voxel, and the
+// occupied voxels (centres order) that hold one. Such a point's beam ended in the voxel, so the
+// voxel is crossed too. Ground points count: they hold the floor's voxels.
+struct Hits {
+    std::vector<std::uint8_t> point_inside;
+    std::vector<std::uint8_t> voxel_held;
+};
+
+Hits hits_of(const Model& model,
+             std::span<const Eigen::Vector3f> points,
+             std::span<const std::uint8_t> observed,
+             int threads) {
+    const std::size_t n = points.size();
+    std::vector<std::int64_t> voxel(n, -1);
+    parallel_for_chunks(n, threads, [&](std::size_t begin, std::size_t end) {
+        for (std::size_t i = begin; i < end; ++i)
+            if (observed[i]) voxel[i] = model.occupied.index_of(model.map.key_of(points[i]));
+    });
+    Hits h{std::vector<std::uint8_t>(n, 0), std::vector<std::uint8_t>(model.centres->size(), 0)};
+    for (std::size_t i = 0; i < n; ++i) {
+        if (voxel[i] < 0) continue;
+        h.point_inside[i] = 1;
+        h.voxel_held[static_cast<std::size_t>(voxel[i])] = 1;
+    }
+    return h;
+}
+
 // Sections III-D and III-E: candidates of each direction clustered and classified; only members
 // of dynamic clusters stay changes. Scan-side clusters first, then the reference side; ids in
 // that order.
@@ -376,6 +407,9 @@ Expected<ChangeResult> detect(const Model& model,
     for (auto& u : use) u = !u;
     Visibility vis = cast_visibility(model.map, model.occupied, scan.points, use, sensor,
                                      c.max_range_m, ctx.threads);
+    const Hits hits = c.zero_inside_voxels
+                          ? hits_of(model, scan.points, vis.point_observed, ctx.threads)
+                          : Hits{std::vector<std::uint8_t>(n, 0), {}};
     result.timings.push_back({"raycast", ray_clock.ms()});
 
     // Appearing: observed, non-ground scan points against the occupied voxels within reach.
@@ -386,7 +420,8 @@ Expected<ChangeResult> detect(const Model& model,
     DistanceConfig appear = dist;
     appear.set_reach_m = reach + 1.0f;  // the voxels within reach, tested as they are indexed
     std::vector<std::uint8_t> candidate(n);
-    for (std::size_t i = 0; i < n; ++i) candidate[i] = vis.point_observed[i] && !ground[i];
+    for (std::size_t i = 0; i < n; ++i)
+        candidate[i] = vis.point_observed[i] && !ground[i] && !hits.point_inside[i];
     // Only the voxels near the observed points' box in range and elevation are indexed; the
     // scores are those of the index over all of the voxels within reach (culled_distances).
     result.scan_score =
@@ -417,8 +452,9 @@ Expected<ChangeResult> detect(const Model& model,
     std::vector<std::uint32_t> crossed_index;
     // A see-through voxel (min_hit_fraction) stays observed, but a beam through it is no news.
     const std::vector<std::uint8_t>& see = model.see_through;
+    const std::vector<std::uint8_t>& held = hits.voxel_held;
     for (std::size_t v = 0; v < centres.size(); ++v)
-        if (vis.voxel_crossed[v] && (see.empty() || !see[v])) {
+        if (vis.voxel_crossed[v] && (see.empty() || !see[v]) && (held.empty() || !held[v])) {
             crossed.push_back(centres[v]);
             crossed_index.push_back(static_cast<std::uint32_t>(v));
         }

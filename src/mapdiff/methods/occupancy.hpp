@@ -22,7 +22,8 @@
 //                   (default T_med) or the random forest (occupancy_forest.hpp).
 // A scan point is new, and a crossed voxel gone, when D^2 > threshold and (with `clusters` on)
 // it belongs to a dynamic cluster. Unobserved space means no change (Algorithm 1): such points
-// and voxels score 0. The score stays D^2 either way. Clusters, static ones included, are in
+// and voxels score 0, and so do hits (zero_inside_voxels: a point inside an occupied map voxel,
+// a voxel holding a point). The score stays D^2 either way. Clusters, static ones included, are in
 // ChangeResult::clusters; the scan side gets a `cluster` field (the cluster's index, -1 none).
 //
 // Where the scan was taken from: its sensor pose (set by `detect --scan-pose` for a scan in its
@@ -62,6 +63,14 @@ struct Config {
     double threshold = 16.0;  // on D^2 (squared Mahalanobis distance, 3 dof)
     int k = 4;                // nearest neighbours searched for Algorithm 2
     bool voxel_correction = true;
+    // Algorithm 2 takes off the distance from a voxel's centre to its boundary, so that what
+    // lies inside an occupied voxel is at distance 0; its p_corr only approximates the voxel's
+    // extent in spherical coordinates (and the k nearest may miss the voxel), which leaves
+    // small values there. With this on, an observed scan point inside an occupied map voxel, and
+    // a crossed map voxel that holds an observed scan point, score exactly 0 without a search:
+    // on bench_occupancy's goal case that is 91 % of the appearing and 43 % of the disappearing
+    // queries, whose searched D^2 was at most 0.17 (threshold 16) (docs/benchmarks.md).
+    bool zero_inside_voxels = true;
     double max_range_m = 0.0;  // beams followed this far (0: all the way)
     // Returns closer to their sensor than this are the robot itself (its body, mount or arms),
     // not the scene: no beam, not in the map, never a change (0: all but the no-returns at the
