@@ -283,6 +283,67 @@ TEST(VoxelTraversalBlocks, FreeBoxWalkVisitsThePlainWalksVoxels) {
     EXPECT_GT(big_boxes, boxes / 4);  // the boxes are not just single keys
 }
 
+// The same with long crossings: segments of up to 2,600 voxels an axis through boxes of up to
+// 16^3 cells (512 voxels a side) around a few needed cells, so that a crossing sums hundreds
+// of crossings per axis (SegmentWalk's sums four to a loop turn, and their tail one by one);
+// ends on the voxel grid too (sums that land on boundaries exactly).
+TEST(VoxelTraversalBlocks, LongBoxCrossingsVisitThePlainWalksVoxels) {
+    std::mt19937 rng(47);
+    const float res = 0.075f, inv = 1.0f / res;
+    std::size_t long_boxes = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+        const float extent = trial % 2 == 0 ? 100.0f : 30.0f;
+        const Eigen::Vector3f a = random_point(rng, extent, res);
+        Eigen::Vector3f b = random_point(rng, extent, res);
+        if (trial % 5 == 0) b = (b / res).array().round().matrix() * res;
+        if (trial % 11 == 0) b.z() = a.z();
+        // A few needed cells along the segment.
+        std::vector<VoxelKey> needed;
+        for (int k = 0; k < 1 + trial % 6; ++k) {
+            const float f = std::uniform_real_distribution<float>(0.0f, 1.0f)(rng);
+            needed.push_back(voxel_key(a + f * (b - a), inv / 32));
+        }
+        auto need_cell = [&](const VoxelKey& c) {
+            return std::find(needed.begin(), needed.end(), c) != needed.end();
+        };
+        auto free_cell = [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) {
+            if (need_cell(c)) return false;
+            lo = {c.x & ~15, c.y & ~15, c.z & ~15};  // the aligned 16^3 cells around c
+            hi = {lo.x + 15, lo.y + 15, lo.z + 15};
+            for (const VoxelKey& n : needed)
+                if (n.x >= lo.x && n.x <= hi.x && n.y >= lo.y && n.y <= hi.y && n.z >= lo.z &&
+                    n.z <= hi.z)
+                    lo = hi = c;  // holds a needed cell: c alone
+            long_boxes += hi.x > lo.x;
+            return true;
+        };
+        auto busy_block = [&](const VoxelKey& blk) {
+            return need_cell({blk.x >> 2, blk.y >> 2, blk.z >> 2}) &&
+                   (VoxelKeyHash{}(blk)*2654435761u >> 7) % 2u == 0;
+        };
+        auto free_block = [&](const VoxelKey& blk, VoxelKey& lo, VoxelKey& hi) {
+            lo = hi = blk;
+            return !busy_block(blk);
+        };
+        std::vector<VoxelKey> expected;
+        const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+            if (busy_block(OccupancyMap::block_of(k))) expected.push_back(k);
+            return true;
+        });
+        std::vector<VoxelKey> got;
+        const std::uint32_t count =
+            traverse_segment_boxes<3, 5>(a, b, inv, free_cell, free_block, [&](const VoxelKey& k) {
+                got.push_back(k);
+                return true;
+            });
+        ASSERT_EQ(count, plain) << "trial " << trial;
+        ASSERT_EQ(got.size(), expected.size()) << "trial " << trial;
+        for (std::size_t i = 0; i < got.size(); ++i)
+            ASSERT_TRUE(got[i] == expected[i]) << "trial " << trial << " voxel " << i;
+    }
+    EXPECT_GT(long_boxes, 3000u);
+}
+
 // ---------------------------------------------------------------------------------------------
 // The map's block grid and occupied masks.
 
