@@ -32,6 +32,7 @@
 #include <numbers>
 
 #include "mapdiff/methods/occupancy.hpp"
+#include "mapdiff/methods/occupancy_cull.hpp"
 #include "mapdiff/methods/occupancy_forest.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
@@ -270,6 +271,7 @@ const GoalScene& goal_scene() {
             g.model.occupied.insert(k);
             centres.push_back(g.model.map.centre(k));
         }
+        g.model.centre_groups = runs_by_block(g.model.map.occupied_keys(), centres);
         g.model.centres = std::make_shared<const std::vector<Eigen::Vector3f>>(std::move(centres));
         g.scan = goal_scan();
         return g;

@@ -24,6 +24,7 @@
 #include "mapdiff/core/kdtree.hpp"
 #include "mapdiff/core/transform.hpp"
 #include "mapdiff/methods/occupancy.hpp"
+#include "mapdiff/methods/occupancy_cull.hpp"
 #include "mapdiff/methods/occupancy_distance.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
@@ -1061,7 +1062,9 @@ void expect_culled_on_scenario(const std::string& name,
         }
     }
     std::vector<Eigen::Vector3f> centres;
-    for (const VoxelKey& k : map.occupied_keys()) centres.push_back(map.centre(k));
+    const std::vector<VoxelKey> keys = map.occupied_keys();
+    for (const VoxelKey& k : keys) centres.push_back(map.centre(k));
+    const std::vector<SetGroup> blocks = runs_by_block(keys, centres);
     for (const auto& scan : {sim->scans.front(), sim->scans.back()}) {
         const PointCloud world =
             transform_to_origin(scan.cloud, scan.estimated_pose, sim->reference.origin);
@@ -1072,6 +1075,7 @@ void expect_culled_on_scenario(const std::string& name,
         DistanceConfig config;
         config.noise = {0.05, 0.0175, 0.0175};
         config.half_voxel_m = 0.0375f;
+        config.set_groups = blocks;  // as detect culls: by map block
         const double seam = std::min(std::numbers::pi, 40 * 0.0175);
         const CullStats st = compare_culled(centres, world.points, vis.point_observed, sensor,
                                             config, seam, 2, name);
@@ -1080,9 +1084,9 @@ void expect_culled_on_scenario(const std::string& name,
                   expect_culled_below * static_cast<double>(st.set_points) * 1.5)
             << name;
         std::printf(
-            "%s: %zu of %zu voxels indexed, %zu of %zu queries "
+            "%s: %zu of %zu voxels indexed (%zu left out by block), %zu of %zu queries "
             "needed the second pass%s\n",
-            name.c_str(), st.indexed, st.set_points, st.fallback, st.queries,
+            name.c_str(), st.indexed, st.set_points, st.grouped_out, st.fallback, st.queries,
             st.full_index ? " (full index)" : "");
     }
 }
@@ -1095,6 +1099,235 @@ TEST(OccupancyCullFast, SameScoresAsTheFullIndexOnTheOfficeAndPlant) {
     expect_culled_on_scenario("office", {}, 1.0);
     expect_culled_on_scenario(
         "plant", {{"reference_spacing_m", "30"}, {"frames", "2"}, {"sweep_period_s", "1"}}, 1.0);
+}
+
+// Local culling (occupancy_cull.hpp): the bounds of a box hold the floats of every point in it,
+// the cells' test is a lower bound, and culled_distances with runs by block is still the full
+// index's, bit for bit.
+
+namespace {
+
+// The whitened floats the index holds for p: whiten_with_copy's main point and, within the seam
+// margin, its copy (whiten with the point's cosine, the azimuth shifted by -+2 pi).
+std::vector<Eigen::Vector3f> indexed_floats(const Eigen::Vector3f& p,
+                                            const Eigen::Vector3f& sensor,
+                                            const SphericalNoise& noise,
+                                            float margin) {
+    const auto pi = static_cast<float>(std::numbers::pi);
+    const Eigen::Vector3f s = to_spherical(p, sensor);
+    const float c = std::cos(s.z());
+    std::vector<Eigen::Vector3f> out{whiten(s, c, noise)};
+    if (s.y() > pi - margin) out.push_back(whiten({s.x(), s.y() - 2 * pi, s.z()}, c, noise));
+    if (s.y() < -pi + margin) out.push_back(whiten({s.x(), s.y() + 2 * pi, s.z()}, c, noise));
+    return out;
+}
+
+bool holds(const WhitenedBounds& b, const Eigen::Vector3f& w) {
+    if (!(w.x() >= b.r_lo && w.x() <= b.r_hi && w.z() >= b.e_lo && w.z() <= b.e_hi)) return false;
+    if (b.arcs == 0) return true;
+    for (int a = 0; a < b.arcs; ++a)
+        if (w.y() >= b.u_lo[a] && w.y() <= b.u_hi[a]) return true;
+    return false;
+}
+
+// Points of box [lo, hi]: its corners, points on its faces and edges, random inner points.
+std::vector<Eigen::Vector3f> box_points(const Eigen::Vector3f& lo,
+                                        const Eigen::Vector3f& hi,
+                                        std::mt19937& rng,
+                                        int inner) {
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::vector<Eigen::Vector3f> out;
+    for (int c = 0; c < 8; ++c)
+        out.emplace_back(c & 1 ? hi.x() : lo.x(), c & 2 ? hi.y() : lo.y(), c & 4 ? hi.z() : lo.z());
+    for (int i = 0; i < inner; ++i) {
+        Eigen::Vector3f p;
+        for (int a = 0; a < 3; ++a) p[a] = lo[a] + (hi[a] - lo[a]) * u(rng);
+        if (i % 3 == 0) p[i % 9 / 3] = (i & 1) ? hi[i % 9 / 3] : lo[i % 9 / 3];  // on a face
+        out.push_back(p.cwiseMax(lo).cwiseMin(hi));
+    }
+    return out;
+}
+
+}  // namespace
+
+TEST(OccupancyCullFast, WhitenedBoundsHoldEveryPointsFloats) {
+    // Boxes anywhere around the sensor: far and near, around the sensor's vertical, across the
+    // seam (y = 0 behind the sensor), touching it, straddling the horizon, tiny and large; every
+    // point's whitened floats (and seam copy) inside the bounds, and the bounds not loose.
+    std::mt19937 rng(61);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    const SphericalNoise noise{0.05, 0.0175, 0.0175};
+    int seam_boxes = 0, vertical_boxes = 0, checked = 0;
+    for (int t = 0; t < 4000; ++t) {
+        const Eigen::Vector3f sensor(u(rng) * 10 - 5, u(rng) * 10 - 5, u(rng) * 3);
+        const float size = t % 5 == 0 ? 1e-3f : (t % 5 == 1 ? 3.0f : 0.6f);
+        Eigen::Vector3f lo;
+        switch (t % 4) {
+            case 0:  // anywhere within 30 m
+                lo = sensor + Eigen::Vector3f(u(rng) * 60 - 30, u(rng) * 60 - 30, u(rng) * 8 - 4);
+                break;
+            case 1:  // behind the sensor, across y = sensor y or touching it
+                lo = sensor + Eigen::Vector3f(-1 - u(rng) * 20, t % 8 == 1 ? 0.0f : -size * u(rng),
+                                              u(rng) * 4 - 2);
+                break;
+            case 2:  // around or next to the sensor's vertical (the sensor inside the box)
+                lo = sensor - Eigen::Vector3f(u(rng), u(rng), u(rng)) * size;
+                break;
+            default:  // at the horizon, near the seam copies' margin
+                lo = sensor + Eigen::Vector3f(-5 - u(rng) * 5, (u(rng) - 0.5f) * 8, -size / 2);
+        }
+        const Eigen::Vector3f hi = lo + Eigen::Vector3f(u(rng), u(rng), u(rng)) * size;
+        const float margin = t % 3 == 0 ? 0.7f : (t % 3 == 1 ? 0.0f : 3.0f);
+        const WhitenedBounds b = whitened_bounds(lo, hi, sensor, noise, margin);
+        seam_boxes += b.arcs >= 2;
+        vertical_boxes += b.arcs == 0;
+        for (const Eigen::Vector3f& p : box_points(lo, hi, rng, 40))
+            for (const Eigen::Vector3f& w : indexed_floats(p, sensor, noise, margin)) {
+                ASSERT_TRUE(holds(b, w))
+                    << "box " << t << " point " << p.transpose() << " whitened " << w.transpose();
+                ++checked;
+            }
+        // Not loose: the range interval within the box's diagonal (plus slack) of its width.
+        const float diagonal = (hi - lo).norm() / 0.05f;
+        ASSERT_LE(b.r_hi - b.r_lo, diagonal * 1.001 + 1e-3 * b.r_hi + 1e-3) << "box " << t;
+        ASSERT_LE(b.e_hi - b.e_lo, std::numbers::pi / 0.0175 + 0.1) << "box " << t;
+    }
+    EXPECT_GT(seam_boxes, 100);
+    EXPECT_GT(vertical_boxes, 100);
+    EXPECT_GT(checked, 100000);
+}
+
+TEST(OccupancyCullFast, QueryCellsClearOfIsALowerBound) {
+    // Wherever clear_of says a box is clear, every query is at least its need from each of the
+    // box's points' whitened floats (brute force); and it does say so for boxes far away.
+    std::mt19937 rng(67);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    const SphericalNoise noise{0.05, 0.0175, 0.0175};
+    int clear = 0, not_clear = 0;
+    for (int t = 0; t < 60; ++t) {
+        const Eigen::Vector3f sensor(u(rng) * 2, u(rng) * 2, 1.5f);
+        std::vector<Eigen::Vector3f> queries;
+        std::vector<float> need;
+        for (int i = 0; i < 300; ++i) {
+            const Eigen::Vector3f p =
+                sensor + Eigen::Vector3f(u(rng) * 16 - 8, u(rng) * 16 - 8, u(rng) * 4 - 2);
+            queries.push_back(whiten(to_spherical(p, sensor), noise));
+            // Needs from none to large; some points not queries.
+            need.push_back(i % 7 == 0 ? -1.0f : (t % 3 == 0 ? 8.0f : 40 * u(rng) * u(rng)));
+        }
+        const QueryCells cells(queries, need);
+        for (int g = 0; g < 200; ++g) {
+            const Eigen::Vector3f lo =
+                sensor + Eigen::Vector3f(u(rng) * 20 - 10, u(rng) * 20 - 10, u(rng) * 6 - 3);
+            const Eigen::Vector3f hi = lo + Eigen::Vector3f(u(rng), u(rng), u(rng)) * 0.6f;
+            const float margin = g % 2 ? 0.7f : 0.0f;
+            if (!cells.clear_of(whitened_bounds(lo, hi, sensor, noise, margin))) {
+                ++not_clear;
+                continue;
+            }
+            ++clear;
+            for (const Eigen::Vector3f& p : box_points(lo, hi, rng, 20))
+                for (const Eigen::Vector3f& w : indexed_floats(p, sensor, noise, margin))
+                    for (std::size_t i = 0; i < queries.size(); ++i) {
+                        if (need[i] < 0) continue;
+                        ASSERT_GE((queries[i] - w).cast<double>().norm(), need[i])
+                            << "trial " << t << " box " << g << " query " << i;
+                    }
+        }
+    }
+    EXPECT_GT(clear, 1000);
+    EXPECT_GT(not_clear, 1000);
+    // No queries: everything is clear.
+    const std::vector<Eigen::Vector3f> none;
+    const WhitenedBounds b = whitened_bounds({1, 1, 1}, {2, 2, 2}, {0, 0, 0}, noise, 0.0f);
+    EXPECT_TRUE(QueryCells(none, std::vector<float>{}).clear_of(b));
+}
+
+TEST(OccupancyCullFast, RunsByBlockHoldTheirCentresInOrder) {
+    std::mt19937 rng(71);
+    OccupancyMap map(0.1);
+    std::uniform_int_distribution<int> key(-40, 40);
+    for (int i = 0; i < 5000; ++i) map.set({key(rng), key(rng), key(rng) / 4}, 2.0f);
+    const std::vector<VoxelKey> keys = map.occupied_keys();
+    std::vector<Eigen::Vector3f> centres;
+    for (const VoxelKey& k : keys) centres.push_back(map.centre(k));
+    const std::vector<SetGroup> runs = runs_by_block(keys, centres);
+    ASSERT_FALSE(runs.empty());
+    std::uint32_t next = 0;
+    for (const SetGroup& g : runs) {
+        ASSERT_EQ(g.begin, next);
+        ASSERT_LT(g.begin, g.end);
+        next = g.end;
+        for (std::uint32_t i = g.begin; i < g.end; ++i) {
+            ASSERT_TRUE(OccupancyMap::block_of(keys[i]) == OccupancyMap::block_of(keys[g.begin]));
+            ASSERT_TRUE((centres[i].array() >= g.lo.array()).all());
+            ASSERT_TRUE((centres[i].array() <= g.hi.array()).all());
+        }
+        ASSERT_LE((g.hi - g.lo).maxCoeff(), 0.7f + 1e-5f);  // within one 8^3 block
+    }
+    EXPECT_EQ(next, keys.size());
+    EXPECT_LE(runs.size(), map.block_count());  // occupied_keys comes grouped by block
+}
+
+TEST(OccupancyCullFast, BlockCullingScoresAsTheFullIndex) {
+    // A room as an occupancy map (its keys by block, as detect sees them) and scans that stress
+    // the culling by block: queries on the surfaces, queries at 0.5 to 3 margins off them (new
+    // objects in free space, near the cull boundaries), a sensor inside an occupied block (next
+    // to a crate's face), the seam behind it crossing a wall, margins from none to the default.
+    std::mt19937 rng(73);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::normal_distribution<float> noise(0.0f, 0.02f);
+    const float res = 0.1f;
+    bool grouped = false, second = false, decided = false;
+    for (int trial = 0; trial < 8; ++trial) {
+        OccupancyMap map(res);
+        for (const Eigen::Vector3f& c : room_voxels(rng, res)) map.set(map.key_of(c), 2.0f);
+        // A small crate whose block holds the sensor.
+        Eigen::Vector3f sensor(u(rng) * 4 - 2, u(rng) * 3 - 1.5f, 0.5f + u(rng) * 2.0f);
+        if (trial % 2 == 0) {
+            const VoxelKey k = map.key_of(sensor);
+            for (int dx = 1; dx <= 2; ++dx)
+                for (int dy = -2; dy <= 2; ++dy)
+                    for (int dz = -2; dz <= 2; ++dz) map.set({k.x + dx, k.y + dy, k.z + dz}, 2.0f);
+        }
+        const std::vector<VoxelKey> keys = map.occupied_keys();
+        std::vector<Eigen::Vector3f> set;
+        for (const VoxelKey& k : keys) set.push_back(map.centre(k));
+        const std::vector<SetGroup> runs = runs_by_block(keys, set);
+        DistanceConfig config;
+        config.noise = {0.05, 0.0175, 0.0175};
+        config.k = trial % 3 == 0 ? 1 : 4;
+        config.half_voxel_m = trial % 2 ? res / 2 : 0.0f;
+        const float margins[4] = {8.0f, 2.0f, 0.0f, 5.0f};
+        config.cull_margin = margins[trial % 4];
+        config.set_groups = runs;
+        // Few queries, from the surfaces within 60 deg of one direction (most blocks elsewhere
+        // are left out, some close to the queries in free space).
+        const double heading = u(rng) * 2 * std::numbers::pi;
+        const Eigen::Vector3f ahead(static_cast<float>(std::cos(heading)),
+                                    static_cast<float>(std::sin(heading)), 0.0f);
+        std::vector<Eigen::Vector3f> queries;
+        for (int i = 0; i < 400; ++i) {
+            Eigen::Vector3f v = set[rng() % set.size()];
+            while ((v - sensor).normalized().dot(ahead) < 0.5f) v = set[rng() % set.size()];
+            const Eigen::Vector3f dir = (v - sensor).normalized();
+            float along = noise(rng);  // on the surface, along the beam
+            if (i % 4 == 1) along = -(0.5f + 2.5f * u(rng)) * config.cull_margin * 0.05f;
+            if (i % 4 == 2) along = -u(rng) * (v - sensor).norm();  // free space
+            Eigen::Vector3f q = v + dir * along;
+            if (i % 16 == 3) q = sensor + Eigen::Vector3f(-3 - u(rng) * 3, noise(rng), noise(rng));
+            queries.push_back(q);
+        }
+        const double seam = trial % 3 == 1 ? 0.0 : 0.7;
+        const CullStats st = compare_culled(set, queries, {}, sensor, config, seam, 1 + trial % 2,
+                                            "block trial " + std::to_string(trial));
+        grouped = grouped || st.grouped_out > 0;
+        second = second || (st.fallback > 0 && !st.full_index);
+        decided = decided || st.fallback < st.queries;
+    }
+    EXPECT_TRUE(grouped);
+    EXPECT_TRUE(second);
+    EXPECT_TRUE(decided);
 }
 
 TEST(OccupancyFast, ResultSharesTheModelsCentres) {

@@ -11,6 +11,7 @@
 #include "mapdiff/methods/ground.hpp"
 #include "mapdiff/methods/occupancy_beams.hpp"
 #include "mapdiff/methods/occupancy_clusters.hpp"
+#include "mapdiff/methods/occupancy_cull.hpp"
 #include "mapdiff/methods/occupancy_distance.hpp"
 #include "mapdiff/methods/occupancy_features.hpp"
 #include "mapdiff/methods/occupancy_visibility.hpp"
@@ -35,6 +36,7 @@ void index_occupied(Model& m) {
         m.occupied.insert(k);
         centres.push_back(m.map.centre(k));
     }
+    m.centre_groups = runs_by_block(keys, centres);
     m.centres = std::make_shared<const std::vector<Eigen::Vector3f>>(std::move(centres));
 }
 
@@ -385,6 +387,7 @@ Expected<ChangeResult> detect(const Model& model,
         if (is_finite(p)) reach = std::max(reach, (p - sensor).norm());
     DistanceConfig appear = dist;
     appear.set_reach_m = reach + 1.0f;  // the voxels within reach, tested as they are indexed
+    appear.set_groups = model.centre_groups;
     std::vector<std::uint8_t> candidate(n);
     for (std::size_t i = 0; i < n; ++i) candidate[i] = vis.point_observed[i] && !ground[i];
     // Only the voxels near the observed points' box in range and elevation are indexed; the

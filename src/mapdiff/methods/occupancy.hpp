@@ -44,6 +44,7 @@
 #include "mapdiff/core/context.hpp"
 #include "mapdiff/core/point_cloud.hpp"
 #include "mapdiff/core/voxel.hpp"
+#include "mapdiff/methods/occupancy_distance.hpp"
 #include "mapdiff/methods/occupancy_forest.hpp"
 #include "mapdiff/methods/occupancy_map.hpp"
 #include "mapdiff/methods/params.hpp"
@@ -110,6 +111,9 @@ struct Model {
     // Their centres, in that order; shared with every result (ChangeResult::reference_points).
     std::shared_ptr<const std::vector<Eigen::Vector3f>> centres =
         std::make_shared<const std::vector<Eigen::Vector3f>>();
+    // Their runs by map block with the runs' boxes (runs_by_block), for the appearing stage's
+    // culling.
+    std::vector<SetGroup> centre_groups;
     bool from_octomap = false;
     // Per occupied voxel (centres order): 1 where it is see-through (min_hit_fraction); empty
     // when the test is off or the map has no beams (an OctoMap file).

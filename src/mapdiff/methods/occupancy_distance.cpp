@@ -6,11 +6,13 @@
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <utility>
 
 #include "mapdiff/core/parallel.hpp"
 #include "mapdiff/core/point_cloud.hpp"
 #include "mapdiff/core/voxel.hpp"
+#include "mapdiff/methods/occupancy_cull.hpp"
 #include "mapdiff/methods/occupancy_knn.hpp"
 
 namespace mapdiff::occupancy {
@@ -635,6 +637,127 @@ void gather(std::span<const Eigen::Vector3f> set,
     }
 }
 
+// A run of set points and the whitened bounds of its box.
+struct PointGroup {
+    std::uint32_t begin = 0, end = 0;
+    bool bounded = false;  // false: the box is not finite (a point is not), the run is kept
+    WhitenedBounds bounds;
+};
+
+// The runs of config.set_groups, or else of 64 consecutive points each (their box: NaN
+// coordinates do not widen it, infinite ones make it infinite), with their whitened bounds.
+// Parallel; the same for any thread count.
+std::vector<PointGroup> group_points(std::span<const Eigen::Vector3f> set,
+                                     const Eigen::Vector3f& sensor,
+                                     const DistanceConfig& config,
+                                     float seam_margin,
+                                     int threads) {
+    constexpr std::size_t kRun = 64;
+    const std::size_t n = set.size();
+    std::vector<SetGroup> own;
+    std::span<const SetGroup> runs = config.set_groups;
+    if (runs.empty()) {
+        own.resize((n + kRun - 1) / kRun);
+        parallel_for_chunks(
+            own.size(), threads,
+            [&](std::size_t r0, std::size_t r1) {
+                for (std::size_t r = r0; r < r1; ++r) {
+                    float l[3], h[3];
+                    for (int a = 0; a < 3; ++a) {
+                        l[a] = std::numeric_limits<float>::infinity();
+                        h[a] = -l[a];
+                    }
+                    const std::size_t end = std::min(n, (r + 1) * kRun);
+                    for (std::size_t i = r * kRun; i < end; ++i)
+                        for (int a = 0; a < 3; ++a) {
+                            const float v = set[i][a];
+                            l[a] = v < l[a] ? v : l[a];
+                            h[a] = v > h[a] ? v : h[a];
+                        }
+                    own[r] = {static_cast<std::uint32_t>(r * kRun), static_cast<std::uint32_t>(end),
+                              Eigen::Vector3f(l[0], l[1], l[2]), Eigen::Vector3f(h[0], h[1], h[2])};
+                }
+            },
+            64);
+        runs = own;
+    }
+    std::vector<PointGroup> out(runs.size());
+    parallel_for_chunks(
+        runs.size(), threads,
+        [&](std::size_t g0, std::size_t g1) {
+            for (std::size_t g = g0; g < g1; ++g) {
+                const SetGroup& r = runs[g];
+                PointGroup& pg = out[g];
+                pg.end = std::min<std::uint32_t>(r.end, static_cast<std::uint32_t>(n));
+                pg.begin = std::min(r.begin, pg.end);
+                pg.bounded = is_finite(r.lo) && is_finite(r.hi);
+                if (pg.bounded)
+                    pg.bounds = whitened_bounds(r.lo, r.hi, sensor, config.noise, seam_margin);
+            }
+        },
+        256);
+    return out;
+}
+
+// QueryCells over the queries with need[i] >= 0, one grid for each class of needs (up to 2 base,
+// up to 4 base, ...; the last class the rest), so that a few queries of large need (far from
+// every surface) do not make the cells of all of them coarse.
+std::vector<QueryCells> cells_by_need(std::span<const Eigen::Vector3f> whitened,
+                                      std::span<const float> need,
+                                      float base) {
+    constexpr int kClasses = 6;
+    std::vector<QueryCells> out;
+    std::vector<float> part(need.size());
+    float lo = -1.0f;  // the class holds needs in (lo, hi]
+    for (int c = 0; c < kClasses; ++c) {
+        const float hi = c + 1 == kClasses ? std::numeric_limits<float>::infinity()
+                                           : base * static_cast<float>(2 << c);
+        bool any = false;
+        for (std::size_t i = 0; i < need.size(); ++i) {
+            const bool in = need[i] > lo && need[i] <= hi;
+            part[i] = in ? need[i] : -1.0f;
+            any = any || in;
+        }
+        if (any) out.emplace_back(whitened, part);
+        lo = hi;
+    }
+    return out;
+}
+
+// What gathering does with a point, by its group.
+enum GroupMark : std::uint8_t {
+    kTest = 0,     // each point tested (the box, the reach)
+    kLeftOut = 1,  // the group is clear of every query (QueryCells::clear_of): left out untested
+    kInside = 2,   // the group's bounds lie in the box and within reach: kept untested
+};
+
+// left[i] for the points of each group: kLeftOut where the group is clear of every query of
+// `cells`, else kInside where inside(bounds), else kTest. Returns the groups' clear flags.
+template <class Inside>
+std::vector<std::uint8_t> mark_groups(const std::vector<PointGroup>& groups,
+                                      const std::vector<QueryCells>& cells,
+                                      int threads,
+                                      Inside&& inside,
+                                      std::vector<std::uint8_t>& left) {
+    std::vector<std::uint8_t> clear(groups.size(), 0);
+    parallel_for_chunks(
+        groups.size(), threads,
+        [&](std::size_t begin, std::size_t end) {
+            for (std::size_t g = begin; g < end; ++g) {
+                const PointGroup& pg = groups[g];
+                bool c = pg.bounded;
+                for (std::size_t j = 0; j < cells.size() && c; ++j)
+                    c = cells[j].clear_of(pg.bounds);
+                clear[g] = c;
+                const GroupMark m =
+                    c ? kLeftOut : (pg.bounded && inside(pg.bounds) ? kInside : kTest);
+                std::fill(left.begin() + pg.begin, left.begin() + pg.end, m);
+            }
+        },
+        256);
+    return clear;
+}
+
 // score_of over the k nearest of two disjoint indexes together (na from a, nb from b).
 float merged_score(const SphericalIndex& a,
                    const std::vector<SphericalNeighbor>& na,
@@ -696,6 +819,7 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         },
         1024);
     CullBox box;
+    float u_lo = std::numeric_limits<float>::infinity(), u_hi = -u_lo;
     for (std::size_t i = 0; i < nq; ++i) {
         if (!use[i]) continue;
         ++local.queries;
@@ -703,23 +827,63 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         box.r_hi = std::max(box.r_hi, qw[i].x());
         box.e_lo = std::min(box.e_lo, qw[i].z());
         box.e_hi = std::max(box.e_hi, qw[i].z());
+        u_lo = std::min(u_lo, qw[i].y());
+        u_hi = std::max(u_hi, qw[i].y());
     }
+    const Eigen::Vector3d query_lo(box.r_lo, u_lo, box.e_lo), query_hi(box.r_hi, u_hi, box.e_hi);
     if (local.queries == 0) {
         if (stats) *stats = local;
         return out;
     }
-    box.widen(std::max(0.0f, config.cull_margin));
+    const float cull_margin = std::max(0.0f, config.cull_margin);
+    box.widen(cull_margin);
 
-    // 2. The set points in the box, whitened (with their seam copies), the others left out.
-    const OutsideTest outside(box, config.noise);
+    // 2. The groups of set points clear of every query by the margin are left out whole
+    // (occupancy_cull.hpp); of the others, the points in the box, whitened (with their seam
+    // copies). A point left out is then at least min(margin, clearance in the box) from each
+    // query; where the groups left out lie is marked, for a closer bound on some queries.
     const auto margin = static_cast<float>(seam_margin_rad);
+    const std::vector<PointGroup> groups = group_points(set, sensor, config, margin, threads);
+    std::vector<std::uint8_t> left(n, kTest);
+    // Cells of a quarter margin (finer cells clear more of the queries whose k-th lies beyond
+    // the margin; docs/benchmarks.md, Round 8), at most about 2^20 (a megabyte of marks).
+    constexpr double kMarkCells = 1 << 20;
+    std::optional<LeftOutCells> marks;
+    {
+        std::vector<float> need(nq, -1.0f);
+        for (std::size_t i = 0; i < nq; ++i)
+            if (use[i]) need[i] = cull_margin;
+        // Bounds in the box and a box within reach: every point passes the box's tests (they
+        // call outside only what is) and the reach's (float squaredNorm: relative 1e-6).
+        const double sigma_r = static_cast<float>(config.noise.sigma_range_m);
+        auto inside = [&](const WhitenedBounds& b) {
+            const double r = b.r_hi * sigma_r;
+            return b.r_lo >= box.r_lo && b.r_hi <= box.r_hi && b.e_lo >= box.e_lo &&
+                   b.e_hi <= box.e_hi &&
+                   r * r * (1 + 1e-5) <= static_cast<double>(reach_sq) * (1 - 1e-5);
+        };
+        const std::vector<std::uint8_t> clear =
+            mark_groups(groups, {QueryCells(qw, need)}, threads, inside, left);
+        for (std::size_t g = 0; g < groups.size(); ++g) {
+            if (!clear[g]) continue;
+            if (!marks)
+                marks.emplace(query_lo, query_hi, std::max(cull_margin, 1.0f) / 4, kMarkCells);
+            marks->mark(groups[g].bounds);
+            local.grouped_out += groups[g].end - groups[g].begin;
+        }
+    }
+    // Below this distance (squared) no left-out group's point lies from any query.
+    const float group_clear_sq =
+        marks ? cull_margin * cull_margin : std::numeric_limits<float>::infinity();
+    const OutsideTest outside(box, config.noise);
     std::vector<std::uint8_t> count(n, 0);
     std::vector<Eigen::Vector3f> kept;
     std::vector<std::uint32_t> ids;
     gather(
         set, sensor, threads,
         [&](std::size_t i) {
-            return is_finite(set[i]) && !outside(set[i], sensor) && in_set(set[i]);
+            if (left[i] == kLeftOut || !is_finite(set[i])) return false;
+            return left[i] == kInside || (!outside(set[i], sensor) && in_set(set[i]));
         },
         [&](std::size_t i, const Eigen::Vector3f& s, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
             const int c = whiten_with_copy(s, config.noise, margin, main, copy);
@@ -736,6 +900,12 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     constexpr float kInf = std::numeric_limits<float>::infinity();
     std::vector<std::uint8_t> redo(nq, 0);
     std::vector<float> kth_sq(nq, kInf);
+    // The k nearest found of the queries left, for step 4 (only theirs are written: no zeroing).
+    struct Found {
+        std::uint32_t index, id;
+        float distance_sq;
+    };
+    const auto found = std::make_unique_for_overwrite<Found[]>(nq * k);
     parallel_for_chunks(
         nq, threads,
         [&](std::size_t begin, std::size_t end) {
@@ -745,13 +915,25 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
                 if (!use[i]) continue;
                 index.knn(qw[i], k, neighbours, hint_from(index, neighbours, k, qw[i]));
                 const float g = box.clearance(qw[i]);
-                // Points left out are at least g^2 (1 - 1e-6) away, float rounding included.
-                if (neighbours.size() == k && neighbours.back().distance_sq < g * g * 0.9999f) {
-                    out[i] = score_of(index, neighbours, qs[i], qw[i], config);
-                    continue;
+                // Points left out by the box are at least g^2 (1 - 1e-6) away, float rounding
+                // included; by group, at least group_clear_sq (1 - 1e-6), or else, where no
+                // marked cell lies within reach of the query, its reach (1.001 times the k-th's
+                // root: the float distances are then above the k-th).
+                if (neighbours.size() == k) {
+                    const float d = neighbours.back().distance_sq;
+                    if (d < g * g * 0.9999f &&
+                        (d < group_clear_sq * 0.9999f ||
+                         marks->clear_within(qw[i], std::sqrt(static_cast<double>(d)) * 1.001))) {
+                        out[i] = score_of(index, neighbours, qs[i], qw[i], config);
+                        continue;
+                    }
                 }
                 redo[i] = 1;
-                if (neighbours.size() == k) kth_sq[i] = neighbours.back().distance_sq;
+                if (neighbours.size() != k) continue;
+                kth_sq[i] = neighbours.back().distance_sq;
+                for (std::size_t j = 0; j < k; ++j)
+                    found[i * k + j] = {neighbours[j].index, neighbours[j].id,
+                                        neighbours[j].distance_sq};
             }
         },
         256);
@@ -767,12 +949,16 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     // one of them have found fewer than k, they are scored against the full index.
     CullBox second;
     bool bounded = true;
+    std::vector<Eigen::Vector3f> redo_w;
+    std::vector<float> redo_need;
     for (std::size_t i = 0; i < nq && bounded; ++i) {
         if (!redo[i]) continue;
         bounded = std::isfinite(kth_sq[i]);
         const Eigen::Vector3f& w = qw[i];
         const float reach =
             std::sqrt(kth_sq[i]) * 1.001f + (std::abs(w.x()) + std::abs(w.z())) * 1e-6f;
+        redo_w.push_back(w);
+        redo_need.push_back(reach);
         second.r_lo = std::min(second.r_lo, w.x() - reach);
         second.r_hi = std::max(second.r_hi, w.x() + reach);
         second.e_lo = std::min(second.e_lo, w.z() - reach);
@@ -790,12 +976,16 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         if (stats) *stats = local;
         return out;
     }
+    // The groups clear of every query left by its reach hold none of their k nearest.
+    mark_groups(
+        groups, cells_by_need(redo_w, redo_need, std::max(cull_margin, 1.0f)), threads,
+        [](const WhitenedBounds&) { return false; }, left);
     const OutsideTest outside_second(second, config.noise);
     gather(
         set, sensor, threads,
         [&](std::size_t i) {
-            return count[i] == 0 && is_finite(set[i]) && !outside_second(set[i], sensor) &&
-                   in_set(set[i]);
+            return left[i] != kLeftOut && count[i] == 0 && is_finite(set[i]) &&
+                   !outside_second(set[i], sensor) && in_set(set[i]);
         },
         [&](std::size_t, const Eigen::Vector3f& s, Eigen::Vector3f& main, Eigen::Vector3f& copy) {
             const int c = whiten_with_copy(s, config.noise, margin, main, copy);
@@ -813,7 +1003,11 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
             b.reserve(k + 1);
             for (std::size_t i = begin; i < end; ++i) {
                 if (!redo[i]) continue;
-                index.knn(qw[i], k, a);
+                a.clear();
+                for (std::size_t j = 0; j < k; ++j) {
+                    const Found& f = found[i * k + j];
+                    a.push_back({f.index, f.id, f.distance_sq});
+                }
                 more.knn(qw[i], k, b);
                 out[i] = merged_score(index, a, more, b, k, qs[i], qw[i], config);
             }

@@ -187,18 +187,31 @@ class SphericalIndex {
     Grid grid_;
 };
 
+// Consecutive set points [begin, end) that all lie in the box [lo, hi] (one map block's voxels,
+// say): culled_distances tests such a run whole.
+struct SetGroup {
+    std::uint32_t begin = 0, end = 0;
+    Eigen::Vector3f lo = Eigen::Vector3f::Zero(), hi = Eigen::Vector3f::Zero();
+};
+
 struct DistanceConfig {
     SphericalNoise noise;
     int k = 4;                   // candidates per query for Algorithm 2
     float half_voxel_m = 0.0f;   // resolution / 2 (0: no correction)
     float empty_score = 1.0e6f;  // D^2 when the indexed set is empty
     // culled_distances: set points farther than this (whitened units, i.e. sigmas) outside the
-    // queries' box of whitened range and elevation are left out of the index.
-    float cull_margin = 8.0f;
+    // queries' box of whitened range and elevation, and runs of set points (set_groups) at
+    // least this far from every query, are left out of the index. The scores do not depend on
+    // it (its cost on the goal case: docs/benchmarks.md, Round 8).
+    float cull_margin = 4.0f;
     // culled_distances: only the set points within this distance of the sensor (m; the test
     // (p - sensor).squaredNorm() <= reach^2 in float) are the set, as if the caller had copied
     // them out in order (the scores are the same); infinity: all.
     float set_reach_m = std::numeric_limits<float>::infinity();
+    // culled_distances: runs of set points with boxes that hold them (in order, not overlapping;
+    // they need not cover the set), e.g. runs_by_block's; empty: runs of 64 points, boxed on
+    // every call.
+    std::span<const SetGroup> set_groups;
 };
 
 // Algorithm 1: D^2 from each query point (model frame) to the indexed set, with the voxel
@@ -216,6 +229,7 @@ std::vector<float> distances(const SphericalIndex& set,
 struct CullStats {
     std::size_t set_points = 0;
     std::size_t indexed = 0;         // set points in the culled index
+    std::size_t grouped_out = 0;     // set points left out with their group, untested
     std::size_t queries = 0;         // observed, finite queries
     std::size_t fallback = 0;        // of them not decided by the culled index alone
     std::size_t indexed_second = 0;  // set points in the second index, around those
@@ -223,15 +237,25 @@ struct CullStats {
 };
 
 // distances(SphericalIndex(set, sensor, noise, seam_margin_rad), queries, ...), bit for bit,
-// without whitening the whole set. The observed queries span a box in whitened range and
-// elevation; set points more than cull_margin outside it are left out of the index, found with a
-// tangent test on their elevation (no atan2) and their range. A left-out point p is, for a query
-// q in the box, at least g(q) away (g: q's distance to the widened box's faces, as the whitened
-// distance is at least the range and the elevation differences), so where q's k-th nearest in
-// the culled index is nearer than g(q), q's k nearest are the full set's. For the queries where
-// it is not (a new object far from any map surface, a query at the box's edge), the left-out
-// points within their k-th distance found are indexed in a second pass and the k nearest of both
-// merged; the full index is built only should one of them have found fewer than k.
+// without whitening the whole set. Two cuts leave set points out of the index:
+//  - by group (occupancy_cull.hpp): the set comes in runs (config.set_groups, e.g. the map's
+//    blocks; else runs of 64), each with a box; a run whose box's whitened bounds are at least
+//    cull_margin from every observed query (QueryCells over cubes of the queries) is left out
+//    untested. A run whose bounds lie inside the box below and within reach skips the per-point
+//    tests;
+//  - by box: the observed queries span a box in whitened range and elevation; set points more
+//    than cull_margin outside it are left out, found with a tangent test on their elevation (no
+//    atan2) and their range.
+// So a left-out point p is, for a query q, at least min(g(q), cull_margin) away (g: q's distance
+// to the widened box's faces, as the whitened distance is at least the range and the elevation
+// differences), and where q's k-th nearest in the culled index is nearer than that, q's k
+// nearest are the full set's. Where the k-th lies beyond the margin but within g(q), the left-out
+// runs' bounds, marked in a grid (LeftOutCells), give a bound of q's own: no marked cell within
+// 1.001 times the k-th's root, and q is decided too. For the queries left (a new object far from
+// any map surface, a query at the box's edge), the left-out points within their k-th distance
+// found (runs clear of them by it left out again, QueryCells by classes of that distance) are
+// indexed in a second pass and the k nearest of both merged; the full index is built only should
+// one of them have found fewer than k.
 std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
                                     std::span<const Eigen::Vector3f> queries,
                                     std::span<const std::uint8_t> observed,
