@@ -147,17 +147,24 @@ QueryCells::QueryCells(std::span<const Eigen::Vector3f> whitened, std::span<cons
         n_[a] = static_cast<std::int32_t>((hi[a] - lo[a]) / cell_) + 1;
         cells *= static_cast<std::size_t>(n_[a]);
     }
-    cells_.assign(cells, Cell{});
+    // Filed by a product with the inverse (within 1e-15 relative of the quotient, far inside
+    // slack_; an index one past the last is clamped back into the cell that holds it).
+    const double inv_cell = 1 / cell_;
+    slot_.assign(cells, -1);  // a plain fill; boxes only for the cells with queries
     for (std::size_t i = 0; i < whitened.size(); ++i) {
         if (!(need[i] >= 0)) continue;
         std::size_t c = 0;
         for (int a = 2; a >= 0; --a) {
             const auto j = static_cast<std::int32_t>(
-                std::floor((static_cast<double>(whitened[i][a]) - lo_[a]) / cell_));
+                std::floor((static_cast<double>(whitened[i][a]) - lo_[a]) * inv_cell));
             c = c * static_cast<std::size_t>(n_[a]) +
                 static_cast<std::size_t>(std::clamp(j, 0, n_[a] - 1));
         }
-        Cell& cell = cells_[c];
+        if (slot_[c] < 0) {
+            slot_[c] = static_cast<std::int32_t>(boxes_.size());
+            boxes_.emplace_back();
+        }
+        Cell& cell = boxes_[static_cast<std::size_t>(slot_[c])];
         for (int a = 0; a < 3; ++a) {
             const float v = whitened[i][a];
             cell.lo[a] = cell.need < 0 ? v : std::min(cell.lo[a], v);
@@ -195,8 +202,9 @@ bool QueryCells::clear_of(const WhitenedBounds& b) const {
                      static_cast<std::size_t>(iu)) *
                     static_cast<std::size_t>(n_[0]);
                 for (std::int32_t ir = r0; ir <= r1; ++ir) {
-                    const Cell& c = cells_[row + static_cast<std::size_t>(ir)];
-                    if (c.need < 0) continue;
+                    const std::int32_t slot = slot_[row + static_cast<std::size_t>(ir)];
+                    if (slot < 0) continue;
+                    const Cell& c = boxes_[static_cast<std::size_t>(slot)];
                     double gu = b.arcs > 0 ? std::numeric_limits<double>::infinity() : 0.0;
                     for (int v = 0; v < b.arcs; ++v)
                         gu = std::min(gu, gap(c, 1, b.u_lo[v], b.u_hi[v]));
@@ -205,87 +213,6 @@ bool QueryCells::clear_of(const WhitenedBounds& b) const {
                     if (gr * gr + gu * gu + ge * ge < n * n) return false;
                 }
             }
-    }
-    return true;
-}
-
-LeftOutCells::LeftOutCells(const Eigen::Vector3d& lo,
-                           const Eigen::Vector3d& hi,
-                           double cell,
-                           double cap) {
-    double volume = 1, scale = 0, longest = 0;
-    for (int a = 0; a < 3; ++a) {
-        volume *= std::max(hi[a] - lo[a], 1e-3);
-        scale = std::max({scale, std::abs(lo[a]), std::abs(hi[a])});
-        longest = std::max(longest, hi[a] - lo[a]);
-    }
-    cell_ = std::max({cell, std::cbrt(volume / cap), longest / 256, 1e-3});
-    slack_ = (scale + cell_) * 1e-9;
-    std::size_t cells = 1;
-    for (int a = 0; a < 3; ++a) {
-        lo_[a] = lo[a];
-        n_[a] = std::max<std::int32_t>(1, static_cast<std::int32_t>((hi[a] - lo[a]) / cell_) + 1);
-        cells *= static_cast<std::size_t>(n_[a]);
-    }
-    marked_.assign(cells, 0);
-}
-
-std::int32_t LeftOutCells::index(int a, double v) const {
-    const double f = std::floor((v - lo_[a]) / cell_);
-    return static_cast<std::int32_t>(std::clamp(f, 0.0, static_cast<double>(n_[a] - 1)));
-}
-
-void LeftOutCells::mark(const WhitenedBounds& b) {
-    // The cells the bounds meet, widened by slack_ against rounding in the cell arithmetic.
-    const std::int32_t r0 = index(0, b.r_lo - slack_), r1 = index(0, b.r_hi + slack_);
-    const std::int32_t e0 = index(2, b.e_lo - slack_), e1 = index(2, b.e_hi + slack_);
-    const int arcs = std::max(b.arcs, 1);
-    for (int w = 0; w < arcs; ++w) {
-        const std::int32_t u0 = b.arcs > 0 ? index(1, b.u_lo[w] - slack_) : 0;
-        const std::int32_t u1 = b.arcs > 0 ? index(1, b.u_hi[w] + slack_) : n_[1] - 1;
-        for (std::int32_t ie = e0; ie <= e1; ++ie)
-            for (std::int32_t iu = u0; iu <= u1; ++iu) {
-                const std::size_t row =
-                    (static_cast<std::size_t>(ie) * static_cast<std::size_t>(n_[1]) +
-                     static_cast<std::size_t>(iu)) *
-                    static_cast<std::size_t>(n_[0]);
-                std::fill(marked_.begin() + static_cast<std::ptrdiff_t>(row + r0),
-                          marked_.begin() + static_cast<std::ptrdiff_t>(row + r1 + 1), 1);
-            }
-    }
-}
-
-bool LeftOutCells::clear_within(const Eigen::Vector3f& w, double reach) const {
-    constexpr double kInf = std::numeric_limits<double>::infinity();
-    std::int32_t j0[3], j1[3];
-    for (int a = 0; a < 3; ++a) {
-        j0[a] = index(a, w[a] - reach - slack_);
-        j1[a] = index(a, w[a] + reach + slack_);
-    }
-    // w's gap to cell j along axis a (the edge cells open outwards).
-    auto gap = [&](int a, std::int32_t j) {
-        const double c0 = j == 0 ? -kInf : lo_[a] + static_cast<double>(j) * cell_ - slack_;
-        const double c1 =
-            j == n_[a] - 1 ? kInf : lo_[a] + static_cast<double>(j + 1) * cell_ + slack_;
-        const double v = w[a];
-        return std::max({0.0, c0 - v, v - c1});
-    };
-    const double reach_sq = reach * reach;
-    for (std::int32_t ie = j0[2]; ie <= j1[2]; ++ie) {
-        const double ge = gap(2, ie);
-        for (std::int32_t iu = j0[1]; iu <= j1[1]; ++iu) {
-            const double gue = ge * ge + gap(1, iu) * gap(1, iu);
-            if (gue >= reach_sq) continue;
-            const std::size_t row =
-                (static_cast<std::size_t>(ie) * static_cast<std::size_t>(n_[1]) +
-                 static_cast<std::size_t>(iu)) *
-                static_cast<std::size_t>(n_[0]);
-            for (std::int32_t ir = j0[0]; ir <= j1[0]; ++ir) {
-                if (!marked_[row + static_cast<std::size_t>(ir)]) continue;
-                const double gr = gap(0, ir);
-                if (gr * gr + gue < reach_sq) return false;
-            }
-        }
     }
     return true;
 }

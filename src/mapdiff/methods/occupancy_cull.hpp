@@ -78,25 +78,8 @@ class QueryCells {
         float need = -1.0f;                          // the largest need of its queries; -1: none
         float lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};  // its queries' box
     };
-    std::vector<Cell> cells_;  // r fastest, then u, then e
-};
-
-// A grid of cubes over whitened space marking where the points of the groups left out may lie
-// (their bounds), for a bound per query on its distance to them: clear_within(w, reach) is true
-// only if every marked cell, and so every point a marked bounds holds, is at least `reach` from
-// w. The grid spans [lo, hi]; its edge cells reach to infinity outwards, so bounds beyond the
-// grid mark the edge cells, and a query's distance to them is not overstated.
-class LeftOutCells {
-  public:
-    LeftOutCells(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double cell, double cap);
-    void mark(const WhitenedBounds& b);
-    bool clear_within(const Eigen::Vector3f& w, double reach) const;
-
-  private:
-    std::int32_t index(int a, double v) const;
-    double lo_[3] = {0, 0, 0}, cell_ = 1, slack_ = 0;
-    std::int32_t n_[3] = {1, 1, 1};
-    std::vector<std::uint8_t> marked_;  // r fastest, then u, then e
+    std::vector<std::int32_t> slot_;  // per cell (r fastest, then u, then e): its box, or -1
+    std::vector<Cell> boxes_;
 };
 
 }  // namespace mapdiff::occupancy

@@ -6,7 +6,6 @@
 #include <limits>
 #include <memory>
 #include <numbers>
-#include <optional>
 #include <utility>
 
 #include "mapdiff/core/parallel.hpp"
@@ -724,6 +723,9 @@ std::vector<QueryCells> cells_by_need(std::span<const Eigen::Vector3f> whitened,
     return out;
 }
 
+// culled_distances leaves groups out only where that leaves out at least this share of the set.
+constexpr double kMinGroupedOut = 0.25;
+
 // What gathering does with a point, by its group.
 enum GroupMark : std::uint8_t {
     kTest = 0,     // each point tested (the box, the reach)
@@ -819,7 +821,6 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         },
         1024);
     CullBox box;
-    float u_lo = std::numeric_limits<float>::infinity(), u_hi = -u_lo;
     for (std::size_t i = 0; i < nq; ++i) {
         if (!use[i]) continue;
         ++local.queries;
@@ -827,10 +828,7 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         box.r_hi = std::max(box.r_hi, qw[i].x());
         box.e_lo = std::min(box.e_lo, qw[i].z());
         box.e_hi = std::max(box.e_hi, qw[i].z());
-        u_lo = std::min(u_lo, qw[i].y());
-        u_hi = std::max(u_hi, qw[i].y());
     }
-    const Eigen::Vector3d query_lo(box.r_lo, u_lo, box.e_lo), query_hi(box.r_hi, u_hi, box.e_hi);
     if (local.queries == 0) {
         if (stats) *stats = local;
         return out;
@@ -841,14 +839,10 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
     // 2. The groups of set points clear of every query by the margin are left out whole
     // (occupancy_cull.hpp); of the others, the points in the box, whitened (with their seam
     // copies). A point left out is then at least min(margin, clearance in the box) from each
-    // query; where the groups left out lie is marked, for a closer bound on some queries.
+    // query.
     const auto margin = static_cast<float>(seam_margin_rad);
     const std::vector<PointGroup> groups = group_points(set, sensor, config, margin, threads);
     std::vector<std::uint8_t> left(n, kTest);
-    // Cells of a quarter margin (finer cells clear more of the queries whose k-th lies beyond
-    // the margin; docs/benchmarks.md, Round 8), at most about 2^20 (a megabyte of marks).
-    constexpr double kMarkCells = 1 << 20;
-    std::optional<LeftOutCells> marks;
     {
         std::vector<float> need(nq, -1.0f);
         for (std::size_t i = 0; i < nq; ++i)
@@ -864,17 +858,23 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
         };
         const std::vector<std::uint8_t> clear =
             mark_groups(groups, {QueryCells(qw, need)}, threads, inside, left);
-        for (std::size_t g = 0; g < groups.size(); ++g) {
-            if (!clear[g]) continue;
-            if (!marks)
-                marks.emplace(query_lo, query_hi, std::max(cull_margin, 1.0f) / 4, kMarkCells);
-            marks->mark(groups[g].bounds);
-            local.grouped_out += groups[g].end - groups[g].begin;
+        for (std::size_t g = 0; g < groups.size(); ++g)
+            if (clear[g]) local.grouped_out += groups[g].end - groups[g].begin;
+        // Leaving groups out bounds every query's clearance by the margin, and the queries whose
+        // k-th lies beyond it go to the second pass: worth it only where much is left out (the
+        // goal case: 63 %; the office, which the scanner sees all round: 5 %, and 12 % more
+        // instructions with the groups left out than without).
+        if (static_cast<double>(local.grouped_out) < kMinGroupedOut * static_cast<double>(n)) {
+            for (std::size_t g = 0; g < groups.size(); ++g)
+                if (clear[g])
+                    std::fill(left.begin() + groups[g].begin, left.begin() + groups[g].end,
+                              inside(groups[g].bounds) ? kInside : kTest);
+            local.grouped_out = 0;
         }
     }
     // Below this distance (squared) no left-out group's point lies from any query.
     const float group_clear_sq =
-        marks ? cull_margin * cull_margin : std::numeric_limits<float>::infinity();
+        local.grouped_out > 0 ? cull_margin * cull_margin : std::numeric_limits<float>::infinity();
     const OutsideTest outside(box, config.noise);
     std::vector<std::uint8_t> count(n, 0);
     std::vector<Eigen::Vector3f> kept;
@@ -915,18 +915,12 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
                 if (!use[i]) continue;
                 index.knn(qw[i], k, neighbours, hint_from(index, neighbours, k, qw[i]));
                 const float g = box.clearance(qw[i]);
-                // Points left out by the box are at least g^2 (1 - 1e-6) away, float rounding
-                // included; by group, at least group_clear_sq (1 - 1e-6), or else, where no
-                // marked cell lies within reach of the query, its reach (1.001 times the k-th's
-                // root: the float distances are then above the k-th).
-                if (neighbours.size() == k) {
-                    const float d = neighbours.back().distance_sq;
-                    if (d < g * g * 0.9999f &&
-                        (d < group_clear_sq * 0.9999f ||
-                         marks->clear_within(qw[i], std::sqrt(static_cast<double>(d)) * 1.001))) {
-                        out[i] = score_of(index, neighbours, qs[i], qw[i], config);
-                        continue;
-                    }
+                // Points left out are at least min(g^2, group_clear_sq) (1 - 1e-6) away, float
+                // rounding included.
+                const float clear_sq = std::min(g * g, group_clear_sq) * 0.9999f;
+                if (neighbours.size() == k && neighbours.back().distance_sq < clear_sq) {
+                    out[i] = score_of(index, neighbours, qs[i], qw[i], config);
+                    continue;
                 }
                 redo[i] = 1;
                 if (neighbours.size() != k) continue;
@@ -1008,7 +1002,7 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
                     const Found& f = found[i * k + j];
                     a.push_back({f.index, f.id, f.distance_sq});
                 }
-                more.knn(qw[i], k, b);
+                more.knn(qw[i], k, b, hint_from(more, b, k, qw[i]));  // the last one's k
                 out[i] = merged_score(index, a, more, b, k, qs[i], qw[i], config);
             }
         },
