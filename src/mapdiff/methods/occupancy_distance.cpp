@@ -862,8 +862,8 @@ std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
             if (clear[g]) local.grouped_out += groups[g].end - groups[g].begin;
         // Leaving groups out bounds every query's clearance by the margin, and the queries whose
         // k-th lies beyond it go to the second pass: worth it only where much is left out (the
-        // goal case: 63 %; the office, which the scanner sees all round: 5 %, and 12 % more
-        // instructions with the groups left out than without).
+        // goal case: 63 %; the office, which its scanner sees all round: 5 %, and this stage 6 %
+        // more instructions with them left out than kept; docs/benchmarks.md, Round 8).
         if (static_cast<double>(local.grouped_out) < kMinGroupedOut * static_cast<double>(n)) {
             for (std::size_t g = 0; g < groups.size(); ++g)
                 if (clear[g])

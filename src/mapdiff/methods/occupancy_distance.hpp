@@ -246,16 +246,15 @@ struct CullStats {
 //  - by box: the observed queries span a box in whitened range and elevation; set points more
 //    than cull_margin outside it are left out, found with a tangent test on their elevation (no
 //    atan2) and their range.
-// So a left-out point p is, for a query q, at least min(g(q), cull_margin) away (g: q's distance
-// to the widened box's faces, as the whitened distance is at least the range and the elevation
-// differences), and where q's k-th nearest in the culled index is nearer than that, q's k
-// nearest are the full set's. Where the k-th lies beyond the margin but within g(q), the left-out
-// runs' bounds, marked in a grid (LeftOutCells), give a bound of q's own: no marked cell within
-// 1.001 times the k-th's root, and q is decided too. For the queries left (a new object far from
-// any map surface, a query at the box's edge), the left-out points within their k-th distance
-// found (runs clear of them by it left out again, QueryCells by classes of that distance) are
-// indexed in a second pass and the k nearest of both merged; the full index is built only should
-// one of them have found fewer than k.
+// Runs are left out only where that leaves out a quarter of the set (else every query's bound
+// would drop to the margin for little). So a left-out point p is, for a query q, at least
+// min(g(q), cull_margin) away (g: q's distance to the widened box's faces, as the whitened
+// distance is at least the range and the elevation differences; no runs left out: g(q) alone),
+// and where q's k-th nearest in the culled index is nearer than that, q's k nearest are the full
+// set's. For the queries left (a new object far from any map surface, a query at the box's edge),
+// the left-out points within their k-th distance found (runs clear of them by it left out again,
+// QueryCells by classes of that distance) are indexed in a second pass and the k nearest of both
+// merged; the full index is built only should one of them have found fewer than k.
 std::vector<float> culled_distances(std::span<const Eigen::Vector3f> set,
                                     std::span<const Eigen::Vector3f> queries,
                                     std::span<const std::uint8_t> observed,
