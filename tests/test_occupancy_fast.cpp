@@ -107,6 +107,34 @@ void expect_plain_walk(const OccupancyMap& map,
     }
 }
 
+// The free-box walk (cells of 32, blocks of 8 voxels) from a to b visits exactly the plain
+// walk's voxels in busy blocks, in order, and counts its steps; `expected` gets those voxels.
+template <class BusyBlock, class FreeCell, class FreeBlock>
+void box_walk_is_plain(const Eigen::Vector3f& a,
+                       const Eigen::Vector3f& b,
+                       float inv,
+                       BusyBlock&& busy_block,
+                       FreeCell&& free_cell,
+                       FreeBlock&& free_block,
+                       int trial,
+                       std::vector<VoxelKey>& expected) {
+    expected.clear();
+    const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+        if (busy_block(OccupancyMap::block_of(k))) expected.push_back(k);
+        return true;
+    });
+    std::vector<VoxelKey> got;
+    const std::uint32_t count =
+        traverse_segment_boxes<3, 5>(a, b, inv, free_cell, free_block, [&](const VoxelKey& k) {
+            got.push_back(k);
+            return true;
+        });
+    ASSERT_EQ(count, plain) << "trial " << trial;
+    ASSERT_EQ(got.size(), expected.size()) << "trial " << trial;
+    for (std::size_t i = 0; i < got.size(); ++i)
+        ASSERT_TRUE(got[i] == expected[i]) << "trial " << trial << " voxel " << i;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -252,20 +280,8 @@ TEST(VoxelTraversalBlocks, FreeBoxWalkVisitsThePlainWalksVoxels) {
             return true;
         };
         std::vector<VoxelKey> expected;
-        const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
-            if (busy_block(OccupancyMap::block_of(k))) expected.push_back(k);
-            return true;
-        });
-        std::vector<VoxelKey> got;
-        const std::uint32_t count =
-            traverse_segment_boxes<3, 5>(a, b, inv, free_cell, free_block, [&](const VoxelKey& k) {
-                got.push_back(k);
-                return true;
-            });
-        ASSERT_EQ(count, plain) << "trial " << trial;
-        ASSERT_EQ(got.size(), expected.size()) << "trial " << trial;
-        for (std::size_t i = 0; i < got.size(); ++i)
-            ASSERT_TRUE(got[i] == expected[i]) << "trial " << trial << " voxel " << i;
+        ASSERT_NO_FATAL_FAILURE(
+            box_walk_is_plain(a, b, inv, busy_block, free_cell, free_block, trial, expected));
         if (!expected.empty()) {
             const std::size_t stop_at = expected.size() / 2;
             std::size_t seen = 0, steps_to_stop = 0;
@@ -327,20 +343,8 @@ TEST(VoxelTraversalBlocks, LongBoxCrossingsVisitThePlainWalksVoxels) {
             return !busy_block(blk);
         };
         std::vector<VoxelKey> expected;
-        const std::uint32_t plain = traverse_segment(a, b, inv, [&](const VoxelKey& k) {
-            if (busy_block(OccupancyMap::block_of(k))) expected.push_back(k);
-            return true;
-        });
-        std::vector<VoxelKey> got;
-        const std::uint32_t count =
-            traverse_segment_boxes<3, 5>(a, b, inv, free_cell, free_block, [&](const VoxelKey& k) {
-                got.push_back(k);
-                return true;
-            });
-        ASSERT_EQ(count, plain) << "trial " << trial;
-        ASSERT_EQ(got.size(), expected.size()) << "trial " << trial;
-        for (std::size_t i = 0; i < got.size(); ++i)
-            ASSERT_TRUE(got[i] == expected[i]) << "trial " << trial << " voxel " << i;
+        ASSERT_NO_FATAL_FAILURE(
+            box_walk_is_plain(a, b, inv, busy_block, free_cell, free_block, trial, expected));
     }
     EXPECT_GT(long_boxes, 3000u);
 }
