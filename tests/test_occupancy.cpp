@@ -90,6 +90,15 @@ std::vector<Eigen::Vector3f> scan_room(const Eigen::Vector3f& origin,
     return out;
 }
 
+// A cloud of `points` scanned from `origin` (its sensor pose).
+PointCloud posed(std::vector<Eigen::Vector3f> points, const Eigen::Vector3f& origin) {
+    PointCloud c;
+    c.points = std::move(points);
+    c.width = static_cast<std::uint32_t>(c.size());
+    c.sensor_pose = Eigen::Isometry3d(Eigen::Translation3d(origin.cast<double>()));
+    return c;
+}
+
 // The same blocks in the same order, every log-odds equal (both NaN: unobserved).
 void expect_same_map(const OccupancyMap& got, const OccupancyMap& expected) {
     ASSERT_EQ(got.block_keys().size(), expected.block_keys().size());
@@ -429,19 +438,9 @@ TEST(OccupancyMethod, FindsAppearingAndDisappearingBoxes) {
     const Eigen::Vector3f lo(-4, -3, -0.5f), hi(5, 4, 2.5f);
     const Eigen::Vector3f old_lo(1, 1, -0.5f), old_hi(1.6f, 1.8f, 0.7f);    // in the reference
     const Eigen::Vector3f new_lo(2, -2, -0.5f), new_hi(2.5f, -1.4f, 0.5f);  // in the scan
-    const Eigen::Vector3f o(0.1f, 0.2f, 0.9f);
-    PointCloud ref;
-    ref.points = scan_room(o, lo, hi, old_lo, old_hi, 200000, 1);
-    ref.width = static_cast<std::uint32_t>(ref.size());
-    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-    pose.translation() = o.cast<double>();
-    ref.sensor_pose = pose;
-    const Eigen::Vector3f o2(-0.5f, 0.4f, 0.8f);
-    PointCloud scan;
-    scan.points = scan_room(o2, lo, hi, new_lo, new_hi, 60000, 2);
-    scan.width = static_cast<std::uint32_t>(scan.size());
-    pose.translation() = o2.cast<double>();
-    scan.sensor_pose = pose;
+    const Eigen::Vector3f o(0.1f, 0.2f, 0.9f), o2(-0.5f, 0.4f, 0.8f);
+    const PointCloud ref = posed(scan_room(o, lo, hi, old_lo, old_hi, 200000, 1), o);
+    const PointCloud scan = posed(scan_room(o2, lo, hi, new_lo, new_hi, 60000, 2), o2);
 
     // No pose error here: the beams' own spread (0.5 deg) is the noise. The distance stage per
     // point, before clustering (DynamicClustersAreTheChangedBoxes tests that).
@@ -494,16 +493,8 @@ TEST(OccupancyMethod, ZeroInsideVoxelsZeroesOnlyTheHits) {
     const Eigen::Vector3f old_lo(1, 1, -0.5f), old_hi(1.6f, 1.8f, 0.7f);
     const Eigen::Vector3f new_lo(2, -2, -0.5f), new_hi(2.5f, -1.4f, 0.5f);
     const Eigen::Vector3f o(0.1f, 0.2f, 0.9f), o2(-0.5f, 0.4f, 0.8f);
-    PointCloud ref, scan;
-    ref.points = scan_room(o, lo, hi, old_lo, old_hi, 100000, 1);
-    scan.points = scan_room(o2, lo, hi, new_lo, new_hi, 30000, 2);
-    ref.width = static_cast<std::uint32_t>(ref.size());
-    scan.width = static_cast<std::uint32_t>(scan.size());
-    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-    pose.translation() = o.cast<double>();
-    ref.sensor_pose = pose;
-    pose.translation() = o2.cast<double>();
-    scan.sensor_pose = pose;
+    const PointCloud ref = posed(scan_room(o, lo, hi, old_lo, old_hi, 100000, 1), o);
+    const PointCloud scan = posed(scan_room(o2, lo, hi, new_lo, new_hi, 30000, 2), o2);
     auto run = [&](const char* zero) {
         auto detector = make_detector("occupancy", {{"ground", "false"},
                                                     {"sigma_azimuth_deg", "0.25"},
@@ -573,16 +564,8 @@ TEST(OccupancyMethod, DynamicClustersAreTheChangedBoxes) {
     const Eigen::Vector3f old_lo(1, 1, -0.5f), old_hi(1.6f, 1.8f, 0.7f);
     const Eigen::Vector3f new_lo(2, -2, -0.5f), new_hi(2.5f, -1.4f, 0.5f);
     const Eigen::Vector3f o(0.1f, 0.2f, 0.9f), o2(-0.5f, 0.4f, 0.8f);
-    PointCloud ref, scan;
-    ref.points = scan_room(o, lo, hi, old_lo, old_hi, 200000, 3);
-    ref.width = static_cast<std::uint32_t>(ref.size());
-    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-    pose.translation() = o.cast<double>();
-    ref.sensor_pose = pose;
-    scan.points = scan_room(o2, lo, hi, new_lo, new_hi, 60000, 4);
-    scan.width = static_cast<std::uint32_t>(scan.size());
-    pose.translation() = o2.cast<double>();
-    scan.sensor_pose = pose;
+    const PointCloud ref = posed(scan_room(o, lo, hi, old_lo, old_hi, 200000, 3), o);
+    const PointCloud scan = posed(scan_room(o2, lo, hi, new_lo, new_hi, 60000, 4), o2);
     auto detector = make_detector(
         "occupancy",
         {{"ground", "false"}, {"sigma_azimuth_deg", "0.5"}, {"sigma_elevation_deg", "0.5"}});
@@ -647,18 +630,12 @@ TEST(OccupancyMethod, SelfReturnsWithinMinRangeAreLeftOut) {
                                               -0.15f - 0.25f * u(rng)));
         return first;
     };
-    PointCloud ref, scan;
-    ref.points = scan_room(o, lo, hi, old_lo, old_hi, 200000, 5);
-    platform(o, ref.points);
-    ref.width = static_cast<std::uint32_t>(ref.size());
-    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-    pose.translation() = o.cast<double>();
-    ref.sensor_pose = pose;
-    scan.points = scan_room(o2, lo, hi, new_lo, new_hi, 60000, 6);
-    const std::size_t self0 = platform(o2, scan.points);
-    scan.width = static_cast<std::uint32_t>(scan.size());
-    pose.translation() = o2.cast<double>();
-    scan.sensor_pose = pose;
+    std::vector<Eigen::Vector3f> ref_points = scan_room(o, lo, hi, old_lo, old_hi, 200000, 5);
+    platform(o, ref_points);
+    std::vector<Eigen::Vector3f> scan_points = scan_room(o2, lo, hi, new_lo, new_hi, 60000, 6);
+    const std::size_t self0 = platform(o2, scan_points);
+    const PointCloud ref = posed(std::move(ref_points), o),
+                     scan = posed(std::move(scan_points), o2);
 
     auto run = [&](const char* min_range) {
         auto detector = make_detector("occupancy", {{"ground", "false"},
