@@ -53,7 +53,8 @@ class RayGrid {
     // reach 1 (2 to judge its neighbours too) every judgement of a point of `around` is the
     // one over the whole grid, cell contents and order included. A detect tests a few
     // thousand candidates of a 100k-point scan: sorting every ray was most of the stage.
-    // An empty `around` files every point.
+    // An empty `around`, or one that flags every point (a reference scan's filter), files every
+    // point without the cells' set.
     RayGrid(std::span<const Eigen::Vector3f> points,
             const Eigen::Vector3f& sensor,
             const VeilConfig& config,
@@ -72,12 +73,14 @@ class RayGrid {
             const float r = d.norm();
             if (r > 0) rays_[i] = {d / r, r};
         }
-        const CellSet near = cells_around(around, reach);
-        keyed_.reserve(around.empty() ? points.size() : near.size());
+        const bool all =
+            std::all_of(around.begin(), around.end(), [](std::uint8_t t) { return t; });
+        const CellSet near = all ? CellSet{} : cells_around(around, reach);
+        keyed_.reserve(all ? points.size() : near.size());
         for (std::size_t i = 0; i < points.size(); ++i) {
             if (!has_ray(i)) continue;
             const std::uint64_t key = packed_key21(voxel_key(rays_[i].dir, inv_cell_));
-            if (around.empty() || near.count(key)) keyed_.emplace_back(key, std::uint32_t(i));
+            if (all || near.count(key)) keyed_.emplace_back(key, std::uint32_t(i));
         }
         std::sort(keyed_.begin(), keyed_.end());
     }
@@ -162,9 +165,7 @@ std::vector<std::uint8_t> veiled_points(std::span<const Eigen::Vector3f> points,
                                         int threads) {
     std::vector<std::uint8_t> out(points.size(), 0);
     if (std::none_of(test.begin(), test.end(), [](std::uint8_t t) { return t != 0; })) return out;
-    // Every point tested (a reference scan's filter): all are filed, without the cells' set.
-    const bool every = std::all_of(test.begin(), test.end(), [](std::uint8_t t) { return t; });
-    const RayGrid grid(points, sensor, config, every ? std::span<const std::uint8_t>{} : test, 1);
+    const RayGrid grid(points, sensor, config, test, 1);
     parallel_for_chunks(points.size(), threads, [&](std::size_t begin, std::size_t end) {
         std::vector<std::pair<float, std::uint32_t>> near;
         for (std::size_t i = begin; i < end; ++i)
