@@ -425,8 +425,9 @@ Expected<ChangeResult> detect(const Model& model,
     std::vector<std::uint8_t> candidate(n);
     for (std::size_t i = 0; i < n; ++i)
         candidate[i] = vis.point_observed[i] && !ground[i] && !hits.point_inside[i];
-    // Only the voxels near the observed points' box in range and elevation are indexed; the
-    // scores are those of the index over all of the voxels within reach (culled_distances).
+    // Only the voxels near the queries are indexed (their box in range and elevation, the map's
+    // blocks near them); the scores are those of the index over all of the voxels within reach
+    // (culled_distances).
     result.scan_score =
         culled_distances(*model.centres, scan.points, candidate, sensor, appear, seam, ctx.threads);
     result.scan_change.resize(n);
