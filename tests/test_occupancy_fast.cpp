@@ -301,9 +301,9 @@ TEST(VoxelTraversalBlocks, FreeBoxWalkVisitsThePlainWalksVoxels) {
 }
 
 // The same with long crossings: segments of up to 2,600 voxels an axis through boxes of up to
-// 16^3 cells (512 voxels a side) around a few needed cells, so that a crossing sums hundreds
-// of crossings per axis (SegmentWalk's sums four to a loop turn, and their tail one by one);
-// ends on the voxel grid too (sums that land on boundaries exactly).
+// 16^3 cells (512 voxels a side) around a few needed cells, so that a crossing counts hundreds
+// of crossings per axis from SegmentWalk's closed form (an estimate, then corrected); ends on
+// the voxel grid too (crossings that land on boundaries exactly).
 TEST(VoxelTraversalBlocks, LongBoxCrossingsVisitThePlainWalksVoxels) {
     std::mt19937 rng(47);
     const float res = 0.075f, inv = 1.0f / res;

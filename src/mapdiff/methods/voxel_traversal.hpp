@@ -11,13 +11,17 @@
 // traverse_segment_blocks is the same walk that crosses whole blocks of 2^bits voxels a side
 // without visiting their voxels when the caller says it does not need them (free or unobserved
 // space), and visits exactly the voxels traverse_segment visits in the other blocks. Why that
-// is exact, float rounding included: axis i's boundary crossings happen at t_max_i, t_max_i +
-// t_delta_i, (t_max_i + t_delta_i) + t_delta_i, ... (the float sums the walk makes), a
-// non-decreasing sequence, and each step takes the smallest head of the three sequences, ties to
-// the higher axis (see next_axis). That is a merge of sorted lists, so the steps come in the
-// sorted order of (t, -axis) over all crossings: the steps before the one that leaves the block
-// are, on every axis, its crossings that sort before that one. Counting them takes the same
-// float sums per axis (at most 2^bits each) but no visits and no unpredictable branches.
+// is exact, float rounding included: axis i's m-th boundary crossing (m = 0, 1, ...) is at
+// t_first_i + m * t_delta_i in float, a closed form rather than a running sum, so it is
+// non-decreasing in m (float products and sums round monotonically) and any one of them costs
+// one multiply-add. Each step takes the smallest head of the three sequences, ties to the higher
+// axis (see next_axis): a merge of sorted lists, so the steps come in the sorted order of
+// (t, -axis) over all crossings, and the steps before the one that leaves a block are, on every
+// axis, its crossings that sort before that one. The exit crossing is the earliest of the
+// axes' last crossings in the block, and each axis's count before it is one estimate from the
+// closed form, checked and corrected against the same closed form: a few multiply-adds a block,
+// whatever its size. (A running sum t += t_delta, Amanatides & Woo's own, needs a sum per voxel
+// crossed to give the same t; the closed form is also nearer the exact t.)
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -30,15 +34,16 @@
 
 namespace mapdiff::occupancy {
 
-// The walk's state: the current voxel, and per axis the direction, the steps left and the t of
-// the next boundary crossing (infinite once no steps are left).
+// The walk's state: the current voxel, and per axis the direction, the steps taken and left, and
+// the t of the next boundary crossing (infinite once no steps are left).
 struct SegmentWalk {
     std::int32_t key[3];
-    std::int32_t step[3], left[3];
-    float t_max[3], t_delta[3];
-    // Every axis with steps left has finite t_max and t_delta: false only for segments so short
-    // in one axis (about 1e-38 voxels) that t_delta overflows; such walks are stepped one voxel
-    // at a time.
+    std::int32_t step[3], left[3], taken[3] = {0, 0, 0};
+    // Axis i's m-th crossing is at t_at(i, m); per_t[i] = |b - a|_i in voxels = 1 / t_delta[i].
+    float t_first[3], t_delta[3], per_t[3], t_max[3];
+    // Every axis with steps left has finite t_first and t_delta: false only for segments so
+    // short in one axis (about 1e-38 voxels) that t_delta overflows; such walks are stepped one
+    // voxel at a time.
     bool finite = true;
 
     SegmentWalk(const Eigen::Vector3f& a, const Eigen::Vector3f& b, float inv_voxel_size) {
@@ -48,25 +53,34 @@ struct SegmentWalk {
         key[2] = floor_to_int(pa.z());
         const std::int32_t end[3] = {floor_to_int(pb.x()), floor_to_int(pb.y()),
                                      floor_to_int(pb.z())};
-        constexpr float kInf = std::numeric_limits<float>::infinity();
         for (int i = 0; i < 3; ++i) {
             const float d = pb[i] - pa[i];
             left[i] = std::abs(end[i] - key[i]);
             step[i] = end[i] > key[i] ? 1 : -1;
+            per_t[i] = std::abs(d);
             if (left[i] == 0 || d == 0.0f) {
-                t_max[i] = kInf;
-                t_delta[i] = kInf;
+                t_first[i] = t_delta[i] = t_max[i] = kInfinity;
                 continue;
             }
             const float boundary = static_cast<float>(key[i] + (step[i] > 0 ? 1 : 0));
-            t_max[i] = (boundary - pa[i]) / d;
+            t_first[i] = t_max[i] = (boundary - pa[i]) / d;
             t_delta[i] = static_cast<float>(step[i]) / d;
-            finite = finite && std::isfinite(t_max[i]) && std::isfinite(t_delta[i]);
+            finite = finite && std::isfinite(t_first[i]) && std::isfinite(t_delta[i]);
         }
     }
 
     std::int32_t steps_left() const { return left[0] + left[1] + left[2]; }
     VoxelKey voxel() const { return {key[0], key[1], key[2]}; }
+
+    // The t of axis i's m-th boundary crossing. One rounding with FMA, two without; the same
+    // either way wherever the header is compiled, so every walk agrees.
+    float t_at(int i, std::int32_t m) const {
+#ifdef __FMA__
+        return std::fma(static_cast<float>(m), t_delta[i], t_first[i]);
+#else
+        return t_first[i] + static_cast<float>(m) * t_delta[i];
+#endif
+    }
 
     // The axis whose next boundary comes first; ties go to the higher axis; an axis with no
     // steps left has t_max = inf.
@@ -77,44 +91,32 @@ struct SegmentWalk {
     int advance() {
         const int axis = next_axis();
         key[axis] += step[axis];
-        t_max[axis] = --left[axis] > 0 ? t_max[axis] + t_delta[axis] : kInfinity;
+        ++taken[axis];
+        t_max[axis] = --left[axis] > 0 ? t_at(axis, taken[axis]) : kInfinity;
         return axis;
     }
 
     // Steps, none visited, until the walk leaves the block of 2^bits voxels it is in; false when
     // the segment ends inside it first (the walk is then left at an arbitrary voxel of it).
-    // Each axis's crossings inside the block are summed once into a sorted list (the float sums
-    // advance() makes); the other axes' crossings before the exit are counted by binary search
-    // in their lists, so a block of 2^bits voxels costs about 2^bits additions per axis.
-    //
-    // The exit axis is guessed first from approximate exit times (one multiply per axis): only
-    // its crossings are summed in full, the others' only until they pass its exit, one sum past
-    // the crossings taken (about a third of the sums). The same float sums give the same t, and a
-    // linear count over a non-decreasing list equals the binary search's, so the result is the
-    // sorted lists' exactly; should another axis reach its exit first (the guess was wrong), the
-    // walk falls back to the sorted lists.
     template <int Bits>
     bool cross_block() {
         constexpr std::int32_t kSide = 1 << Bits;
-        if (!finite) return step_out_of_block<Bits>();
         std::int32_t n[3];
         for (int i = 0; i < 3; ++i) {
             const std::int32_t local = key[i] & (kSide - 1);
             n[i] = step[i] > 0 ? kSide - local : local + 1;
         }
-        const Crossing c = cross_by_guess(n);
-        if (c == Crossing::Unsure) return cross_block_sorted<Bits>();
+        const Crossing c = finite ? cross_out(n) : Crossing::Unsure;
+        if (c == Crossing::Unsure) return step_out_of_block<Bits>();
         return c == Crossing::Left;
     }
 
     // cross_block for any box of voxels [lo, hi] (inclusive keys) that holds the current voxel,
-    // e.g. a run of free cells: the same guessed exit and sums, so the same state as the plain
-    // walk's on leaving it; where the guess is unsure, the walk steps out voxel by voxel.
+    // e.g. a run of free cells: the same state as the plain walk's on leaving it.
     bool cross_box(const std::int32_t lo[3], const std::int32_t hi[3]) {
-        if (!finite) return step_out_of_box(lo, hi);
         std::int32_t n[3];
         for (int i = 0; i < 3; ++i) n[i] = step[i] > 0 ? hi[i] - key[i] + 1 : key[i] - lo[i] + 1;
-        const Crossing c = cross_by_guess(n);
+        const Crossing c = finite ? cross_out(n) : Crossing::Unsure;
         if (c == Crossing::Unsure) return step_out_of_box(lo, hi);
         return c == Crossing::Left;
     }
@@ -124,53 +126,51 @@ struct SegmentWalk {
 
     enum class Crossing { Left, Ended, Unsure };
 
-    // The walk out of a box, n[i] steps along axis i away: guessed exit axis, its crossings
-    // summed, the others' counted up to it (see cross_block). Ended: b lies inside the box (the
-    // walk is left unchanged). Unsure: the guess was wrong or a sum overflowed; nothing changed.
-    Crossing cross_by_guess(const std::int32_t n[3]) {
-        float guess[3];
-        bool exits = false, overflow = false;
+    // The walk out of a box, n[i] steps along axis i away (n[i] >= 1). Ended: b lies inside the
+    // box (the walk is left unchanged). Unsure: a t overflowed; nothing changed.
+    Crossing cross_out(const std::int32_t n[3]) {
+        float exit[3];
+        bool exits = false;
         for (int i = 0; i < 3; ++i) {
-            guess[i] = kInfinity;
+            exit[i] = kInfinity;
             if (left[i] < n[i]) continue;  // the segment ends before axis i leaves the box
             exits = true;
-            guess[i] = t_max[i] + static_cast<float>(n[i] - 1) * t_delta[i];
-            overflow = overflow || !std::isfinite(guess[i]);
+            exit[i] = t_at(i, taken[i] + n[i] - 1);
+            if (!std::isfinite(exit[i])) return Crossing::Unsure;
         }
         if (!exits) return Crossing::Ended;
-        if (overflow) return Crossing::Unsure;
-        const int e =
-            guess[0] < guess[1] ? (guess[0] < guess[2] ? 0 : 2) : (guess[1] < guess[2] ? 1 : 2);
-        // Axis e's exit crossing, by the walk's own sums.
-        float t_exit = t_max[e];
-        for (std::int32_t m = 1; m < n[e]; ++m) t_exit += t_delta[e];
-        if (!std::isfinite(t_exit)) return Crossing::Unsure;
-        // The other axes' crossings that sort before it (t smaller, or equal and i > e).
+        const int e = exit[0] < exit[1] ? (exit[0] < exit[2] ? 0 : 2) : (exit[1] < exit[2] ? 1 : 2);
         std::int32_t count[3];
-        float next[3];
         for (int i = 0; i < 3; ++i) {
-            if (i == e) continue;
-            const std::int32_t avail = std::min(n[i], left[i]);
-            std::int32_t c = 0;
-            float t = t_max[i];
-            if (i > e) {
-                for (; c < avail && t <= t_exit; ++c) t += t_delta[i];
-            } else {
-                for (; c < avail && t < t_exit; ++c) t += t_delta[i];
-            }
-            if (c == n[i]) return Crossing::Unsure;  // axis i leaves first
-            count[i] = c;
-            next[i] = t;
+            // Axis i's crossings that sort before axis e's exit: t smaller, or equal and i > e.
+            count[i] = i == e ? n[e] : crossings_before(i, std::min(n[i], left[i]), exit[e], i > e);
+            if (i != e && count[i] == n[i]) return Crossing::Unsure;  // cannot be: e is first
         }
-        count[e] = n[e];
-        next[e] = t_exit + t_delta[e];
         for (int i = 0; i < 3; ++i) {
             if (count[i] == 0) continue;
             key[i] += count[i] * step[i];
             left[i] -= count[i];
-            t_max[i] = left[i] == 0 ? kInfinity : next[i];
+            taken[i] += count[i];
+            t_max[i] = left[i] == 0 ? kInfinity : t_at(i, taken[i]);
         }
         return Crossing::Left;
+    }
+
+    // How many of axis i's next `avail` crossings come before t = x (at x too when `ties`): an
+    // estimate from the closed form, corrected by it (it is non-decreasing, so a prefix counts).
+    std::int32_t crossings_before(int i, std::int32_t avail, float x, bool ties) const {
+        if (avail == 0) return 0;
+        auto before = [&](std::int32_t m) {
+            const float t = t_at(i, taken[i] + m);
+            return ties ? t <= x : t < x;
+        };
+        const float guess = (x - t_first[i]) * per_t[i] - static_cast<float>(taken[i]);
+        std::int32_t c = !(guess > 0) ? 0 : guess >= static_cast<float>(avail)
+                                                 ? avail
+                                                 : static_cast<std::int32_t>(guess);
+        while (c > 0 && !before(c - 1)) --c;
+        while (c < avail && before(c)) ++c;
+        return c;
     }
 
     bool step_out_of_box(const std::int32_t lo[3], const std::int32_t hi[3]) {
@@ -179,52 +179,6 @@ struct SegmentWalk {
             if (key[axis] < lo[axis] || key[axis] > hi[axis]) return true;
         }
         return false;
-    }
-
-    // cross_block by sorted lists: each axis's crossings inside the block summed once, the
-    // others' before the exit counted by binary search.
-    template <int Bits>
-    bool cross_block_sorted() {
-        constexpr std::int32_t kSide = 1 << Bits;
-        // seq[i][m]: the t of axis i's (m + 1)-th crossing from here, for m < avail[i];
-        // n[i]: the steps along i that leave the block; exit[i]: the t of the last of them.
-        float seq[3][kSide];
-        std::int32_t n[3], avail[3];
-        float exit[3];
-        for (int i = 0; i < 3; ++i) {
-            const std::int32_t local = key[i] & (kSide - 1);
-            n[i] = step[i] > 0 ? kSide - local : local + 1;
-            avail[i] = std::min(n[i], left[i]);
-            float t = t_max[i];
-            for (std::int32_t m = 0; m < avail[i]; ++m) {
-                seq[i][m] = t;
-                t += t_delta[i];
-            }
-            exit[i] = left[i] >= n[i] ? seq[i][n[i] - 1] : kInfinity;
-        }
-        const int e = exit[0] < exit[1] ? (exit[0] < exit[2] ? 0 : 2) : (exit[1] < exit[2] ? 1 : 2);
-        if (exit[e] == kInfinity) return false;
-        for (int i = 0; i < 3; ++i) {
-            // Crossings of axis i that sort before axis e's exit: t smaller, or equal and i > e
-            // (for i = e, all n[e] of them). A prefix of the sorted list; never all n[i] of it
-            // for i != e, or axis i would leave the block first.
-            std::int32_t c = n[e];
-            if (i != e) {
-                const float* first = seq[i];
-                const float x = exit[e];
-                c = static_cast<std::int32_t>((i > e
-                                                   ? std::upper_bound(first, first + avail[i], x)
-                                                   : std::lower_bound(first, first + avail[i], x)) -
-                                              first);
-            }
-            if (c == 0) continue;
-            key[i] += c * step[i];
-            left[i] -= c;
-            // t_max after c more sums: list entry c, or one sum past the exit crossing.
-            t_max[i] =
-                left[i] == 0 ? kInfinity : (c < avail[i] ? seq[i][c] : seq[i][c - 1] + t_delta[i]);
-        }
-        return true;
     }
 
     template <int Bits>
