@@ -130,30 +130,43 @@ struct SegmentWalk {
     // box (the walk is left unchanged). Unsure: a t overflowed; nothing changed.
     Crossing cross_out(const std::int32_t n[3]) {
         float exit[3];
-        bool exits = false;
-        for (int i = 0; i < 3; ++i) {
-            exit[i] = kInfinity;
-            if (left[i] < n[i]) continue;  // the segment ends before axis i leaves the box
-            exits = true;
-            exit[i] = t_at(i, taken[i] + n[i] - 1);
-            if (!std::isfinite(exit[i])) return Crossing::Unsure;
-        }
-        if (!exits) return Crossing::Ended;
+        for (int i = 0; i < 3; ++i)  // axis i's last crossing in the box, if the segment has it
+            exit[i] = left[i] >= n[i] ? t_at(i, taken[i] + n[i] - 1) : kInfinity;
         const int e = exit[0] < exit[1] ? (exit[0] < exit[2] ? 0 : 2) : (exit[1] < exit[2] ? 1 : 2);
-        std::int32_t count[3];
-        for (int i = 0; i < 3; ++i) {
-            // Axis i's crossings that sort before axis e's exit: t smaller, or equal and i > e.
-            count[i] = i == e ? n[e] : crossings_before(i, std::min(n[i], left[i]), exit[e], i > e);
-            if (i != e && count[i] == n[i]) return Crossing::Unsure;  // cannot be: e is first
+        if (!(exit[e] < kInfinity)) {
+            const bool exits = left[0] >= n[0] || left[1] >= n[1] || left[2] >= n[2];
+            return exits ? Crossing::Unsure : Crossing::Ended;
         }
-        for (int i = 0; i < 3; ++i) {
-            if (count[i] == 0) continue;
-            key[i] += count[i] * step[i];
-            left[i] -= count[i];
-            taken[i] += count[i];
-            t_max[i] = left[i] == 0 ? kInfinity : t_at(i, taken[i]);
+        switch (e) {  // the exit axis as a constant, so the per-axis state stays in registers
+            case 0:
+                return cross_out_by<0>(n, exit[0]);
+            case 1:
+                return cross_out_by<1>(n, exit[1]);
+            default:
+                return cross_out_by<2>(n, exit[2]);
         }
+    }
+
+    // cross_out once axis E's exit crossing, at t = x, is known to come first.
+    template <int E>
+    Crossing cross_out_by(const std::int32_t n[3], float x) {
+        constexpr int kA = E == 0 ? 1 : 0, kB = E == 2 ? 1 : 2;
+        // The other axes' crossings that sort before it: t smaller, or equal and axis > E.
+        const std::int32_t ca = crossings_before(kA, std::min(n[kA], left[kA]), x, kA > E);
+        const std::int32_t cb = crossings_before(kB, std::min(n[kB], left[kB]), x, kB > E);
+        if (ca == n[kA] || cb == n[kB]) return Crossing::Unsure;  // cannot be: E is first
+        steps_along(E, n[E]);
+        steps_along(kA, ca);
+        steps_along(kB, cb);
         return Crossing::Left;
+    }
+
+    void steps_along(int i, std::int32_t count) {
+        if (count == 0) return;
+        key[i] += count * step[i];
+        left[i] -= count;
+        taken[i] += count;
+        t_max[i] = left[i] == 0 ? kInfinity : t_at(i, taken[i]);
     }
 
     // How many of axis i's next `avail` crossings come before t = x (at x too when `ties`): an
@@ -164,10 +177,11 @@ struct SegmentWalk {
             const float t = t_at(i, taken[i] + m);
             return ties ? t <= x : t < x;
         };
+        // The crossings before x are those with m < guess, so about ceil(guess) of them.
         const float guess = (x - t_first[i]) * per_t[i] - static_cast<float>(taken[i]);
         std::int32_t c = !(guess > 0) ? 0 : guess >= static_cast<float>(avail)
                                                  ? avail
-                                                 : static_cast<std::int32_t>(guess);
+                                                 : static_cast<std::int32_t>(guess) + 1;
         while (c > 0 && !before(c - 1)) --c;
         while (c < avail && before(c)) ++c;
         return c;
