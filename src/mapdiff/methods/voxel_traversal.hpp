@@ -179,9 +179,10 @@ struct SegmentWalk {
         };
         // The crossings before x are those with m < guess, so about ceil(guess) of them.
         const float guess = (x - t_first[i]) * per_t[i] - static_cast<float>(taken[i]);
-        std::int32_t c = !(guess > 0) ? 0 : guess >= static_cast<float>(avail)
-                                                 ? avail
-                                                 : static_cast<std::int32_t>(guess) + 1;
+        std::int32_t c = !(guess > 0) ? 0
+                         : guess >= static_cast<float>(avail)
+                             ? avail
+                             : static_cast<std::int32_t>(guess) + 1;
         while (c > 0 && !before(c - 1)) --c;
         while (c < avail && before(c)) ++c;
         return c;
