@@ -11,6 +11,7 @@
 #include <bit>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <set>
@@ -352,6 +353,62 @@ TEST(VoxelTraversal, MatchesDenseSamplingOnRandomSegments) {
                   static_cast<std::size_t>(std::abs(kb.x - ka.x) + std::abs(kb.y - ka.y) +
                                            std::abs(kb.z - ka.z) + 1));
     }
+}
+
+namespace {
+
+// The same walk with its boundary crossings' t in double (t_first + m t_delta): the voxels of
+// the exact segment but at ties within double rounding.
+std::vector<VoxelKey> double_walk(const Eigen::Vector3f& a, const Eigen::Vector3f& b, float inv) {
+    const Eigen::Vector3f pa = a * inv, pb = b * inv;  // as SegmentWalk scales them
+    std::int32_t key[3], step[3], left[3], taken[3] = {0, 0, 0};
+    double t_first[3], t_delta[3], t_max[3];
+    constexpr double kInf = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < 3; ++i) {
+        key[i] = floor_to_int(pa[i]);
+        const std::int32_t end = floor_to_int(pb[i]);
+        const double d = double(pb[i]) - double(pa[i]);
+        left[i] = std::abs(end - key[i]);
+        step[i] = end > key[i] ? 1 : -1;
+        t_first[i] = t_delta[i] = t_max[i] = kInf;
+        if (left[i] == 0 || d == 0) continue;
+        t_first[i] = t_max[i] = (double(key[i] + (step[i] > 0 ? 1 : 0)) - double(pa[i])) / d;
+        t_delta[i] = double(step[i]) / d;
+    }
+    std::vector<VoxelKey> out{{key[0], key[1], key[2]}};
+    for (std::int32_t n = left[0] + left[1] + left[2]; n > 0; --n) {
+        const int i =
+            t_max[0] < t_max[1] ? (t_max[0] < t_max[2] ? 0 : 2) : (t_max[1] < t_max[2] ? 1 : 2);
+        key[i] += step[i];
+        ++taken[i];
+        t_max[i] = --left[i] > 0 ? t_first[i] + taken[i] * t_delta[i] : kInf;
+        out.push_back({key[0], key[1], key[2]});
+    }
+    return out;
+}
+
+}  // namespace
+
+// The float walk's crossings come from a closed form (voxel_traversal.hpp), one or two roundings
+// each, so over long segments it takes the double walk's voxels nearly always; summing t_delta
+// crossing by crossing (Amanatides & Woo's running sum) drifts, and took other voxels at near
+// ties on 63 % of these segments (against 2.7 % for the closed form, 20,000 segments).
+TEST(VoxelTraversal, LongSegmentsTakeTheDoubleWalksVoxels) {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(-100.0f, 100.0f);
+    const float inv = 1.0f / 0.075f;
+    const int trials = 4000;
+    int differ = 0;
+    for (int trial = 0; trial < trials; ++trial) {
+        const Eigen::Vector3f a(u(rng), u(rng), 0.05f * u(rng)), b(u(rng), u(rng), 0.05f * u(rng));
+        std::vector<VoxelKey> walked;
+        traverse_segment(a, b, inv, [&](const VoxelKey& k) {
+            walked.push_back(k);
+            return true;
+        });
+        differ += walked != double_walk(a, b, inv);
+    }
+    EXPECT_LT(differ, trials / 20);
 }
 
 // ---------------------------------------------------------------------------------------------
