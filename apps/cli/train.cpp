@@ -298,8 +298,9 @@ class Binary {
 };
 
 // 2: scans cast from their own sensor (main 9d9c4e2); 3: clusters keep seen_in_place; 4: seen
-// in place means hit; 5: hits inside occupied voxels score 0 (zero_inside_voxels)
-constexpr std::uint32_t kCacheVersion = 5;
+// in place means hit; 5: hits inside occupied voxels score 0 (zero_inside_voxels); 6: the voxel
+// walk's crossings from a closed form (ties may go the other way)
+constexpr std::uint32_t kCacheVersion = 6;
 
 std::string cache_key(const TrainOptions& o, std::uint64_t seed) {
     std::string key = "mapdiff train cache v" + std::to_string(kCacheVersion) + "\n" + o.scenario +
