@@ -1,6 +1,10 @@
 #include "mapdiff/methods/ground.hpp"
 
 #include <algorithm>
+#include <array>
+#include <bit>
+#include <cmath>
+#include <memory>
 #include <numbers>
 
 #include "mapdiff/core/parallel.hpp"
@@ -90,65 +94,293 @@ std::vector<Line> ground_lines(const std::vector<Prototype>& protos,
     return lines;
 }
 
+// The sector of the direction (x, y): Himmelsbach's azimuth segments counted from -pi, by
+// atan2 of the two floats (std::atan2 of floats is atan2f) and double arithmetic. This is the
+// definition; Sectors below gives the same index without atan2 away from the boundaries.
+int sector_by_atan2(float x, float y, int segments) {
+    const double a = std::atan2(y, x) + std::numbers::pi;
+    const auto s = static_cast<std::int32_t>(a / (2 * std::numbers::pi) * segments);
+    return std::clamp(s, 0, segments - 1);
+}
+
+// sector_by_atan2 without atan2 for almost every direction: a cheap guess of the angle, then
+// the direction's side of the guessed sector's two boundary rays by cross products in double.
+// atan2f is off the true angle by about a float ulp (2.4e-7 rad at pi) and the double steps
+// after it by far less, so a direction more than kMarginRad inside a sector is in that sector
+// by sector_by_atan2 too; nearer a boundary (about 0.2 % of the directions at 360 segments),
+// at the sensor and for non-finite directions, atan2 decides.
+class Sectors {
+  public:
+    explicit Sectors(int segments) : segments_(segments) {
+        if (segments < 3 || segments > (1 << 16)) return;  // wedges of pi and more; or tiny
+        per_rad_ = segments / (2 * std::numbers::pi);
+        boundary_.resize(static_cast<std::size_t>(segments) + 1);
+        for (int k = 0; k <= segments; ++k) {
+            const double a = 2 * std::numbers::pi * k / segments - std::numbers::pi;
+            boundary_[static_cast<std::size_t>(k)] = {std::cos(a), std::sin(a)};
+        }
+    }
+
+    int operator()(float fx, float fy) const {
+        const double x = fx, y = fy, ax = std::abs(x), ay = std::abs(y);
+        const double hi = std::max(ax, ay);
+        if (!boundary_.empty() && hi > 0 && hi <= std::numeric_limits<double>::max()) {
+            // Abramowitz and Stegun 4.4.49: atan on [0, 1] within 1e-5 rad.
+            const double q = std::min(ax, ay) / hi, q2 = q * q;
+            double a =
+                q * (0.9998660 +
+                     q2 * (-0.3302995 + q2 * (0.1801410 + q2 * (-0.0851330 + q2 * 0.0208351))));
+            if (ay > ax) a = std::numbers::pi / 2 - a;
+            if (x < 0) a = std::numbers::pi - a;
+            if (y < 0) a = -a;
+            int k =
+                std::clamp(static_cast<int>((a + std::numbers::pi) * per_rad_), 0, segments_ - 1);
+            // |d| sin(angle) > kMarginRad (|x| + |y|) implies angle > kMarginRad.
+            const double margin = kMarginRad * (ax + ay);
+            for (int tries = 0; tries < 2; ++tries) {
+                const Direction& lo = boundary_[static_cast<std::size_t>(k)];
+                const Direction& up = boundary_[static_cast<std::size_t>(k) + 1];
+                const double past_lo = lo.c * y - lo.s * x;    // |d| sin(angle - lower boundary)
+                const double before_up = up.s * x - up.c * y;  // |d| sin(upper boundary - angle)
+                if (past_lo > margin && before_up > margin) return k;
+                // The guess was a sector off (it is within 1e-5 rad): step once.
+                if (past_lo < -margin)
+                    k = k == 0 ? segments_ - 1 : k - 1;
+                else if (before_up < -margin)
+                    k = k == segments_ - 1 ? 0 : k + 1;
+                else
+                    break;
+            }
+        }
+        return sector_by_atan2(fx, fy, segments_);
+    }
+
+  private:
+    static constexpr double kMarginRad = 1.0 / (1 << 16);  // 1.5e-5 rad, 64 float ulps at pi
+    struct Direction {
+        double c, s;
+    };
+    int segments_;
+    double per_rad_ = 0;
+    std::vector<Direction> boundary_;  // boundary k at 2 pi k / segments - pi, k = 0..segments
+};
+
+// Each bin's lowest point of one sector, without sorting; the buffers are kept between sectors
+// (every bin slot back to empty after use).
+struct BinScratch {
+    std::vector<std::int32_t> bin;    // per member
+    std::vector<float> low_z, low_r;  // per bin of the sector's span
+    std::vector<std::uint8_t> state;  // 0: empty; 1: one lowest point; 2: a tie (below)
+};
+
+// The prototypes the sort by (bin, z) of sorted_prototypes gives, from one pass over the points:
+// each bin's lowest point. False where that is not unique, when points of different range (or
+// zeros of either sign) share the bin's lowest height: std::sort leaves their order, so which
+// one is the prototype, to its own steps, and only running it tells. False also for bins out of
+// a dense span (far outliers, odd bin sizes); the caller sorts then.
+bool lowest_per_bin(std::span<const std::uint32_t> idx,
+                    const float* range,
+                    const float* height,
+                    double bin_size_m,
+                    BinScratch& s,
+                    std::vector<Prototype>& protos) {
+    s.bin.resize(idx.size());
+    std::int32_t lo = std::numeric_limits<std::int32_t>::max(), hi = 0;
+    for (std::size_t k = 0; k < idx.size(); ++k) {
+        const double q = range[idx[k]] / bin_size_m;
+        if (!(q >= 0 && q < (1 << 30))) return false;  // also NaN
+        const auto b = static_cast<std::int32_t>(q);   // = the reference's int64 cast
+        s.bin[k] = b;
+        lo = std::min(lo, b);
+        hi = std::max(hi, b);
+    }
+    const auto span = static_cast<std::size_t>(hi - lo) + 1;
+    if (span > 16 * idx.size() + 1024) return false;
+    if (s.state.size() < span) {
+        s.state.resize(span, 0);
+        s.low_z.resize(span);
+        s.low_r.resize(span);
+    }
+    for (std::size_t k = 0; k < idx.size(); ++k) {
+        const auto b = static_cast<std::size_t>(s.bin[k] - lo);
+        const float z = height[idx[k]], r = range[idx[k]];
+        if (s.state[b] == 0 || z < s.low_z[b]) {
+            s.state[b] = 1;
+            s.low_z[b] = z;
+            s.low_r[b] = r;
+        } else if (z == s.low_z[b] &&
+                   (std::bit_cast<std::uint32_t>(r) != std::bit_cast<std::uint32_t>(s.low_r[b]) ||
+                    std::bit_cast<std::uint32_t>(z) != std::bit_cast<std::uint32_t>(s.low_z[b]))) {
+            s.state[b] = 2;
+        }
+    }
+    protos.clear();
+    bool unique = true;
+    for (std::size_t b = 0; b < span; ++b) {
+        if (s.state[b] == 0) continue;
+        unique = unique && s.state[b] == 1;
+        protos.push_back({s.low_r[b], s.low_z[b]});
+        s.state[b] = 0;
+    }
+    return unique;
+}
+
+// Prototype per bin: the first of the points sorted by (bin, z), the lowest.
+void sorted_prototypes(std::span<const std::uint32_t> idx,
+                       const float* range,
+                       const float* height,
+                       double bin_size_m,
+                       std::vector<Prototype>& protos) {
+    std::vector<std::pair<std::int64_t, Prototype>> bins;
+    bins.reserve(idx.size());
+    for (std::uint32_t i : idx) {
+        const double r = range[i];
+        bins.push_back({static_cast<std::int64_t>(r / bin_size_m), {r, height[i]}});
+    }
+    std::sort(bins.begin(), bins.end(), [](const auto& a, const auto& b) {
+        return a.first != b.first ? a.first < b.first : a.second.z < b.second.z;
+    });
+    protos.clear();
+    for (std::size_t k = 0; k < bins.size(); ++k)
+        if (k == 0 || bins[k].first != bins[k - 1].first) protos.push_back(bins[k].second);
+}
+
+// Order-preserving unsigned key of a float that is not NaN; -0 as +0.
+std::uint32_t order_key(float f) {
+    const auto u = std::bit_cast<std::uint32_t>(f + 0.0f);
+    return (u >> 31) ? ~u : u | 0x80000000u;
+}
+
+float from_order_key(std::uint32_t key) {
+    return std::bit_cast<float>((key >> 31) ? key & 0x7fffffffu : ~key);
+}
+
+// The value std::nth_element puts at rank k of the heights added, by a radix select over
+// order_key (11, 11 and 10 bits; the first digit counted as they come): the k-th smallest value.
+// Where that is a zero its sign may differ, which changes no label: the ground height is only
+// subtracted from heights and the difference's magnitude compared. A NaN (a NaN sensor) has no
+// place in that order: has_nan() tells the caller to run std::nth_element itself.
+class RankSelect {
+  public:
+    explicit RankSelect(std::size_t capacity)
+        : keys_(std::make_unique_for_overwrite<std::uint32_t[]>(capacity)) {}
+
+    void add(float z) {
+        const std::uint32_t key = order_key(z);
+        keys_[size_++] = key;
+        ++count_[key >> 21];
+        nan_ = nan_ || std::isnan(z);
+    }
+    std::size_t size() const { return size_; }
+    bool has_nan() const { return nan_; }
+
+    float value(std::size_t k) {   // once
+        std::uint32_t prefix = 0;  // the key's digits found so far
+        std::size_t n = size_;
+        for (const int shift : {21, 10, 0}) {
+            const std::uint32_t mask = shift == 0 ? 0x3ff : 0x7ff;
+            if (shift != 21) {
+                count_.fill(0);
+                for (std::size_t i = 0; i < n; ++i) ++count_[(keys_[i] >> shift) & mask];
+            }
+            std::uint32_t digit = 0;
+            while (k >= count_[digit]) k -= count_[digit++];
+            prefix |= digit << shift;
+            if (shift == 0) break;
+            // Keep the keys with this digit (they agree on the digits above too).
+            std::size_t kept = 0;
+            for (std::size_t i = 0; i < n; ++i) {
+                keys_[kept] = keys_[i];
+                kept += ((keys_[i] >> shift) & mask) == digit;
+            }
+            n = kept;
+        }
+        return from_order_key(prefix);
+    }
+
+  private:
+    std::unique_ptr<std::uint32_t[]> keys_;
+    std::size_t size_ = 0;
+    std::array<std::uint32_t, 2048> count_{};
+    bool nan_ = false;
+};
+
 }  // namespace
 
 std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points,
                                          const Eigen::Vector3f& sensor,
                                          const GroundConfig& c,
                                          int threads) {
-    std::vector<std::uint8_t> ground(points.size(), 0);
+    const std::size_t n = points.size();
+    std::vector<std::uint8_t> ground(n, 0);
     const int segments = std::max(1, c.segments);
-    const double two_pi = 2 * std::numbers::pi;
+    // Sector, range and height over the sensor of every finite point.
+    const Sectors sectors(segments);
+    std::vector<std::int32_t> sector(n, -1);
+    // Only finite points' are set (and read).
+    const auto range = std::make_unique_for_overwrite<float[]>(n);
+    const auto height = std::make_unique_for_overwrite<float[]>(n);
+    parallel_for_chunks(
+        n, threads,
+        [&](std::size_t begin, std::size_t end) {
+            for (std::size_t i = begin; i < end; ++i) {
+                if (!is_finite(points[i])) continue;
+                const Eigen::Vector3f d = points[i] - sensor;
+                sector[i] = sectors(d.x(), d.y());
+                range[i] = std::hypot(d.x(), d.y());  // float, as it is
+                height[i] = d.z();
+            }
+        },
+        4096);
+    // The points by sector, each sector's in point order; the finite points' heights.
+    std::vector<std::uint32_t> start(static_cast<std::size_t>(segments) + 1, 0);
+    const bool estimate_ground = std::isnan(-c.sensor_height_m);
+    RankSelect heights(estimate_ground ? n : 0);
+    std::size_t finite = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        if (sector[i] < 0) continue;
+        ++finite;
+        ++start[static_cast<std::size_t>(sector[i]) + 1];
+        if (estimate_ground) heights.add(height[i]);
+    }
+    for (std::size_t s = 0; s < static_cast<std::size_t>(segments); ++s) start[s + 1] += start[s];
+    const auto order = std::make_unique_for_overwrite<std::uint32_t[]>(finite);
+    {
+        std::vector<std::uint32_t> next(start.begin(), start.end() - 1);
+        for (std::size_t i = 0; i < n; ++i)
+            if (sector[i] >= 0)
+                order[next[static_cast<std::size_t>(sector[i])]++] = static_cast<std::uint32_t>(i);
+    }
     // Ground height under the sensor.
     double ground_z = -c.sensor_height_m;
-    if (std::isnan(ground_z)) {
-        std::vector<float> z;
-        z.reserve(points.size());
-        for (const auto& p : points)
-            if (is_finite(p)) z.push_back(p.z() - sensor.z());
-        if (z.empty()) return ground;
-        auto nth = z.begin() + static_cast<std::ptrdiff_t>(z.size() / 10);
-        std::nth_element(z.begin(), nth, z.end());
-        ground_z = *nth;
-    }
-    // Sector and bin of every point.
-    std::vector<std::int32_t> sector(points.size(), -1);
-    std::vector<std::vector<std::uint32_t>> members(static_cast<std::size_t>(segments));
-    for (std::size_t i = 0; i < points.size(); ++i) {
-        if (!is_finite(points[i])) continue;
-        const Eigen::Vector3f d = points[i] - sensor;
-        double a = std::atan2(d.y(), d.x()) + std::numbers::pi;
-        auto s = static_cast<std::int32_t>(a / two_pi * segments);
-        s = std::clamp(s, 0, segments - 1);
-        sector[i] = s;
-        members[static_cast<std::size_t>(s)].push_back(static_cast<std::uint32_t>(i));
+    if (estimate_ground) {
+        if (finite == 0) return ground;
+        if (!heights.has_nan()) {
+            ground_z = heights.value(finite / 10);
+        } else {  // the reference's own steps
+            std::vector<float> z;
+            for (std::size_t i = 0; i < n; ++i)
+                if (sector[i] >= 0) z.push_back(height[i]);
+            auto nth = z.begin() + static_cast<std::ptrdiff_t>(z.size() / 10);
+            std::nth_element(z.begin(), nth, z.end());
+            ground_z = *nth;
+        }
     }
     parallel_for_chunks(
         static_cast<std::size_t>(segments), threads,
         [&](std::size_t begin, std::size_t end) {
+            BinScratch scratch;
+            std::vector<Prototype> protos;
             for (std::size_t s = begin; s < end; ++s) {
-                const auto& idx = members[s];
+                const std::span<const std::uint32_t> idx(order.get() + start[s],
+                                                         start[s + 1] - start[s]);
                 if (idx.empty()) continue;
-                // Prototype per bin: the lowest point.
-                std::vector<std::pair<std::int64_t, Prototype>> bins;
-                bins.reserve(idx.size());
-                for (std::uint32_t i : idx) {
-                    const Eigen::Vector3f d = points[i] - sensor;
-                    const double r = std::hypot(d.x(), d.y());
-                    bins.push_back({static_cast<std::int64_t>(r / c.bin_size_m), {r, d.z()}});
-                }
-                std::sort(bins.begin(), bins.end(), [](const auto& a, const auto& b) {
-                    return a.first != b.first ? a.first < b.first : a.second.z < b.second.z;
-                });
-                std::vector<Prototype> protos;
-                for (std::size_t k = 0; k < bins.size(); ++k)
-                    if (k == 0 || bins[k].first != bins[k - 1].first)
-                        protos.push_back(bins[k].second);
+                if (!lowest_per_bin(idx, range.get(), height.get(), c.bin_size_m, scratch, protos))
+                    sorted_prototypes(idx, range.get(), height.get(), c.bin_size_m, protos);
                 const std::vector<Line> lines = ground_lines(protos, ground_z, c);
                 if (lines.empty()) continue;
                 for (std::uint32_t i : idx) {
-                    const Eigen::Vector3f d = points[i] - sensor;
-                    const double r = std::hypot(d.x(), d.y());
+                    const double r = range[i];
                     // The line covering r, else the nearest one by range.
                     const Line* best = nullptr;
                     double gap = std::numeric_limits<double>::infinity();
@@ -162,12 +394,39 @@ std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points
                     }
                     // Beyond two bins from any ground line nothing is known about the ground.
                     ground[i] = gap <= 2 * c.bin_size_m &&
-                                std::abs(d.z() - best->at(r)) <= c.max_distance_m;
+                                std::abs(height[i] - best->at(r)) <= c.max_distance_m;
                 }
             }
         },
-        1);
+        16);
     return ground;
 }
+
+namespace detail {
+
+std::vector<std::int32_t> ground_sectors(std::span<const Eigen::Vector3f> points,
+                                         const Eigen::Vector3f& sensor,
+                                         int segments) {
+    segments = std::max(1, segments);
+    const Sectors sectors(segments);
+    std::vector<std::int32_t> sector(points.size(), -1);
+    for (std::size_t i = 0; i < points.size(); ++i) {
+        if (!is_finite(points[i])) continue;
+        const Eigen::Vector3f d = points[i] - sensor;
+        sector[i] = sectors(d.x(), d.y());
+    }
+    return sector;
+}
+
+float tenth_percentile(std::vector<float> heights) {
+    RankSelect select(heights.size());
+    for (float z : heights) select.add(z);
+    if (!select.has_nan()) return select.value(heights.size() / 10);
+    auto nth = heights.begin() + static_cast<std::ptrdiff_t>(heights.size() / 10);
+    std::nth_element(heights.begin(), nth, heights.end());
+    return *nth;
+}
+
+}  // namespace detail
 
 }  // namespace mapdiff::occupancy

@@ -41,4 +41,14 @@ std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points
                                          const GroundConfig& config,
                                          int threads);
 
+namespace detail {
+// segment_ground's own steps, for their tests: each point's azimuth sector (-1 where it is not
+// finite), and the ground height estimate from heights over the sensor: the value at rank
+// size / 10 (non-empty).
+std::vector<std::int32_t> ground_sectors(std::span<const Eigen::Vector3f> points,
+                                         const Eigen::Vector3f& sensor,
+                                         int segments);
+float tenth_percentile(std::vector<float> heights);
+}  // namespace detail
+
 }  // namespace mapdiff::occupancy
