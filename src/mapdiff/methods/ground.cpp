@@ -245,6 +245,37 @@ void sorted_prototypes(std::span<const std::uint32_t> idx,
         if (k == 0 || bins[k].first != bins[k - 1].first) protos.push_back(bins[k].second);
 }
 
+// Each point's label from its sector's ground lines: the line covering its range, else the
+// nearest one by range (the first of equals). Where the lines begin in order of range (bins grow
+// with range), the scan stops at the first line covering r or beginning past it: no later line is
+// nearer (gaps are never negative and rounding is monotonic), nor does an equal one replace it.
+void label_points(std::span<const std::uint32_t> idx,
+                  const float* range,
+                  const float* height,
+                  const std::vector<Line>& lines,
+                  const GroundConfig& c,
+                  std::vector<std::uint8_t>& ground) {
+    bool by_range = true;
+    for (std::size_t k = 0; k + 1 < lines.size(); ++k)
+        by_range = by_range && lines[k].r_begin <= lines[k + 1].r_begin;
+    for (std::uint32_t i : idx) {
+        const double r = range[i];
+        const Line* best = nullptr;
+        double gap = std::numeric_limits<double>::infinity();
+        for (const Line& l : lines) {
+            const double g = r < l.r_begin ? l.r_begin - r : (r > l.r_end ? r - l.r_end : 0.0);
+            if (g < gap) {
+                gap = g;
+                best = &l;
+            }
+            if (by_range && (!(r > l.r_end) || r < l.r_begin)) break;
+        }
+        // Beyond two bins from any ground line nothing is known about the ground.
+        ground[i] =
+            gap <= 2 * c.bin_size_m && std::abs(height[i] - best->at(r)) <= c.max_distance_m;
+    }
+}
+
 // Order-preserving unsigned key of a float that is not NaN; -0 as +0.
 std::uint32_t order_key(float f) {
     const auto u = std::bit_cast<std::uint32_t>(f + 0.0f);
@@ -256,52 +287,45 @@ float from_order_key(std::uint32_t key) {
 }
 
 // The value std::nth_element puts at rank k of the heights added, by a radix select over
-// order_key (11, 11 and 10 bits; the first digit counted as they come): the k-th smallest value.
-// Where that is a zero its sign may differ, which changes no label: the ground height is only
-// subtracted from heights and the difference's magnitude compared. A NaN (a NaN sensor) has no
-// place in that order: has_nan() tells the caller to run std::nth_element itself.
+// order_key: the high 16 bits counted as the heights come, then the low 16 bits of the keys in
+// the bucket holding rank k. Where the value is a zero its sign may differ, which changes no
+// label: the ground height is only subtracted from heights and the difference's magnitude
+// compared. A NaN (a NaN sensor) has no place in that order: has_nan() tells the caller to run
+// std::nth_element itself.
 class RankSelect {
   public:
     explicit RankSelect(std::size_t capacity)
-        : keys_(std::make_unique_for_overwrite<std::uint32_t[]>(capacity)) {}
+        : keys_(std::make_unique_for_overwrite<std::uint32_t[]>(capacity)),
+          count_(capacity ? std::size_t{1} << 16 : 0) {}
 
     void add(float z) {
         const std::uint32_t key = order_key(z);
         keys_[size_++] = key;
-        ++count_[key >> 21];
+        ++count_[key >> 16];
         nan_ = nan_ || std::isnan(z);
     }
     std::size_t size() const { return size_; }
     bool has_nan() const { return nan_; }
 
-    float value(std::size_t k) {   // once
-        std::uint32_t prefix = 0;  // the key's digits found so far
-        std::size_t n = size_;
-        for (const int shift : {21, 10, 0}) {
-            const std::uint32_t mask = shift == 0 ? 0x3ff : 0x7ff;
-            if (shift != 21) {
-                count_.fill(0);
-                for (std::size_t i = 0; i < n; ++i) ++count_[(keys_[i] >> shift) & mask];
-            }
-            std::uint32_t digit = 0;
-            while (k >= count_[digit]) k -= count_[digit++];
-            prefix |= digit << shift;
-            if (shift == 0) break;
-            // Keep the keys with this digit (they agree on the digits above too).
-            std::size_t kept = 0;
-            for (std::size_t i = 0; i < n; ++i) {
-                keys_[kept] = keys_[i];
-                kept += ((keys_[i] >> shift) & mask) == digit;
-            }
-            n = kept;
-        }
-        return from_order_key(prefix);
+    float value(std::size_t k) {  // once
+        const std::uint32_t high = digit_of_rank(k);
+        std::fill(count_.begin(), count_.end(), 0);
+        for (std::size_t i = 0; i < size_; ++i)
+            if ((keys_[i] >> 16) == high) ++count_[keys_[i] & 0xffff];
+        return from_order_key(high << 16 | digit_of_rank(k));
     }
 
   private:
+    // The digit whose bucket holds rank k; k becomes the rank within it.
+    std::uint32_t digit_of_rank(std::size_t& k) const {
+        std::uint32_t digit = 0;
+        while (k >= count_[digit]) k -= count_[digit++];
+        return digit;
+    }
+
     std::unique_ptr<std::uint32_t[]> keys_;
     std::size_t size_ = 0;
-    std::array<std::uint32_t, 2048> count_{};
+    std::vector<std::uint32_t> count_;
     bool nan_ = false;
 };
 
@@ -314,17 +338,20 @@ std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points
     const std::size_t n = points.size();
     std::vector<std::uint8_t> ground(n, 0);
     const int segments = std::max(1, c.segments);
-    // Sector, range and height over the sensor of every finite point.
+    // Sector, range and height over the sensor of every finite point (sector -1 for the others,
+    // whose range and height stay unset).
     const Sectors sectors(segments);
-    std::vector<std::int32_t> sector(n, -1);
-    // Only finite points' are set (and read).
+    const auto sector = std::make_unique_for_overwrite<std::int32_t[]>(n);
     const auto range = std::make_unique_for_overwrite<float[]>(n);
     const auto height = std::make_unique_for_overwrite<float[]>(n);
     parallel_for_chunks(
         n, threads,
         [&](std::size_t begin, std::size_t end) {
             for (std::size_t i = begin; i < end; ++i) {
-                if (!is_finite(points[i])) continue;
+                if (!is_finite(points[i])) {
+                    sector[i] = -1;
+                    continue;
+                }
                 const Eigen::Vector3f d = points[i] - sensor;
                 sector[i] = sectors(d.x(), d.y());
                 range[i] = std::hypot(d.x(), d.y());  // float, as it is
@@ -379,23 +406,7 @@ std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points
                     sorted_prototypes(idx, range.get(), height.get(), c.bin_size_m, protos);
                 const std::vector<Line> lines = ground_lines(protos, ground_z, c);
                 if (lines.empty()) continue;
-                for (std::uint32_t i : idx) {
-                    const double r = range[i];
-                    // The line covering r, else the nearest one by range.
-                    const Line* best = nullptr;
-                    double gap = std::numeric_limits<double>::infinity();
-                    for (const Line& l : lines) {
-                        const double g =
-                            r < l.r_begin ? l.r_begin - r : (r > l.r_end ? r - l.r_end : 0.0);
-                        if (g < gap) {
-                            gap = g;
-                            best = &l;
-                        }
-                    }
-                    // Beyond two bins from any ground line nothing is known about the ground.
-                    ground[i] = gap <= 2 * c.bin_size_m &&
-                                std::abs(height[i] - best->at(r)) <= c.max_distance_m;
-                }
+                label_points(idx, range.get(), height.get(), lines, c, ground);
             }
         },
         16);
