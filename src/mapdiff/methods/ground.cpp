@@ -9,6 +9,7 @@
 
 #include "mapdiff/core/parallel.hpp"
 #include "mapdiff/core/point_cloud.hpp"
+#include "mapdiff/methods/occupancy_distance.hpp"  // hypot_float
 
 namespace mapdiff::occupancy {
 
@@ -122,21 +123,23 @@ class Sectors {
     }
 
     int operator()(float fx, float fy) const {
-        const double x = fx, y = fy, ax = std::abs(x), ay = std::abs(y);
-        const double hi = std::max(ax, ay);
-        if (!boundary_.empty() && hi > 0 && hi <= std::numeric_limits<double>::max()) {
-            // Abramowitz and Stegun 4.4.49: atan on [0, 1] within 1e-5 rad.
-            const double q = std::min(ax, ay) / hi, q2 = q * q;
-            double a =
-                q * (0.9998660 +
-                     q2 * (-0.3302995 + q2 * (0.1801410 + q2 * (-0.0851330 + q2 * 0.0208351))));
-            if (ay > ax) a = std::numbers::pi / 2 - a;
-            if (x < 0) a = std::numbers::pi - a;
-            if (y < 0) a = -a;
-            int k =
-                std::clamp(static_cast<int>((a + std::numbers::pi) * per_rad_), 0, segments_ - 1);
+        if (!boundary_.empty()) {
+            const double x = fx, y = fy, ax = std::abs(x), ay = std::abs(y), sum = ax + ay;
+            // The angle from the x axis in its quadrant is pi/4 + atan(v), v in [-1, 1];
+            // atan by Abramowitz and Stegun 4.4.49, within 1e-5 rad. At the sensor and for
+            // infinite directions v is NaN, and so is the guess: the checks below then fail.
+            const double v = (ay - ax) / sum, v2 = v * v;
+            const double in_quadrant =
+                std::numbers::pi / 4 +
+                v * (0.9998660 +
+                     v2 * (-0.3302995 + v2 * (0.1801410 + v2 * (-0.0851330 + v2 * 0.0208351))));
+            const double a =
+                x < 0 ? (y < 0 ? in_quadrant - std::numbers::pi : std::numbers::pi - in_quadrant)
+                      : (y < 0 ? -in_quadrant : in_quadrant);
+            const double t = (a + std::numbers::pi) * per_rad_;
+            int k = t > 0 ? (t < segments_ ? static_cast<int>(t) : segments_ - 1) : 0;
             // |d| sin(angle) > kMarginRad (|x| + |y|) implies angle > kMarginRad.
-            const double margin = kMarginRad * (ax + ay);
+            const double margin = kMarginRad * sum;
             for (int tries = 0; tries < 2; ++tries) {
                 const Direction& lo = boundary_[static_cast<std::size_t>(k)];
                 const Direction& up = boundary_[static_cast<std::size_t>(k) + 1];
@@ -354,7 +357,7 @@ std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points
                 }
                 const Eigen::Vector3f d = points[i] - sensor;
                 sector[i] = sectors(d.x(), d.y());
-                range[i] = std::hypot(d.x(), d.y());  // float, as it is
+                range[i] = hypot_float(d.x(), d.y());  // = std::hypot of the floats, inline
                 height[i] = d.z();
             }
         },
