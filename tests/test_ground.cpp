@@ -355,6 +355,16 @@ TEST(GroundHeight, TenthPercentileIsNthElementsValue) {
                                                      std::bit_cast<std::uint32_t>(want)))
             << "trial " << trial << ": " << got << " against " << want;
     }
+    // A sample that misses rank k: every sampled place (i n / 2048) holds a large value.
+    {
+        const std::size_t n = 1 << 17;
+        std::vector<float> z(n);
+        for (std::size_t i = 0; i < n; ++i) z[i] = static_cast<float>(u(rng));
+        for (std::size_t i = 0; i < 2048; ++i) z[i * n / 2048] = 100.0f + static_cast<float>(i);
+        std::vector<float> sorted = z;
+        std::nth_element(sorted.begin(), sorted.begin() + n / 10, sorted.end());
+        EXPECT_EQ(detail::tenth_percentile(z), sorted[n / 10]);
+    }
     // A NaN height (a NaN sensor): std::nth_element's own order.
     std::vector<float> z = {kNaN, 1, 2, kNaN, -1, 0.5f, 3, kNaN, 4, 5, 6, -2};
     std::vector<float> sorted = z;

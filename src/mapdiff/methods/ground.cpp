@@ -1,7 +1,6 @@
 #include "mapdiff/methods/ground.hpp"
 
 #include <algorithm>
-#include <array>
 #include <bit>
 #include <cmath>
 #include <memory>
@@ -279,58 +278,41 @@ void label_points(std::span<const std::uint32_t> idx,
     }
 }
 
-// Order-preserving unsigned key of a float that is not NaN; -0 as +0.
-std::uint32_t order_key(float f) {
-    const auto u = std::bit_cast<std::uint32_t>(f + 0.0f);
-    return (u >> 31) ? ~u : u | 0x80000000u;
+// The value std::nth_element puts at rank k of z, without ordering all of z: a sample of z
+// brackets rank k (Floyd and Rivest 1975, "Expected time bounds for selection"), one pass counts
+// the values below the bracket and gathers those in it, and std::nth_element orders only these.
+// Where the bracket misses rank k, and for small z, z is ordered whole. Where the value is a zero
+// its sign may differ from the one std::nth_element on all of z gives, which changes no label:
+// the ground height is only subtracted from heights and the difference's magnitude compared.
+// No NaN in z (they have no place in the order; the caller orders those z whole, as before).
+float nth_value(std::span<float> z, std::size_t k) {
+    constexpr std::size_t kSample = 2048, kHalfBracket = 64;  // +-4.7 sigma at k = n / 10
+    const std::size_t n = z.size();
+    if (n >= 16 * kSample) {
+        std::vector<float> sample(kSample);
+        for (std::size_t i = 0; i < kSample; ++i) sample[i] = z[i * n / kSample];
+        std::sort(sample.begin(), sample.end());
+        const std::size_t j = k * kSample / n;
+        const float lo =
+            j >= kHalfBracket ? sample[j - kHalfBracket] : -std::numeric_limits<float>::infinity();
+        const float hi = sample[std::min(j + kHalfBracket, kSample - 1)];
+        const auto in = std::make_unique_for_overwrite<float[]>(n);
+        std::size_t below = 0, m = 0;
+        for (const float v : z) {
+            below += v < lo;
+            in[m] = v;
+            m += !(v < lo) && !(hi < v);
+        }
+        if (below <= k && k < below + m) {
+            float* nth = in.get() + (k - below);
+            std::nth_element(in.get(), nth, in.get() + m);
+            return *nth;
+        }
+    }
+    const auto nth = z.begin() + static_cast<std::ptrdiff_t>(k);
+    std::nth_element(z.begin(), nth, z.end());
+    return *nth;
 }
-
-float from_order_key(std::uint32_t key) {
-    return std::bit_cast<float>((key >> 31) ? key & 0x7fffffffu : ~key);
-}
-
-// The value std::nth_element puts at rank k of the heights added, by a radix select over
-// order_key: the high 16 bits counted as the heights come, then the low 16 bits of the keys in
-// the bucket holding rank k. Where the value is a zero its sign may differ, which changes no
-// label: the ground height is only subtracted from heights and the difference's magnitude
-// compared. A NaN (a NaN sensor) has no place in that order: has_nan() tells the caller to run
-// std::nth_element itself.
-class RankSelect {
-  public:
-    explicit RankSelect(std::size_t capacity)
-        : keys_(std::make_unique_for_overwrite<std::uint32_t[]>(capacity)),
-          count_(capacity ? std::size_t{1} << 16 : 0) {}
-
-    void add(float z) {
-        const std::uint32_t key = order_key(z);
-        keys_[size_++] = key;
-        ++count_[key >> 16];
-        nan_ = nan_ || std::isnan(z);
-    }
-    std::size_t size() const { return size_; }
-    bool has_nan() const { return nan_; }
-
-    float value(std::size_t k) {  // once
-        const std::uint32_t high = digit_of_rank(k);
-        std::fill(count_.begin(), count_.end(), 0);
-        for (std::size_t i = 0; i < size_; ++i)
-            if ((keys_[i] >> 16) == high) ++count_[keys_[i] & 0xffff];
-        return from_order_key(high << 16 | digit_of_rank(k));
-    }
-
-  private:
-    // The digit whose bucket holds rank k; k becomes the rank within it.
-    std::uint32_t digit_of_rank(std::size_t& k) const {
-        std::uint32_t digit = 0;
-        while (k >= count_[digit]) k -= count_[digit++];
-        return digit;
-    }
-
-    std::unique_ptr<std::uint32_t[]> keys_;
-    std::size_t size_ = 0;
-    std::vector<std::uint32_t> count_;
-    bool nan_ = false;
-};
 
 }  // namespace
 
@@ -365,13 +347,18 @@ std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points
     // The points by sector, each sector's in point order; the finite points' heights.
     std::vector<std::uint32_t> start(static_cast<std::size_t>(segments) + 1, 0);
     const bool estimate_ground = std::isnan(-c.sensor_height_m);
-    RankSelect heights(estimate_ground ? n : 0);
+    // The finite points' heights, in point order.
+    const auto z = std::make_unique_for_overwrite<float[]>(estimate_ground ? n : 0);
     std::size_t finite = 0;
+    bool nan_height = false;  // a NaN sensor height
     for (std::size_t i = 0; i < n; ++i) {
         if (sector[i] < 0) continue;
-        ++finite;
         ++start[static_cast<std::size_t>(sector[i]) + 1];
-        if (estimate_ground) heights.add(height[i]);
+        if (estimate_ground) {
+            z[finite] = height[i];
+            nan_height = nan_height || std::isnan(height[i]);
+        }
+        ++finite;
     }
     for (std::size_t s = 0; s < static_cast<std::size_t>(segments); ++s) start[s + 1] += start[s];
     const auto order = std::make_unique_for_overwrite<std::uint32_t[]>(finite);
@@ -385,14 +372,11 @@ std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points
     double ground_z = -c.sensor_height_m;
     if (estimate_ground) {
         if (finite == 0) return ground;
-        if (!heights.has_nan()) {
-            ground_z = heights.value(finite / 10);
+        if (!nan_height) {
+            ground_z = nth_value({z.get(), finite}, finite / 10);
         } else {  // the reference's own steps
-            std::vector<float> z;
-            for (std::size_t i = 0; i < n; ++i)
-                if (sector[i] >= 0) z.push_back(height[i]);
-            auto nth = z.begin() + static_cast<std::ptrdiff_t>(z.size() / 10);
-            std::nth_element(z.begin(), nth, z.end());
+            float* nth = z.get() + finite / 10;
+            std::nth_element(z.get(), nth, z.get() + finite);
             ground_z = *nth;
         }
     }
@@ -433,12 +417,12 @@ std::vector<std::int32_t> ground_sectors(std::span<const Eigen::Vector3f> points
 }
 
 float tenth_percentile(std::vector<float> heights) {
-    RankSelect select(heights.size());
-    for (float z : heights) select.add(z);
-    if (!select.has_nan()) return select.value(heights.size() / 10);
-    auto nth = heights.begin() + static_cast<std::ptrdiff_t>(heights.size() / 10);
-    std::nth_element(heights.begin(), nth, heights.end());
-    return *nth;
+    const std::size_t k = heights.size() / 10;
+    if (std::none_of(heights.begin(), heights.end(), [](float v) { return std::isnan(v); }))
+        return nth_value(heights, k);
+    std::nth_element(heights.begin(), heights.begin() + static_cast<std::ptrdiff_t>(k),
+                     heights.end());
+    return heights[k];
 }
 
 }  // namespace detail
