@@ -107,7 +107,7 @@ int sector_by_atan2(float x, float y, int segments) {
 // the direction's side of the guessed sector's two boundary rays by cross products in double.
 // atan2f is off the true angle by about a float ulp (2.4e-7 rad at pi) and the double steps
 // after it by far less, so a direction more than kMarginRad inside a sector is in that sector
-// by sector_by_atan2 too; nearer a boundary (about 0.2 % of the directions at 360 segments),
+// by sector_by_atan2 too; nearer a boundary (0.13 % of the goal scan's points at 360 segments),
 // at the sensor and for non-finite directions, atan2 decides.
 class Sectors {
   public:

@@ -14,6 +14,10 @@
 // of the points' heights relative to the sensor.
 //
 // Everything is in the reference frame (z up) around the sensor position.
+//
+// The labels are bit for bit those of the plain implementation (sector by atan2f, prototypes by
+// sorting each sector's points, the ground height by std::nth_element), which
+// tests/test_ground.cpp keeps as its oracle; ground.cpp gets there with fewer steps.
 
 #include <Eigen/Core>
 #include <cmath>
