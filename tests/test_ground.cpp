@@ -245,9 +245,10 @@ std::vector<Eigen::Vector3f> random_scan(std::mt19937& rng, const ScanSpec& spec
         } else if (kind < 0.8) {  // obstacles up to 2.5 m
             p = at_angle(s, 2 * std::numbers::pi * u(rng), r, 0);
             p.z() = ground_at(p.x(), p.y()) + static_cast<float>(2.5 * u(rng));
-        } else if (kind < 0.95) {  // on a sector boundary, or up to ~1e-4 rad off it
+        } else if (kind < 0.95) {  // on a sector boundary, or off it by up to 2^-30 .. 0.5 rad
             const int k = static_cast<int>(u(rng) * (segments + 1));
-            const double off = u(rng) < 0.3 ? 0.0 : std::ldexp(u(rng) - 0.5, -(int)(u(rng) * 30));
+            const double off =
+                u(rng) < 0.3 ? 0.0 : std::ldexp(u(rng) - 0.5, -static_cast<int>(u(rng) * 30));
             p = at_angle(s, 2 * std::numbers::pi * k / segments - std::numbers::pi + off, r, 0);
             p.z() = ground_at(p.x(), p.y()) + static_cast<float>(noise(rng));
         } else if (!spec.odd) {
