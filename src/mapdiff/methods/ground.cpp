@@ -344,13 +344,13 @@ std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points
             }
         },
         4096);
-    // The points by sector, each sector's in point order; the finite points' heights.
+    // The points by sector (a counting sort: each sector's in point order), and the finite
+    // points' heights in point order (what the reference's percentile ordered).
     std::vector<std::uint32_t> start(static_cast<std::size_t>(segments) + 1, 0);
     const bool estimate_ground = std::isnan(-c.sensor_height_m);
-    // The finite points' heights, in point order.
     const auto z = std::make_unique_for_overwrite<float[]>(estimate_ground ? n : 0);
     std::size_t finite = 0;
-    bool nan_height = false;  // a NaN sensor height
+    bool nan_height = false;  // only with a NaN sensor
     for (std::size_t i = 0; i < n; ++i) {
         if (sector[i] < 0) continue;
         ++start[static_cast<std::size_t>(sector[i]) + 1];
