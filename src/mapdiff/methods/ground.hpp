@@ -14,6 +14,10 @@
 // of the points' heights relative to the sensor.
 //
 // Everything is in the reference frame (z up) around the sensor position.
+//
+// The labels are bit for bit those of the plain implementation (sector by atan2f, prototypes by
+// sorting each sector's points, the ground height by std::nth_element), which
+// tests/test_ground.cpp keeps as its oracle; ground.cpp gets there with fewer steps.
 
 #include <Eigen/Core>
 #include <cmath>
@@ -40,5 +44,15 @@ std::vector<std::uint8_t> segment_ground(std::span<const Eigen::Vector3f> points
                                          const Eigen::Vector3f& sensor,
                                          const GroundConfig& config,
                                          int threads);
+
+namespace detail {
+// segment_ground's own steps, for their tests: each point's azimuth sector (-1 where it is not
+// finite), and the ground height estimate from heights over the sensor: the value at rank
+// size / 10 (non-empty).
+std::vector<std::int32_t> ground_sectors(std::span<const Eigen::Vector3f> points,
+                                         const Eigen::Vector3f& sensor,
+                                         int segments);
+float tenth_percentile(std::vector<float> heights);
+}  // namespace detail
 
 }  // namespace mapdiff::occupancy
