@@ -28,13 +28,21 @@ inline double lambda_of(double distance) {
 
 // A small kd-tree that, unlike core::KdTree, exposes its nodes: Boruvka needs per-node bounds
 // (box, smallest core distance, single component) to prune. Median split on the widest axis,
-// nodes in preorder so that children follow their parent.
+// nodes in preorder so that children follow their parent. Boxes are kept in double beside the
+// nodes: the box distance is the hot loop of both searches, and a float box would have to be
+// converted there every time.
 class Tree {
   public:
     struct Node {
-        Eigen::Vector3f lo, hi;
         std::uint32_t begin = 0, end = 0;  // range in order()
         std::int32_t left = -1, right = -1;
+    };
+    struct Box {
+        double lo[3], hi[3];
+    };
+    struct Query {
+        double x[3];
+        explicit Query(const Eigen::Vector3f& p) : x{double(p.x()), double(p.y()), double(p.z())} {}
     };
 
     explicit Tree(std::span<const Eigen::Vector3f> points) {
@@ -55,24 +63,33 @@ class Tree {
     const std::vector<std::uint32_t>& order() const { return order_; }
     const Eigen::Vector3f& sorted(std::size_t i) const { return sorted_[i]; }
 
-    static double box_dist2(const Node& n, const Eigen::Vector3f& q) {
+    // Squared distance from q to node k's box, in double as dist2, so that it never exceeds the
+    // distance to a point inside. Branch-free: per axis at most one of lo - q and q - hi is
+    // positive, and each is exact or rounds the same as the point distance's difference.
+    double box_dist2(std::size_t k, const Query& q) const {
+        const Box& b = boxes_[k];
         double s = 0.0;
         for (int d = 0; d < 3; ++d) {
-            double v = 0.0;
-            if (q[d] < n.lo[d])
-                v = double(n.lo[d]) - double(q[d]);
-            else if (q[d] > n.hi[d])
-                v = double(q[d]) - double(n.hi[d]);
+            const double v = std::max(std::max(b.lo[d] - q.x[d], q.x[d] - b.hi[d]), 0.0);
             s += v * v;
         }
         return s;
     }
 
-    // Squared distance to the k-th nearest point (the query point itself included when it is in
-    // the tree), k >= 1 and k <= size. `best` is scratch, sorted ascending, size k.
-    double kth_dist2(const Eigen::Vector3f& q, std::size_t k, std::vector<double>& best) const {
+    // Squared distance from the point at tree position i to its k-th nearest point (itself
+    // included), 1 <= k <= size. `best` is scratch. Its own leaf first: that leaves a bound
+    // which prunes most of the descent from the root. Only the k-th value is returned, which
+    // does not depend on the order points are met.
+    double kth_dist2(std::size_t i, std::size_t k, std::vector<double>& best) const {
         best.assign(k, kInf);
-        knn(0, q, best);
+        const Query q(sorted_[i]);
+        std::size_t leaf = 0;
+        while (nodes_[leaf].left >= 0) {
+            const auto l = static_cast<std::size_t>(nodes_[leaf].left);
+            leaf = i < nodes_[l].end ? l : static_cast<std::size_t>(nodes_[leaf].right);
+        }
+        scan(nodes_[leaf], sorted_[i], best);
+        knn(0, 0.0, leaf, q, sorted_[i], best);
         return best.back();
     }
 
@@ -82,17 +99,23 @@ class Tree {
     std::int32_t build(std::uint32_t begin, std::uint32_t end) {
         const auto id = static_cast<std::int32_t>(nodes_.size());
         nodes_.emplace_back();
+        boxes_.emplace_back();
         Node n;
         n.begin = begin;
         n.end = end;
-        n.lo = n.hi = items_[begin].p;
+        Eigen::Vector3f lo = items_[begin].p, hi = lo;
         for (std::uint32_t i = begin + 1; i < end; ++i) {
-            n.lo = n.lo.cwiseMin(items_[i].p);
-            n.hi = n.hi.cwiseMax(items_[i].p);
+            lo = lo.cwiseMin(items_[i].p);
+            hi = hi.cwiseMax(items_[i].p);
+        }
+        Box& box = boxes_[static_cast<std::size_t>(id)];
+        for (int d = 0; d < 3; ++d) {
+            box.lo[d] = double(lo[d]);
+            box.hi[d] = double(hi[d]);
         }
         if (end - begin > kLeaf) {
             int axis = 0;
-            (n.hi - n.lo).maxCoeff(&axis);
+            (hi - lo).maxCoeff(&axis);
             const std::uint32_t mid = begin + (end - begin) / 2;
             // Ties by index, so the tree (and with it every result) does not depend on the sort.
             std::nth_element(items_.begin() + begin, items_.begin() + mid, items_.begin() + end,
@@ -107,27 +130,38 @@ class Tree {
         return id;
     }
 
-    void knn(std::int32_t id, const Eigen::Vector3f& q, std::vector<double>& best) const {
-        const Node& n = nodes_[static_cast<std::size_t>(id)];
-        if (box_dist2(n, q) >= best.back()) return;
+    // best: the k smallest so far, ascending.
+    void scan(const Node& n, const Eigen::Vector3f& p, std::vector<double>& best) const {
+        for (std::uint32_t i = n.begin; i < n.end; ++i) {
+            const double d = dist2(p, sorted_[i]);
+            if (d >= best.back()) continue;
+            auto it = std::upper_bound(best.begin(), best.end(), d);
+            std::copy_backward(it, best.end() - 1, best.end());
+            *it = d;
+        }
+    }
+
+    // Node `id`, whose box is at squared distance box2; `skip` is the leaf already scanned.
+    void knn(std::size_t id,
+             double box2,
+             std::size_t skip,
+             const Query& q,
+             const Eigen::Vector3f& p,
+             std::vector<double>& best) const {
+        if (box2 >= best.back()) return;
+        const Node& n = nodes_[id];
         if (n.left < 0) {
-            for (std::uint32_t i = n.begin; i < n.end; ++i) {
-                const double d = dist2(q, sorted_[i]);
-                if (d >= best.back()) continue;
-                auto it = std::upper_bound(best.begin(), best.end(), d);
-                std::copy_backward(it, best.end() - 1, best.end());
-                *it = d;
-            }
+            if (id != skip) scan(n, p, best);
             return;
         }
-        const Node& l = nodes_[static_cast<std::size_t>(n.left)];
-        const Node& r = nodes_[static_cast<std::size_t>(n.right)];
-        if (box_dist2(l, q) <= box_dist2(r, q)) {
-            knn(n.left, q, best);
-            knn(n.right, q, best);
+        const auto l = static_cast<std::size_t>(n.left), r = static_cast<std::size_t>(n.right);
+        const double bl = box_dist2(l, q), br = box_dist2(r, q);
+        if (bl <= br) {
+            knn(l, bl, skip, q, p, best);
+            knn(r, br, skip, q, p, best);
         } else {
-            knn(n.right, q, best);
-            knn(n.left, q, best);
+            knn(r, br, skip, q, p, best);
+            knn(l, bl, skip, q, p, best);
         }
     }
 
@@ -139,6 +173,7 @@ class Tree {
     std::vector<std::uint32_t> order_;
     std::vector<Eigen::Vector3f> sorted_;
     std::vector<Node> nodes_;
+    std::vector<Box> boxes_;
 };
 
 struct UnionFind {
@@ -182,7 +217,7 @@ class Boruvka {
         for (std::size_t i = 0; i < n_; ++i) core2_[i] = core[order[i]] * core[order[i]];
         const auto& nodes = tree_.nodes();
         node_core2_.assign(nodes.size(), kInf);
-        node_comp_.assign(nodes.size(), -1);
+        node_comp_.assign(nodes.size(), kNone);
         for (std::size_t k = nodes.size(); k-- > 0;) {
             const auto& nd = nodes[k];
             if (nd.left < 0) {
@@ -229,9 +264,11 @@ class Boruvka {
                 if (lb_[p] >= best_w[c] || cand_[p] != kNone) continue;
                 p_ = p;
                 pc_ = c;
+                cp_ = core2_[p];
+                q_ = Tree::Query(tree_.sorted(p));
                 bound_ = best_w[c];
                 found_ = kNone;
-                search(0, lower_bound(0, tree_.sorted(p)));
+                if (child_bound(0) < bound_) search(0);
                 if (found_ != kNone) {
                     best_w[c] = lb_[p] = bound_;
                     best_a[c] = p;
@@ -258,34 +295,41 @@ class Boruvka {
         const auto& nodes = tree_.nodes();
         for (std::size_t k = nodes.size(); k-- > 0;) {
             const auto& nd = nodes[k];
-            std::int64_t c;
+            std::uint32_t c;
             if (nd.left < 0) {
                 c = comp_[nd.begin];
-                for (std::uint32_t i = nd.begin + 1; i < nd.end && c >= 0; ++i)
-                    if (comp_[i] != comp_[nd.begin]) c = -1;
+                for (std::uint32_t i = nd.begin + 1; i < nd.end && c != kNone; ++i)
+                    if (comp_[i] != comp_[nd.begin]) c = kNone;
             } else {
                 const auto l = node_comp_[static_cast<std::size_t>(nd.left)];
                 const auto r = node_comp_[static_cast<std::size_t>(nd.right)];
-                c = (l == r) ? l : -1;
+                c = (l == r) ? l : kNone;
             }
             node_comp_[k] = c;
         }
     }
 
-    double lower_bound(std::size_t k, const Eigen::Vector3f& q) const {
-        return std::max({core2_[p_], node_core2_[k], Tree::box_dist2(tree_.nodes()[k], q)});
+    // Lower bound on d_mreach^2 from p_ to node k, kInf when the node can be skipped for the
+    // rest of this search: wholly in p_'s component, or its smallest core distance already no
+    // lighter than the bound (which only falls), so the box distance is not needed.
+    double child_bound(std::size_t k) const {
+        if (node_comp_[k] == pc_) return kInf;
+        const double c = std::max(cp_, node_core2_[k]);
+        if (c >= bound_) return kInf;
+        return std::max(c, tree_.box_dist2(k, q_));
     }
 
-    // Visits node k, whose lower bound is lb, for the query p_.
-    void search(std::size_t k, double lb) {
-        if (lb >= bound_ || node_comp_[k] == static_cast<std::int64_t>(pc_)) return;
+    // Visits node k (not in p_'s component, its bound below bound_) for the query p_. Children
+    // nearer by bound first, the left one on ties: this order decides which of several equally
+    // light edges is found, so it must stay as it is for results to stay the same.
+    void search(std::size_t k) {
         const auto& nd = tree_.nodes()[k];
-        const Eigen::Vector3f& q = tree_.sorted(p_);
         if (nd.left < 0) {
-            const double cp = core2_[p_];
+            const Eigen::Vector3f& q = tree_.sorted(p_);
             for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
-                if (comp_[i] == pc_) continue;
-                const double w = std::max({cp, core2_[i], dist2(q, tree_.sorted(i))});
+                const double c = std::max(cp_, core2_[i]);
+                if (comp_[i] == pc_ || c >= bound_) continue;
+                const double w = std::max(c, dist2(q, tree_.sorted(i)));
                 if (w < bound_) {
                     bound_ = w;
                     found_ = i;
@@ -295,23 +339,23 @@ class Boruvka {
         }
         const auto l = static_cast<std::size_t>(nd.left);
         const auto r = static_cast<std::size_t>(nd.right);
-        const double lbl = lower_bound(l, q), lbr = lower_bound(r, q);
+        const double lbl = child_bound(l), lbr = child_bound(r);
         if (lbl <= lbr) {
-            search(l, lbl);
-            search(r, lbr);
+            if (lbl < bound_) search(l);
+            if (lbr < bound_) search(r);
         } else {
-            search(r, lbr);
-            search(l, lbl);
+            if (lbr < bound_) search(r);
+            if (lbl < bound_) search(l);
         }
     }
 
     const Tree& tree_;
     std::size_t n_;
     UnionFind uf_;
-    std::vector<double> core2_;            // per tree position
-    std::vector<double> node_core2_;       // smallest squared core distance below each node
-    std::vector<std::int64_t> node_comp_;  // the one component below a node, or -1
-    std::vector<std::uint32_t> comp_;      // per tree position
+    std::vector<double> core2_;             // per tree position
+    std::vector<double> node_core2_;        // smallest squared core distance below each node
+    std::vector<std::uint32_t> node_comp_;  // the one component below a node, or kNone
+    std::vector<std::uint32_t> comp_;       // per tree position
     // Per point, across rounds: other components only merge, so the lightest edge out of p can
     // only get heavier. lb_ is a lower bound on it; cand_ the exact one while it stays valid.
     static constexpr std::uint32_t kNone = 0xffffffffu;
@@ -319,6 +363,8 @@ class Boruvka {
     std::vector<std::uint32_t> cand_;
     // The current query.
     std::uint32_t p_ = 0, pc_ = 0, found_ = 0;
+    double cp_ = 0.0;  // core2_[p_]
+    Tree::Query q_{Eigen::Vector3f::Zero()};
     double bound_ = kInf;
 };
 
@@ -384,7 +430,7 @@ std::vector<double> core_from_tree(const Tree& tree, int min_samples, int thread
         [&](std::size_t begin, std::size_t end) {
             std::vector<double> scratch;
             for (std::size_t i = begin; i < end; ++i)
-                core[order[i]] = std::sqrt(tree.kth_dist2(tree.sorted(i), k, scratch));
+                core[order[i]] = std::sqrt(tree.kth_dist2(i, k, scratch));
         },
         256);
     return core;
