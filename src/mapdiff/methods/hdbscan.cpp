@@ -76,6 +76,22 @@ class Tree {
         return s;
     }
 
+    // Lower bounds on dist2 from any point of node a's box to node b's box, or to point q: per
+    // axis the gap between the intervals, rounded as dist2 rounds the larger difference it
+    // bounds, so never above a point pair's distance.
+    double box_box_dist2(std::size_t a, std::size_t b) const {
+        const Box &x = boxes_[a], &y = boxes_[b];
+        double s = 0.0;
+        for (int d = 0; d < 3; ++d) {
+            const double v = std::max(std::max(y.lo[d] - x.hi[d], x.lo[d] - y.hi[d]), 0.0);
+            s += v * v;
+        }
+        return s;
+    }
+    double box_point_dist2(std::size_t a, const Eigen::Vector3f& q) const {
+        return box_dist2(a, Query(q));
+    }
+
     // Squared distance from the point at tree position i to its k-th nearest point (itself
     // included), 1 <= k <= size. `best` is scratch. Its own leaf first: that leaves a bound
     // which prunes most of the descent from the root. Only the k-th value is returned, which
@@ -228,6 +244,20 @@ class Boruvka {
                                           node_core2_[static_cast<std::size_t>(nd.right)]);
             }
         }
+        parent_.assign(nodes.size(), kNone);
+        leaf_of_.resize(n_);
+        for (std::size_t k = 0; k < nodes.size(); ++k) {
+            const auto& nd = nodes[k];
+            if (nd.left >= 0) {
+                parent_[static_cast<std::size_t>(nd.left)] = static_cast<std::uint32_t>(k);
+                parent_[static_cast<std::size_t>(nd.right)] = static_cast<std::uint32_t>(k);
+            } else {
+                for (std::uint32_t i = nd.begin; i < nd.end; ++i)
+                    leaf_of_[i] = static_cast<std::uint32_t>(k);
+            }
+        }
+        top_.assign(nodes.size(), kNone);
+        tested_.assign(nodes.size(), 0);
         comp_.resize(n_);
         lb_ = core2_;
         cand_.assign(n_, kNone);
@@ -244,6 +274,7 @@ class Boruvka {
         while (edges.size() + 1 < n_) {
             for (std::uint32_t i = 0; i < n_; ++i) comp_[i] = uf_.find(i);
             label_nodes();
+            ++round_;
             std::fill(best_w.begin(), best_w.end(), kInf);
             // First the points whose lightest edge out is still known: cheap, and it gives
             // each component a bound that spares most searches below.
@@ -262,6 +293,7 @@ class Boruvka {
                 const std::uint32_t c = comp_[p];
                 // Nothing from p can be lighter, or p's edge is already counted above.
                 if (lb_[p] >= best_w[c] || cand_[p] != kNone) continue;
+                if (rule_out(p, c, best_w[c])) continue;
                 p_ = p;
                 pc_ = c;
                 cp_ = core2_[p];
@@ -291,6 +323,59 @@ class Boruvka {
     }
 
   private:
+    // Tries to show, for whole subtrees of p's component around p, that none of their points
+    // has an edge out lighter than bound; such points fail their search this round whatever
+    // else happens, so they need none, and lb_ learns the bound. From the largest such subtree
+    // down to p's leaf, each tested once a round.
+    bool rule_out(std::uint32_t p, std::uint32_t c, double bound) {
+        std::uint32_t k = top_[leaf_of_[p]];
+        if (k == kNone) return false;
+        const auto& nodes = tree_.nodes();
+        for (;;) {
+            const auto& nd = nodes[k];
+            if (tested_[k] != round_) {
+                tested_[k] = round_;
+                if (!edge_below(k, c, bound)) {
+                    for (std::uint32_t i = nd.begin; i < nd.end; ++i)
+                        lb_[i] = std::max(lb_[i], bound);
+                    return true;
+                }
+            }
+            if (nd.left < 0) return false;
+            const auto l = static_cast<std::uint32_t>(nd.left);
+            k = p < nodes[l].end ? l : static_cast<std::uint32_t>(nd.right);
+        }
+    }
+
+    // Whether some point outside component c may be nearer than bound (in d_mreach^2) to some
+    // point of node n, which lies in c.
+    bool edge_below(std::uint32_t n, std::uint32_t c, double bound) const {
+        const double cn = node_core2_[n];
+        if (cn >= bound) return false;
+        stack_.assign(1, 0u);
+        const auto& nodes = tree_.nodes();
+        while (!stack_.empty()) {
+            const std::uint32_t k = stack_.back();
+            stack_.pop_back();
+            if (node_comp_[k] == c) continue;
+            const double ck = std::max(cn, node_core2_[k]);
+            if (ck >= bound || std::max(ck, tree_.box_box_dist2(n, k)) >= bound) continue;
+            const auto& nd = nodes[k];
+            if (nd.left >= 0) {
+                stack_.push_back(static_cast<std::uint32_t>(nd.left));
+                stack_.push_back(static_cast<std::uint32_t>(nd.right));
+                continue;
+            }
+            for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
+                if (comp_[i] == c) continue;
+                const double ci = std::max(cn, core2_[i]);
+                if (ci < bound && std::max(ci, tree_.box_point_dist2(n, tree_.sorted(i))) < bound)
+                    return true;
+            }
+        }
+        return false;
+    }
+
     void label_nodes() {
         const auto& nodes = tree_.nodes();
         for (std::size_t k = nodes.size(); k-- > 0;) {
@@ -306,6 +391,17 @@ class Boruvka {
                 c = (l == r) ? l : kNone;
             }
             node_comp_[k] = c;
+        }
+        // The largest subtree of one component above each node (preorder: parents first).
+        for (std::size_t k = 0; k < nodes.size(); ++k) {
+            if (node_comp_[k] == kNone) {
+                top_[k] = kNone;
+                continue;
+            }
+            const std::uint32_t up = parent_[k];
+            top_[k] = (up != kNone && node_comp_[up] == node_comp_[k])
+                          ? top_[up]
+                          : static_cast<std::uint32_t>(k);
         }
     }
 
@@ -361,6 +457,12 @@ class Boruvka {
     static constexpr std::uint32_t kNone = 0xffffffffu;
     std::vector<double> lb_;
     std::vector<std::uint32_t> cand_;
+    // Per node: its parent; the largest one-component subtree above it (this round); the round
+    // in which rule_out last tested it.
+    std::vector<std::uint32_t> parent_, top_, tested_;
+    std::vector<std::uint32_t> leaf_of_;  // per tree position
+    std::uint32_t round_ = 0;
+    mutable std::vector<std::uint32_t> stack_;
     // The current query.
     std::uint32_t p_ = 0, pc_ = 0, found_ = 0;
     double cp_ = 0.0;  // core2_[p_]
