@@ -40,6 +40,10 @@ class Tree {
     struct Box {
         double lo[3], hi[3];
     };
+    struct Scratch {
+        std::vector<double> best;
+        std::vector<std::uint32_t> near, stack;
+    };
     struct Query {
         double x[3];
         explicit Query(const Eigen::Vector3f& p) : x{double(p.x()), double(p.y()), double(p.z())} {}
@@ -92,21 +96,59 @@ class Tree {
         return box_dist2(a, Query(q));
     }
 
-    // Squared distance from the point at tree position i to its k-th nearest point (itself
-    // included), 1 <= k <= size. `best` is scratch. Its own leaf first: that leaves a bound
-    // which prunes most of the descent from the root. Only the k-th value is returned, which
-    // does not depend on the order points are met.
-    double kth_dist2(std::size_t i, std::size_t k, std::vector<double>& best) const {
-        best.assign(k, kInf);
-        const Query q(sorted_[i]);
-        std::size_t leaf = 0;
-        while (nodes_[leaf].left >= 0) {
-            const auto l = static_cast<std::size_t>(nodes_[leaf].left);
-            leaf = i < nodes_[l].end ? l : static_cast<std::size_t>(nodes_[leaf].right);
+    std::vector<std::uint32_t> leaves() const {
+        std::vector<std::uint32_t> out;
+        for (std::size_t k = 0; k < nodes_.size(); ++k)
+            if (nodes_[k].left < 0) out.push_back(static_cast<std::uint32_t>(k));
+        return out;
+    }
+
+    // For every point of leaf `leaf`: the squared distance to its k-th nearest point (itself
+    // included), 1 <= k <= size, into kth[tree position]. The leaf's points are neighbours, so
+    // they share one descent: it gathers the leaves that may hold a nearer point than the
+    // farthest k-th distance within the leaf, and each point then scans those of them its own
+    // bound does not rule out. Only the k-th value is kept, which does not depend on the order
+    // points are met, so it is the one the plain search gave.
+    void leaf_kth(std::uint32_t leaf, std::size_t k, std::span<double> kth, Scratch& s) const {
+        const Node& own = nodes_[leaf];
+        const std::size_t m = own.end - own.begin;
+        s.best.assign(m * k, kInf);
+        double reach = 0.0;
+        for (std::size_t j = 0; j < m; ++j) {
+            const std::span<double> best(s.best.data() + j * k, k);
+            scan(own, sorted_[own.begin + j], best);
+            reach = std::max(reach, best.back());
         }
-        scan(nodes_[leaf], sorted_[i], best);
-        knn(0, 0.0, leaf, q, sorted_[i], best);
-        return best.back();
+        s.near.clear();
+        s.stack.assign(1, 0u);
+        while (!s.stack.empty()) {
+            const std::uint32_t id = s.stack.back();
+            s.stack.pop_back();
+            if (id == leaf || box_box_dist2(leaf, id) >= reach) continue;
+            const Node& n = nodes_[id];
+            if (n.left < 0) {
+                s.near.push_back(id);
+                continue;
+            }
+            const auto l = static_cast<std::uint32_t>(n.left),
+                       r = static_cast<std::uint32_t>(n.right);
+            // The nearer child last, so that it is taken first and its leaves come early.
+            if (box_box_dist2(leaf, l) <= box_box_dist2(leaf, r)) {
+                s.stack.push_back(r);
+                s.stack.push_back(l);
+            } else {
+                s.stack.push_back(l);
+                s.stack.push_back(r);
+            }
+        }
+        for (std::size_t j = 0; j < m; ++j) {
+            const std::span<double> best(s.best.data() + j * k, k);
+            const Eigen::Vector3f& p = sorted_[own.begin + j];
+            const Query q(p);
+            for (const std::uint32_t id : s.near)
+                if (box_dist2(id, q) < best.back()) scan(nodes_[id], p, best);
+            kth[own.begin + j] = best.back();
+        }
     }
 
   private:
@@ -147,37 +189,13 @@ class Tree {
     }
 
     // best: the k smallest so far, ascending.
-    void scan(const Node& n, const Eigen::Vector3f& p, std::vector<double>& best) const {
+    void scan(const Node& n, const Eigen::Vector3f& p, std::span<double> best) const {
         for (std::uint32_t i = n.begin; i < n.end; ++i) {
             const double d = dist2(p, sorted_[i]);
             if (d >= best.back()) continue;
-            auto it = std::upper_bound(best.begin(), best.end(), d);
-            std::copy_backward(it, best.end() - 1, best.end());
-            *it = d;
-        }
-    }
-
-    // Node `id`, whose box is at squared distance box2; `skip` is the leaf already scanned.
-    void knn(std::size_t id,
-             double box2,
-             std::size_t skip,
-             const Query& q,
-             const Eigen::Vector3f& p,
-             std::vector<double>& best) const {
-        if (box2 >= best.back()) return;
-        const Node& n = nodes_[id];
-        if (n.left < 0) {
-            if (id != skip) scan(n, p, best);
-            return;
-        }
-        const auto l = static_cast<std::size_t>(n.left), r = static_cast<std::size_t>(n.right);
-        const double bl = box_dist2(l, q), br = box_dist2(r, q);
-        if (bl <= br) {
-            knn(l, bl, skip, q, p, best);
-            knn(r, br, skip, q, p, best);
-        } else {
-            knn(r, br, skip, q, p, best);
-            knn(l, bl, skip, q, p, best);
+            std::size_t j = best.size() - 1;
+            for (; j > 0 && best[j - 1] > d; --j) best[j] = best[j - 1];
+            best[j] = d;
         }
     }
 
@@ -525,16 +543,17 @@ std::vector<double> core_from_tree(const Tree& tree, int min_samples, int thread
     if (n == 0) return core;
     const std::size_t k =
         std::min<std::size_t>(static_cast<std::size_t>(std::max(min_samples, 1)), n);
-    // Queries in the tree's order: neighbouring queries touch the same nodes.
-    const auto& order = tree.order();
+    const auto leaves = tree.leaves();
+    std::vector<double> kth(n);
     parallel_for_chunks(
-        n, threads,
+        leaves.size(), threads,
         [&](std::size_t begin, std::size_t end) {
-            std::vector<double> scratch;
-            for (std::size_t i = begin; i < end; ++i)
-                core[order[i]] = std::sqrt(tree.kth_dist2(i, k, scratch));
+            Tree::Scratch scratch;
+            for (std::size_t i = begin; i < end; ++i) tree.leaf_kth(leaves[i], k, kth, scratch);
         },
-        256);
+        16);
+    const auto& order = tree.order();
+    for (std::size_t i = 0; i < n; ++i) core[order[i]] = std::sqrt(kth[i]);
     return core;
 }
 
