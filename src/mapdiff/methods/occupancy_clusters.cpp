@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "mapdiff/methods/occupancy_features.hpp"
@@ -17,6 +18,24 @@ Expected<Rule> parse_rule(const std::string& name) {
     return make_error("classifier must be none, min, max, median or forest, not '" + name + "'");
 }
 
+namespace {
+
+// The first i >= from with flag[i] != 0, else flag.size(). Candidates are a few in a thousand
+// of the map's voxels, so it skips zeros eight at a time.
+std::size_t next_candidate(std::span<const std::uint8_t> flag, std::size_t from) {
+    std::size_t i = from;
+    for (; i + 8 <= flag.size(); i += 8) {
+        std::uint64_t word;
+        std::memcpy(&word, flag.data() + i, sizeof word);
+        if (word != 0) break;
+    }
+    for (; i < flag.size(); ++i)
+        if (flag[i]) return i;
+    return flag.size();
+}
+
+}  // namespace
+
 Expected<std::vector<Cluster>> cluster_candidates(std::span<const Eigen::Vector3f> points,
                                                   std::span<const float> d2,
                                                   std::span<const std::uint8_t> candidate,
@@ -25,8 +44,9 @@ Expected<std::vector<Cluster>> cluster_candidates(std::span<const Eigen::Vector3
                                                   const hdbscan::Config& config) {
     std::vector<Eigen::Vector3f> xyz;
     std::vector<std::uint32_t> index;
-    for (std::size_t i = 0; i < points.size(); ++i)
-        if (candidate[i] && points[i].allFinite() && std::isfinite(d2[i])) {
+    for (std::size_t i = next_candidate(candidate, 0); i < points.size();
+         i = next_candidate(candidate, i + 1))
+        if (points[i].allFinite() && std::isfinite(d2[i])) {
             xyz.push_back(points[i]);
             index.push_back(static_cast<std::uint32_t>(i));
         }
