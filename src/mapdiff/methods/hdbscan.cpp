@@ -13,15 +13,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Squared distance in double from float coordinates; every stage uses this one formula, so equal
-// distances compare equal everywhere.
-inline double dist2(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
-    const double dx = double(a.x()) - double(b.x());
-    const double dy = double(a.y()) - double(b.y());
-    const double dz = double(a.z()) - double(b.z());
-    return dx * dx + dy * dy + dz * dz;
-}
-
 inline double lambda_of(double distance) {
     return distance > 0.0 ? 1.0 / distance : kInf;
 }
@@ -38,15 +29,14 @@ class Tree {
         std::int32_t left = -1, right = -1;
     };
     struct Box {
-        double lo[3], hi[3];
+        Eigen::Array4d lo, hi;  // the fourth lane 0, so that it adds nothing
     };
     struct Scratch {
         std::vector<double> best;
         std::vector<std::uint32_t> near, stack;
     };
     struct Query {
-        double x[3];
-        explicit Query(const Eigen::Vector3f& p) : x{double(p.x()), double(p.y()), double(p.z())} {}
+        Eigen::Array4d x;  // as at()
     };
 
     explicit Tree(std::span<const Eigen::Vector3f> points) {
@@ -55,45 +45,38 @@ class Tree {
             items_[i] = {points[i], static_cast<std::uint32_t>(i)};
         if (!points.empty()) build(0, static_cast<std::uint32_t>(points.size()));
         order_.resize(points.size());
-        sorted_.resize(points.size());
+        at_.resize(points.size());
         for (std::size_t i = 0; i < items_.size(); ++i) {
             order_[i] = items_[i].index;
-            sorted_[i] = items_[i].p;
+            at_[i] << items_[i].p.cast<double>(), 0.0;
         }
         items_ = {};
     }
 
     const std::vector<Node>& nodes() const { return nodes_; }
     const std::vector<std::uint32_t>& order() const { return order_; }
-    const Eigen::Vector3f& sorted(std::size_t i) const { return sorted_[i]; }
+    // The point at tree position i, in double (exact), fourth lane 0.
+    Query at(std::size_t i) const { return {at_[i]}; }
+
+    // Squared distance in double from float coordinates: dx^2 + dy^2 + dz^2 of the differences,
+    // summed in that order. Every stage uses this one formula, so equal distances compare equal
+    // everywhere (and these are the values the code before round 9 computed axis by axis).
+    double dist2(std::size_t i, const Query& q) const { return sum3(q.x - at_[i]); }
 
     // Squared distance from q to node k's box, in double as dist2, so that it never exceeds the
-    // distance to a point inside. Branch-free: per axis at most one of lo - q and q - hi is
-    // positive, and each is exact or rounds the same as the point distance's difference.
+    // distance to a point inside. Per axis at most one of lo - q and q - hi is positive, and
+    // each rounds as the point distance's difference it bounds; the lanes are summed in dist2's
+    // order, so a box distance of 0 or of a point on the box is dist2 exactly.
     double box_dist2(std::size_t k, const Query& q) const {
         const Box& b = boxes_[k];
-        double s = 0.0;
-        for (int d = 0; d < 3; ++d) {
-            const double v = std::max(std::max(b.lo[d] - q.x[d], q.x[d] - b.hi[d]), 0.0);
-            s += v * v;
-        }
-        return s;
+        return sum3((b.lo - q.x).max(q.x - b.hi).max(0.0));
     }
 
-    // Lower bounds on dist2 from any point of node a's box to node b's box, or to point q: per
-    // axis the gap between the intervals, rounded as dist2 rounds the larger difference it
-    // bounds, so never above a point pair's distance.
+    // Lower bound on dist2 from any point of node a's box to one of node b's: per axis the gap
+    // between the intervals, which rounds as the larger difference it bounds.
     double box_box_dist2(std::size_t a, std::size_t b) const {
         const Box &x = boxes_[a], &y = boxes_[b];
-        double s = 0.0;
-        for (int d = 0; d < 3; ++d) {
-            const double v = std::max(std::max(y.lo[d] - x.hi[d], x.lo[d] - y.hi[d]), 0.0);
-            s += v * v;
-        }
-        return s;
-    }
-    double box_point_dist2(std::size_t a, const Eigen::Vector3f& q) const {
-        return box_dist2(a, Query(q));
+        return sum3((y.lo - x.hi).max(x.lo - y.hi).max(0.0));
     }
 
     std::vector<std::uint32_t> leaves() const {
@@ -116,7 +99,7 @@ class Tree {
         double reach = 0.0;
         for (std::size_t j = 0; j < m; ++j) {
             const std::span<double> best(s.best.data() + j * k, k);
-            scan(own, sorted_[own.begin + j], best);
+            scan(own, at(own.begin + j), best);
             reach = std::max(reach, best.back());
         }
         s.near.clear();
@@ -143,16 +126,20 @@ class Tree {
         }
         for (std::size_t j = 0; j < m; ++j) {
             const std::span<double> best(s.best.data() + j * k, k);
-            const Eigen::Vector3f& p = sorted_[own.begin + j];
-            const Query q(p);
+            const Query q = at(own.begin + j);
             for (const std::uint32_t id : s.near)
-                if (box_dist2(id, q) < best.back()) scan(nodes_[id], p, best);
+                if (box_dist2(id, q) < best.back()) scan(nodes_[id], q, best);
             kth[own.begin + j] = best.back();
         }
     }
 
   private:
     static constexpr std::uint32_t kLeaf = 16;
+
+    static double sum3(const Eigen::Array4d& v) {
+        const Eigen::Array4d s = v * v;
+        return s[0] + s[1] + s[2];
+    }
 
     std::int32_t build(std::uint32_t begin, std::uint32_t end) {
         const auto id = static_cast<std::int32_t>(nodes_.size());
@@ -167,10 +154,8 @@ class Tree {
             hi = hi.cwiseMax(items_[i].p);
         }
         Box& box = boxes_[static_cast<std::size_t>(id)];
-        for (int d = 0; d < 3; ++d) {
-            box.lo[d] = double(lo[d]);
-            box.hi[d] = double(hi[d]);
-        }
+        box.lo << lo.cast<double>(), 0.0;
+        box.hi << hi.cast<double>(), 0.0;
         if (end - begin > kLeaf) {
             int axis = 0;
             (hi - lo).maxCoeff(&axis);
@@ -189,9 +174,9 @@ class Tree {
     }
 
     // best: the k smallest so far, ascending.
-    void scan(const Node& n, const Eigen::Vector3f& p, std::span<double> best) const {
+    void scan(const Node& n, const Query& q, std::span<double> best) const {
         for (std::uint32_t i = n.begin; i < n.end; ++i) {
-            const double d = dist2(p, sorted_[i]);
+            const double d = dist2(i, q);
             if (d >= best.back()) continue;
             std::size_t j = best.size() - 1;
             for (; j > 0 && best[j - 1] > d; --j) best[j] = best[j - 1];
@@ -205,7 +190,7 @@ class Tree {
     };
     std::vector<Item> items_;  // only while building
     std::vector<std::uint32_t> order_;
-    std::vector<Eigen::Vector3f> sorted_;
+    std::vector<Eigen::Array4d> at_;
     std::vector<Node> nodes_;
     std::vector<Box> boxes_;
 };
@@ -315,7 +300,7 @@ class Boruvka {
                 p_ = p;
                 pc_ = c;
                 cp_ = core2_[p];
-                q_ = Tree::Query(tree_.sorted(p));
+                q_ = tree_.at(p);
                 bound_ = best_w[c];
                 found_ = kNone;
                 if (child_bound(0) < bound_) search(0);
@@ -387,7 +372,7 @@ class Boruvka {
             for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
                 if (comp_[i] == c) continue;
                 const double ci = std::max(cn, core2_[i]);
-                if (ci < bound && std::max(ci, tree_.box_point_dist2(n, tree_.sorted(i))) < bound)
+                if (ci < bound && std::max(ci, tree_.box_dist2(n, tree_.at(i))) < bound)
                     return true;
             }
         }
@@ -439,11 +424,10 @@ class Boruvka {
     void search(std::size_t k) {
         const auto& nd = tree_.nodes()[k];
         if (nd.left < 0) {
-            const Eigen::Vector3f& q = tree_.sorted(p_);
             for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
                 const double c = std::max(cp_, core2_[i]);
                 if (comp_[i] == pc_ || c >= bound_) continue;
-                const double w = std::max(c, dist2(q, tree_.sorted(i)));
+                const double w = std::max(c, tree_.dist2(i, q_));
                 if (w < bound_) {
                     bound_ = w;
                     found_ = i;
@@ -484,7 +468,7 @@ class Boruvka {
     // The current query.
     std::uint32_t p_ = 0, pc_ = 0, found_ = 0;
     double cp_ = 0.0;  // core2_[p_]
-    Tree::Query q_{Eigen::Vector3f::Zero()};
+    Tree::Query q_{Eigen::Array4d::Zero()};
     double bound_ = kInf;
 };
 
