@@ -226,7 +226,12 @@ struct UnionFind {
 // smallest d_core in the node), and nodes wholly inside p's component are skipped. The bound
 // is shared by the whole component: only edges lighter than its best so far can matter. Across
 // rounds components only merge, so p's lightest edge out only gets heavier: each point keeps a
-// lower bound on it, and the edge itself while its far end stays in another component.
+// lower bound on it, and the edge itself while its far end stays in another component. Most
+// searches of later rounds would find nothing lighter than the component's best, so before one
+// the subtrees of p's component around p are ruled out with one box query each (rule_out).
+// Which of several equally light edges is taken depends on the order points are searched in
+// and children visited in; both are as in the first version of this code, and
+// tests/test_hdbscan_exact.cpp holds the edges to it.
 class Boruvka {
   public:
     Boruvka(const Tree& tree, std::span<const double> core)
