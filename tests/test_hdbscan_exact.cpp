@@ -63,6 +63,16 @@ void expect_same_as_before(const Pts& pts, int min_cluster_size, int min_samples
         ASSERT_EQ(mst[i].b, ref_mst[i].b) << "edge " << i;
         ASSERT_EQ(mst[i].distance, ref_mst[i].distance) << "edge " << i;
     }
+    // The path cluster() takes, where the k-NN pass's neighbours stand in for some searches.
+    for (const int threads : {1, 2}) {
+        const auto fused = hdbscan::mutual_reachability_mst(pts, min_samples, threads);
+        ASSERT_EQ(fused.size(), ref_mst.size());
+        for (std::size_t i = 0; i < fused.size(); ++i) {
+            ASSERT_EQ(fused[i].a, ref_mst[i].a) << "edge " << i << " threads " << threads;
+            ASSERT_EQ(fused[i].b, ref_mst[i].b) << "edge " << i << " threads " << threads;
+            ASSERT_EQ(fused[i].distance, ref_mst[i].distance) << "edge " << i;
+        }
+    }
     // The whole pipeline, against the old edges through the (unchanged) later stages.
     for (const auto sel : {hdbscan::Selection::ExcessOfMass, hdbscan::Selection::Leaf}) {
         hdbscan::Config cfg;

@@ -32,8 +32,15 @@ class Tree {
         Eigen::Array4d lo, hi;  // the fourth lane 0, so that it adds nothing
     };
     struct Scratch {
-        std::vector<double> best;
-        std::vector<std::uint32_t> near, stack;
+        std::vector<double> best, beyond;
+        std::vector<std::uint32_t> ids, near, stack;
+    };
+    // What the k-NN pass knew per point (tree positions throughout): its k nearest found, with
+    // their squared distances, and `beyond`, a value no point left out is nearer than.
+    struct Neighbours {
+        std::size_t k = 0;
+        std::vector<std::uint32_t> id;
+        std::vector<double> d2, beyond;
     };
     struct Query {
         Eigen::Array4d x;  // as at()
@@ -92,22 +99,34 @@ class Tree {
     // farthest k-th distance within the leaf, and each point then scans those of them its own
     // bound does not rule out. Only the k-th value is kept, which does not depend on the order
     // points are met, so it is the one the plain search gave.
-    void leaf_kth(std::uint32_t leaf, std::size_t k, std::span<double> kth, Scratch& s) const {
+    void leaf_kth(std::uint32_t leaf,
+                  std::size_t k,
+                  std::span<double> kth,
+                  Neighbours& nb,
+                  Scratch& s) const {
         const Node& own = nodes_[leaf];
         const std::size_t m = own.end - own.begin;
         s.best.assign(m * k, kInf);
+        s.ids.assign(m * k, 0u);
+        s.beyond.assign(m, kInf);
         double reach = 0.0;
         for (std::size_t j = 0; j < m; ++j) {
-            const std::span<double> best(s.best.data() + j * k, k);
-            scan(own, at(own.begin + j), best);
-            reach = std::max(reach, best.back());
+            scan(own, at(own.begin + j), s.best.data() + j * k, s.ids.data() + j * k, k,
+                 s.beyond[j]);
+            reach = std::max(reach, s.best[j * k + k - 1]);
         }
+        double skipped = kInf;  // the nearest box left out of the gathering
         s.near.clear();
         s.stack.assign(1, 0u);
         while (!s.stack.empty()) {
             const std::uint32_t id = s.stack.back();
             s.stack.pop_back();
-            if (id == leaf || box_box_dist2(leaf, id) >= reach) continue;
+            if (id == leaf) continue;
+            const double bb = box_box_dist2(leaf, id);
+            if (bb >= reach) {
+                skipped = std::min(skipped, bb);
+                continue;
+            }
             const Node& n = nodes_[id];
             if (n.left < 0) {
                 s.near.push_back(id);
@@ -125,11 +144,22 @@ class Tree {
             }
         }
         for (std::size_t j = 0; j < m; ++j) {
-            const std::span<double> best(s.best.data() + j * k, k);
+            double* best = s.best.data() + j * k;
+            std::uint32_t* ids = s.ids.data() + j * k;
             const Query q = at(own.begin + j);
-            for (const std::uint32_t id : s.near)
-                if (box_dist2(id, q) < best.back()) scan(nodes_[id], q, best);
-            kth[own.begin + j] = best.back();
+            for (const std::uint32_t id : s.near) {
+                const double b = box_dist2(id, q);
+                if (b < best[k - 1])
+                    scan(nodes_[id], q, best, ids, k, s.beyond[j]);
+                else
+                    s.beyond[j] = std::min(s.beyond[j], b);
+            }
+            const std::size_t pos = own.begin + j;
+            kth[pos] = best[k - 1];
+            if (nb.k == 0) continue;
+            std::copy(best, best + k, nb.d2.begin() + static_cast<std::ptrdiff_t>(pos * k));
+            std::copy(ids, ids + k, nb.id.begin() + static_cast<std::ptrdiff_t>(pos * k));
+            nb.beyond[pos] = std::min(s.beyond[j], skipped);
         }
     }
 
@@ -174,14 +204,31 @@ class Tree {
     }
 
     // best: the k smallest so far, ascending.
-    void scan(const Node& n, const Query& q, std::span<double> best) const {
+    // best, ids: the k nearest so far, ascending; beyond: the nearest of those left out.
+    void scan(const Node& n,
+              const Query& q,
+              double* best,
+              std::uint32_t* ids,
+              std::size_t k,
+              double& beyond) const {
+        double worst = best[k - 1], out = beyond;  // in registers: best may alias beyond
         for (std::uint32_t i = n.begin; i < n.end; ++i) {
             const double d = dist2(i, q);
-            if (d >= best.back()) continue;
-            std::size_t j = best.size() - 1;
-            for (; j > 0 && best[j - 1] > d; --j) best[j] = best[j - 1];
+            if (d >= worst) {
+                out = std::min(out, d);
+                continue;
+            }
+            out = std::min(out, worst);
+            std::size_t j = k - 1;
+            for (; j > 0 && best[j - 1] > d; --j) {
+                best[j] = best[j - 1];
+                ids[j] = ids[j - 1];
+            }
             best[j] = d;
+            ids[j] = i;
+            worst = best[k - 1];
         }
+        beyond = out;
     }
 
     struct Item {
@@ -234,8 +281,8 @@ struct UnionFind {
 // tests/test_hdbscan_exact.cpp holds the edges to it.
 class Boruvka {
   public:
-    Boruvka(const Tree& tree, std::span<const double> core)
-        : tree_(tree), n_(tree.order().size()), uf_(tree.order().size()) {
+    Boruvka(const Tree& tree, std::span<const double> core, const Tree::Neighbours* nb = nullptr)
+        : tree_(tree), n_(tree.order().size()), uf_(tree.order().size()), nb_(nb) {
         const auto& order = tree_.order();
         core2_.resize(n_);
         for (std::size_t i = 0; i < n_; ++i) core2_[i] = core[order[i]] * core[order[i]];
@@ -301,6 +348,13 @@ class Boruvka {
                 const std::uint32_t c = comp_[p];
                 // Nothing from p can be lighter, or p's edge is already counted above.
                 if (lb_[p] >= best_w[c] || cand_[p] != kNone) continue;
+                if (const std::uint32_t q = lightest_known(p, c); q != kNone) {
+                    best_w[c] = lb_[p] = core2_[p];
+                    best_a[c] = p;
+                    best_b[c] = q;
+                    cand_[p] = q;
+                    continue;
+                }
                 if (rule_out(p, c, best_w[c])) continue;
                 p_ = p;
                 pc_ = c;
@@ -331,6 +385,47 @@ class Boruvka {
     }
 
   private:
+    // p's lightest edge out, when the k-NN pass shows it without a search: some point outside
+    // c among p's k nearest weighs d_core(p) itself, the least any edge from p can; every
+    // point of that weight lies among them when nothing left out is as near as d_core(p); and
+    // of those the search would find the first in its order. kNone otherwise.
+    std::uint32_t lightest_known(std::uint32_t p, std::uint32_t c) const {
+        if (!nb_) return kNone;
+        const double cp = core2_[p];
+        if (!(nb_->beyond[p] > cp)) return kNone;
+        const std::size_t k = nb_->k;
+        std::uint32_t first = kNone;
+        for (std::size_t j = 0; j < k; ++j) {
+            const std::uint32_t q = nb_->id[p * k + j];
+            if (q == p || comp_[q] == c || core2_[q] > cp || nb_->d2[p * k + j] > cp) continue;
+            if (first == kNone || searched_before(p, q, first)) first = q;
+        }
+        return first;
+    }
+
+    // Whether p's search meets a before b (both outside p's component, both weighing
+    // d_core(p)): in one leaf by position, else at the node where they part, the child with the
+    // smaller bound first, the left one on ties, as search() orders them.
+    bool searched_before(std::uint32_t p, std::uint32_t a, std::uint32_t b) const {
+        if (leaf_of_[a] == leaf_of_[b]) return a < b;
+        const auto& nodes = tree_.nodes();
+        const Tree::Query q = tree_.at(p);
+        const double cp = core2_[p];
+        std::size_t k = 0;
+        for (;;) {
+            const auto l = static_cast<std::size_t>(nodes[k].left);
+            const auto r = static_cast<std::size_t>(nodes[k].right);
+            const bool a_left = a < nodes[l].end, b_left = b < nodes[l].end;
+            if (a_left == b_left) {
+                k = a_left ? l : r;
+                continue;
+            }
+            const double lbl = std::max({cp, node_core2_[l], tree_.box_dist2(l, q)});
+            const double lbr = std::max({cp, node_core2_[r], tree_.box_dist2(r, q)});
+            return a_left == (lbl <= lbr);
+        }
+    }
+
     // Tries to show, for whole subtrees of p's component around p, that none of their points
     // has an edge out lighter than bound; such points fail their search this round whatever
     // else happens, so they need none, and lb_ learns the bound. From the largest such subtree
@@ -455,6 +550,7 @@ class Boruvka {
     const Tree& tree_;
     std::size_t n_;
     UnionFind uf_;
+    const Tree::Neighbours* nb_;
     std::vector<double> core2_;             // per tree position
     std::vector<double> node_core2_;        // smallest squared core distance below each node
     std::vector<std::uint32_t> node_comp_;  // the one component below a node, or kNone
@@ -526,19 +622,30 @@ std::string validate(const Config& config) {
 
 namespace {
 
-std::vector<double> core_from_tree(const Tree& tree, int min_samples, int threads) {
+std::vector<double> core_from_tree(const Tree& tree,
+                                   int min_samples,
+                                   int threads,
+                                   Tree::Neighbours* keep = nullptr) {
     const std::size_t n = tree.order().size();
     std::vector<double> core(n, 0.0);
     if (n == 0) return core;
     const std::size_t k =
         std::min<std::size_t>(static_cast<std::size_t>(std::max(min_samples, 1)), n);
+    Tree::Neighbours none;
+    Tree::Neighbours& nb = keep ? *keep : none;
+    if (keep) {
+        nb.k = k;
+        nb.id.assign(n * k, 0u);
+        nb.d2.assign(n * k, kInf);
+        nb.beyond.assign(n, kInf);
+    }
     const auto leaves = tree.leaves();
     std::vector<double> kth(n);
     parallel_for_chunks(
         leaves.size(), threads,
         [&](std::size_t begin, std::size_t end) {
             Tree::Scratch scratch;
-            for (std::size_t i = begin; i < end; ++i) tree.leaf_kth(leaves[i], k, kth, scratch);
+            for (std::size_t i = begin; i < end; ++i) tree.leaf_kth(leaves[i], k, kth, nb, scratch);
         },
         16);
     const auto& order = tree.order();
@@ -558,6 +665,15 @@ std::vector<MstEdge> mutual_reachability_mst(std::span<const Eigen::Vector3f> po
                                              std::span<const double> core_distances) {
     const Tree tree(points);
     return Boruvka(tree, core_distances).run();
+}
+
+std::vector<MstEdge> mutual_reachability_mst(std::span<const Eigen::Vector3f> points,
+                                             int min_samples,
+                                             int threads) {
+    const Tree tree(points);
+    Tree::Neighbours nb;
+    const auto core = core_from_tree(tree, min_samples, threads, &nb);
+    return Boruvka(tree, core, &nb).run();
 }
 
 CondensedTree condense(std::size_t n, std::span<const MstEdge> mst, int min_cluster_size) {
@@ -765,9 +881,7 @@ Expected<Result> cluster(std::span<const Eigen::Vector3f> points, const Config& 
     const std::span<const Eigen::Vector3f> use =
         all_finite ? points : std::span<const Eigen::Vector3f>(pts);
     const int min_samples = config.min_samples > 0 ? config.min_samples : config.min_cluster_size;
-    const Tree kd(use);  // one tree for both stages
-    const auto core = core_from_tree(kd, min_samples, config.threads);
-    const auto mst = Boruvka(kd, core).run();
+    const auto mst = mutual_reachability_mst(use, min_samples, config.threads);
     const auto tree = condense(use.size(), mst, config.min_cluster_size);
     Result sub = extract(tree, config);
     if (all_finite) return sub;

@@ -88,6 +88,12 @@ std::vector<double> core_distances(std::span<const Eigen::Vector3f> points,
 std::vector<MstEdge> mutual_reachability_mst(std::span<const Eigen::Vector3f> points,
                                              std::span<const double> core_distances);
 
+// Stages 1 and 2 as cluster() runs them: one tree, and the k-NN pass's neighbours spare some of
+// the tree searches. The same edges, in the same order, as the two calls above.
+std::vector<MstEdge> mutual_reachability_mst(std::span<const Eigen::Vector3f> points,
+                                             int min_samples,
+                                             int threads = 1);
+
 // Stage 3: from any minimum spanning tree of n points (edges in any order).
 CondensedTree condense(std::size_t n, std::span<const MstEdge> mst, int min_cluster_size);
 
