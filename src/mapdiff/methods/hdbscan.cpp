@@ -348,8 +348,11 @@ class Boruvka {
                 const std::uint32_t c = comp_[p];
                 // Nothing from p can be lighter, or p's edge is already counted above.
                 if (lb_[p] >= best_w[c] || cand_[p] != kNone) continue;
-                if (const std::uint32_t q = lightest_known(p, c); q != kNone) {
-                    best_w[c] = lb_[p] = core2_[p];
+                double known = kInf;
+                if (const std::uint32_t q = lightest_known(p, c, known); q != kNone) {
+                    lb_[p] = known;  // p's lightest edge out, exactly
+                    if (known >= best_w[c]) continue;
+                    best_w[c] = known;
                     best_a[c] = p;
                     best_b[c] = q;
                     cand_[p] = q;
@@ -385,27 +388,37 @@ class Boruvka {
     }
 
   private:
-    // p's lightest edge out, when the k-NN pass shows it without a search: some point outside
-    // c among p's k nearest weighs d_core(p) itself, the least any edge from p can; every
-    // point of that weight lies among them when nothing left out is as near as d_core(p); and
-    // of those the search would find the first in its order. kNone otherwise.
-    std::uint32_t lightest_known(std::uint32_t p, std::uint32_t c) const {
+    // p's lightest edge out of c and its weight, when the k-NN pass shows them without a
+    // search: the lightest edge to one of p's k nearest outside c is p's lightest when no point
+    // left out is as near as its weight (every edge weighs at least the distance); then every
+    // edge of that weight is among the k, and of those the search would take the first in its
+    // order. kNone otherwise.
+    std::uint32_t lightest_known(std::uint32_t p, std::uint32_t c, double& weight) const {
         if (!nb_) return kNone;
         const double cp = core2_[p];
-        if (!(nb_->beyond[p] > cp)) return kNone;
         const std::size_t k = nb_->k;
+        double w = kInf;
+        for (std::size_t j = 0; j < k; ++j) {
+            const std::uint32_t q = nb_->id[p * k + j];
+            if (q == p || comp_[q] == c) continue;
+            w = std::min(w, std::max({cp, core2_[q], nb_->d2[p * k + j]}));
+        }
+        if (!(nb_->beyond[p] > w)) return kNone;
         std::uint32_t first = kNone;
         for (std::size_t j = 0; j < k; ++j) {
             const std::uint32_t q = nb_->id[p * k + j];
-            if (q == p || comp_[q] == c || core2_[q] > cp || nb_->d2[p * k + j] > cp) continue;
+            if (q == p || comp_[q] == c || std::max({cp, core2_[q], nb_->d2[p * k + j]}) != w)
+                continue;
             if (first == kNone || searched_before(p, q, first)) first = q;
         }
+        weight = w;
         return first;
     }
 
-    // Whether p's search meets a before b (both outside p's component, both weighing
-    // d_core(p)): in one leaf by position, else at the node where they part, the child with the
-    // smaller bound first, the left one on ties, as search() orders them.
+    // Whether p's search meets a before b (both outside p's component, both of p's lightest
+    // weight, so no node above them is pruned before the first is found): in one leaf by
+    // position, else at the node where they part, the child with the smaller bound first, the
+    // left one on ties, as search() orders them.
     bool searched_before(std::uint32_t p, std::uint32_t a, std::uint32_t b) const {
         if (leaf_of_[a] == leaf_of_[b]) return a < b;
         const auto& nodes = tree_.nodes();
