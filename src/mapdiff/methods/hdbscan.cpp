@@ -348,11 +348,12 @@ class Boruvka {
                 const std::uint32_t c = comp_[p];
                 // Nothing from p can be lighter, or p's edge is already counted above.
                 if (lb_[p] >= best_w[c] || cand_[p] != kNone) continue;
-                double known = kInf;
-                if (const std::uint32_t q = lightest_known(p, c, known); q != kNone) {
-                    lb_[p] = known;  // p's lightest edge out, exactly
-                    if (known >= best_w[c]) continue;
-                    best_w[c] = known;
+                double known = 0.0;
+                const std::uint32_t q = lightest_known(p, c, known);
+                lb_[p] = std::max(lb_[p], known);  // exact when q is known
+                if (lb_[p] >= best_w[c]) continue;
+                if (q != kNone) {
+                    best_w[c] = lb_[p];
                     best_a[c] = p;
                     best_b[c] = q;
                     cand_[p] = q;
@@ -392,8 +393,10 @@ class Boruvka {
     // search: the lightest edge to one of p's k nearest outside c is p's lightest when no point
     // left out is as near as its weight (every edge weighs at least the distance); then every
     // edge of that weight is among the k, and of those the search would take the first in its
-    // order. kNone otherwise.
+    // order. Otherwise kNone, and weight a lower bound on that edge: the lighter of the two,
+    // which is what a search would have to beat; 0 without the k-NN pass.
     std::uint32_t lightest_known(std::uint32_t p, std::uint32_t c, double& weight) const {
+        weight = 0.0;
         if (!nb_) return kNone;
         const double cp = core2_[p];
         const std::size_t k = nb_->k;
@@ -403,7 +406,10 @@ class Boruvka {
             if (q == p || comp_[q] == c) continue;
             w = std::min(w, std::max({cp, core2_[q], nb_->d2[p * k + j]}));
         }
-        if (!(nb_->beyond[p] > w)) return kNone;
+        if (!(nb_->beyond[p] > w)) {
+            weight = nb_->beyond[p];  // at most w
+            return kNone;
+        }
         std::uint32_t first = kNone;
         for (std::size_t j = 0; j < k; ++j) {
             const std::uint32_t q = nb_->id[p * k + j];
