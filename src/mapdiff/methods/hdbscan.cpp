@@ -94,11 +94,12 @@ class Tree {
     }
 
     // For every point of leaf `leaf`: the squared distance to its k-th nearest point (itself
-    // included), 1 <= k <= size, into kth[tree position]. The leaf's points are neighbours, so
-    // they share one descent: it gathers the leaves that may hold a nearer point than the
-    // farthest k-th distance within the leaf, and each point then scans those of them its own
-    // bound does not rule out. Only the k-th value is kept, which does not depend on the order
-    // points are met, so it is the one the plain search gave.
+    // included), 1 <= k <= size, into kth[tree position], and when nb.k > 0 its k nearest and
+    // `beyond` into nb. The leaf's points are neighbours, so they share one descent: it gathers
+    // the leaves that may hold a nearer point than the farthest k-th distance within the leaf,
+    // and each point then scans those of them its own bound does not rule out. The k-th value
+    // does not depend on the order points are met, so it is the one the plain search gave;
+    // which of several tied points are among the k does, and nb's users allow for that.
     void leaf_kth(std::uint32_t leaf,
                   std::size_t k,
                   std::span<double> kth,
@@ -203,7 +204,6 @@ class Tree {
         return id;
     }
 
-    // best: the k smallest so far, ascending.
     // best, ids: the k nearest so far, ascending; beyond: the nearest of those left out.
     void scan(const Node& n,
               const Query& q,
