@@ -13,28 +13,37 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Squared distance in double from float coordinates; every stage uses this one formula, so equal
-// distances compare equal everywhere.
-inline double dist2(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
-    const double dx = double(a.x()) - double(b.x());
-    const double dy = double(a.y()) - double(b.y());
-    const double dz = double(a.z()) - double(b.z());
-    return dx * dx + dy * dy + dz * dz;
-}
-
 inline double lambda_of(double distance) {
     return distance > 0.0 ? 1.0 / distance : kInf;
 }
 
 // A small kd-tree that, unlike core::KdTree, exposes its nodes: Boruvka needs per-node bounds
 // (box, smallest core distance, single component) to prune. Median split on the widest axis,
-// nodes in preorder so that children follow their parent.
+// nodes in preorder so that children follow their parent. Boxes are kept in double beside the
+// nodes: the box distance is the hot loop of both searches, and a float box would have to be
+// converted there every time.
 class Tree {
   public:
     struct Node {
-        Eigen::Vector3f lo, hi;
         std::uint32_t begin = 0, end = 0;  // range in order()
         std::int32_t left = -1, right = -1;
+    };
+    struct Box {
+        Eigen::Array4d lo, hi;  // the fourth lane 0, so that it adds nothing
+    };
+    struct Scratch {
+        std::vector<double> best, beyond;
+        std::vector<std::uint32_t> ids, near, stack;
+    };
+    // What the k-NN pass knew per point (tree positions throughout): its k nearest found, with
+    // their squared distances, and `beyond`, a value no point left out is nearer than.
+    struct Neighbours {
+        std::size_t k = 0;
+        std::vector<std::uint32_t> id;
+        std::vector<double> d2, beyond;
+    };
+    struct Query {
+        Eigen::Array4d x;  // as at()
     };
 
     explicit Tree(std::span<const Eigen::Vector3f> points) {
@@ -43,56 +52,144 @@ class Tree {
             items_[i] = {points[i], static_cast<std::uint32_t>(i)};
         if (!points.empty()) build(0, static_cast<std::uint32_t>(points.size()));
         order_.resize(points.size());
-        sorted_.resize(points.size());
+        at_.resize(points.size());
         for (std::size_t i = 0; i < items_.size(); ++i) {
             order_[i] = items_[i].index;
-            sorted_[i] = items_[i].p;
+            at_[i] << items_[i].p.cast<double>(), 0.0;
         }
         items_ = {};
     }
 
     const std::vector<Node>& nodes() const { return nodes_; }
     const std::vector<std::uint32_t>& order() const { return order_; }
-    const Eigen::Vector3f& sorted(std::size_t i) const { return sorted_[i]; }
+    // The point at tree position i, in double (exact), fourth lane 0.
+    Query at(std::size_t i) const { return {at_[i]}; }
 
-    static double box_dist2(const Node& n, const Eigen::Vector3f& q) {
-        double s = 0.0;
-        for (int d = 0; d < 3; ++d) {
-            double v = 0.0;
-            if (q[d] < n.lo[d])
-                v = double(n.lo[d]) - double(q[d]);
-            else if (q[d] > n.hi[d])
-                v = double(q[d]) - double(n.hi[d]);
-            s += v * v;
-        }
-        return s;
+    // Squared distance in double from float coordinates: dx^2 + dy^2 + dz^2 of the differences,
+    // summed in that order. Every stage uses this one formula, so equal distances compare equal
+    // everywhere (and these are the values the code before round 9 computed axis by axis).
+    double dist2(std::size_t i, const Query& q) const { return sum3(q.x - at_[i]); }
+
+    // Squared distance from q to node k's box, in double as dist2, so that it never exceeds the
+    // distance to a point inside. Per axis at most one of lo - q and q - hi is positive, and
+    // each rounds as the point distance's difference it bounds; the lanes are summed in dist2's
+    // order, so a box distance of 0 or of a point on the box is dist2 exactly.
+    double box_dist2(std::size_t k, const Query& q) const {
+        const Box& b = boxes_[k];
+        return sum3((b.lo - q.x).max(q.x - b.hi).max(0.0));
     }
 
-    // Squared distance to the k-th nearest point (the query point itself included when it is in
-    // the tree), k >= 1 and k <= size. `best` is scratch, sorted ascending, size k.
-    double kth_dist2(const Eigen::Vector3f& q, std::size_t k, std::vector<double>& best) const {
-        best.assign(k, kInf);
-        knn(0, q, best);
-        return best.back();
+    // Lower bound on dist2 from any point of node a's box to one of node b's: per axis the gap
+    // between the intervals, which rounds as the larger difference it bounds.
+    double box_box_dist2(std::size_t a, std::size_t b) const {
+        const Box &x = boxes_[a], &y = boxes_[b];
+        return sum3((y.lo - x.hi).max(x.lo - y.hi).max(0.0));
+    }
+
+    std::vector<std::uint32_t> leaves() const {
+        std::vector<std::uint32_t> out;
+        for (std::size_t k = 0; k < nodes_.size(); ++k)
+            if (nodes_[k].left < 0) out.push_back(static_cast<std::uint32_t>(k));
+        return out;
+    }
+
+    // For every point of leaf `leaf`: the squared distance to its k-th nearest point (itself
+    // included), 1 <= k <= size, into kth[tree position], and when nb.k > 0 its k nearest and
+    // `beyond` into nb. The leaf's points are neighbours, so they share one descent: it gathers
+    // the leaves that may hold a nearer point than the farthest k-th distance within the leaf,
+    // and each point then scans those of them its own bound does not rule out. The k-th value
+    // does not depend on the order points are met, so it is the one the plain search gave;
+    // which of several tied points are among the k does, and nb's users allow for that.
+    void leaf_kth(std::uint32_t leaf,
+                  std::size_t k,
+                  std::span<double> kth,
+                  Neighbours& nb,
+                  Scratch& s) const {
+        const Node& own = nodes_[leaf];
+        const std::size_t m = own.end - own.begin;
+        s.best.assign(m * k, kInf);
+        s.ids.assign(m * k, 0u);
+        s.beyond.assign(m, kInf);
+        double reach = 0.0;
+        for (std::size_t j = 0; j < m; ++j) {
+            scan(own, at(own.begin + j), s.best.data() + j * k, s.ids.data() + j * k, k,
+                 s.beyond[j]);
+            reach = std::max(reach, s.best[j * k + k - 1]);
+        }
+        double skipped = kInf;  // the nearest box left out of the gathering
+        s.near.clear();
+        s.stack.assign(1, 0u);
+        while (!s.stack.empty()) {
+            const std::uint32_t id = s.stack.back();
+            s.stack.pop_back();
+            if (id == leaf) continue;
+            const double bb = box_box_dist2(leaf, id);
+            if (bb >= reach) {
+                skipped = std::min(skipped, bb);
+                continue;
+            }
+            const Node& n = nodes_[id];
+            if (n.left < 0) {
+                s.near.push_back(id);
+                continue;
+            }
+            const auto l = static_cast<std::uint32_t>(n.left),
+                       r = static_cast<std::uint32_t>(n.right);
+            // The nearer child last, so that it is taken first and its leaves come early.
+            if (box_box_dist2(leaf, l) <= box_box_dist2(leaf, r)) {
+                s.stack.push_back(r);
+                s.stack.push_back(l);
+            } else {
+                s.stack.push_back(l);
+                s.stack.push_back(r);
+            }
+        }
+        for (std::size_t j = 0; j < m; ++j) {
+            double* best = s.best.data() + j * k;
+            std::uint32_t* ids = s.ids.data() + j * k;
+            const Query q = at(own.begin + j);
+            for (const std::uint32_t id : s.near) {
+                const double b = box_dist2(id, q);
+                if (b < best[k - 1])
+                    scan(nodes_[id], q, best, ids, k, s.beyond[j]);
+                else
+                    s.beyond[j] = std::min(s.beyond[j], b);
+            }
+            const std::size_t pos = own.begin + j;
+            kth[pos] = best[k - 1];
+            if (nb.k == 0) continue;
+            std::copy(best, best + k, nb.d2.begin() + static_cast<std::ptrdiff_t>(pos * k));
+            std::copy(ids, ids + k, nb.id.begin() + static_cast<std::ptrdiff_t>(pos * k));
+            nb.beyond[pos] = std::min(s.beyond[j], skipped);
+        }
     }
 
   private:
     static constexpr std::uint32_t kLeaf = 16;
 
+    static double sum3(const Eigen::Array4d& v) {
+        const Eigen::Array4d s = v * v;
+        return s[0] + s[1] + s[2];
+    }
+
     std::int32_t build(std::uint32_t begin, std::uint32_t end) {
         const auto id = static_cast<std::int32_t>(nodes_.size());
         nodes_.emplace_back();
+        boxes_.emplace_back();
         Node n;
         n.begin = begin;
         n.end = end;
-        n.lo = n.hi = items_[begin].p;
+        Eigen::Vector3f lo = items_[begin].p, hi = lo;
         for (std::uint32_t i = begin + 1; i < end; ++i) {
-            n.lo = n.lo.cwiseMin(items_[i].p);
-            n.hi = n.hi.cwiseMax(items_[i].p);
+            lo = lo.cwiseMin(items_[i].p);
+            hi = hi.cwiseMax(items_[i].p);
         }
+        Box& box = boxes_[static_cast<std::size_t>(id)];
+        box.lo << lo.cast<double>(), 0.0;
+        box.hi << hi.cast<double>(), 0.0;
         if (end - begin > kLeaf) {
             int axis = 0;
-            (n.hi - n.lo).maxCoeff(&axis);
+            (hi - lo).maxCoeff(&axis);
             const std::uint32_t mid = begin + (end - begin) / 2;
             // Ties by index, so the tree (and with it every result) does not depend on the sort.
             std::nth_element(items_.begin() + begin, items_.begin() + mid, items_.begin() + end,
@@ -107,28 +204,31 @@ class Tree {
         return id;
     }
 
-    void knn(std::int32_t id, const Eigen::Vector3f& q, std::vector<double>& best) const {
-        const Node& n = nodes_[static_cast<std::size_t>(id)];
-        if (box_dist2(n, q) >= best.back()) return;
-        if (n.left < 0) {
-            for (std::uint32_t i = n.begin; i < n.end; ++i) {
-                const double d = dist2(q, sorted_[i]);
-                if (d >= best.back()) continue;
-                auto it = std::upper_bound(best.begin(), best.end(), d);
-                std::copy_backward(it, best.end() - 1, best.end());
-                *it = d;
+    // best, ids: the k nearest so far, ascending; beyond: the nearest of those left out.
+    void scan(const Node& n,
+              const Query& q,
+              double* best,
+              std::uint32_t* ids,
+              std::size_t k,
+              double& beyond) const {
+        double worst = best[k - 1], out = beyond;  // in registers: best may alias beyond
+        for (std::uint32_t i = n.begin; i < n.end; ++i) {
+            const double d = dist2(i, q);
+            if (d >= worst) {
+                out = std::min(out, d);
+                continue;
             }
-            return;
+            out = std::min(out, worst);
+            std::size_t j = k - 1;
+            for (; j > 0 && best[j - 1] > d; --j) {
+                best[j] = best[j - 1];
+                ids[j] = ids[j - 1];
+            }
+            best[j] = d;
+            ids[j] = i;
+            worst = best[k - 1];
         }
-        const Node& l = nodes_[static_cast<std::size_t>(n.left)];
-        const Node& r = nodes_[static_cast<std::size_t>(n.right)];
-        if (box_dist2(l, q) <= box_dist2(r, q)) {
-            knn(n.left, q, best);
-            knn(n.right, q, best);
-        } else {
-            knn(n.right, q, best);
-            knn(n.left, q, best);
-        }
+        beyond = out;
     }
 
     struct Item {
@@ -137,8 +237,9 @@ class Tree {
     };
     std::vector<Item> items_;  // only while building
     std::vector<std::uint32_t> order_;
-    std::vector<Eigen::Vector3f> sorted_;
+    std::vector<Eigen::Array4d> at_;
     std::vector<Node> nodes_;
+    std::vector<Box> boxes_;
 };
 
 struct UnionFind {
@@ -172,17 +273,22 @@ struct UnionFind {
 // smallest d_core in the node), and nodes wholly inside p's component are skipped. The bound
 // is shared by the whole component: only edges lighter than its best so far can matter. Across
 // rounds components only merge, so p's lightest edge out only gets heavier: each point keeps a
-// lower bound on it, and the edge itself while its far end stays in another component.
+// lower bound on it, and the edge itself while its far end stays in another component. Most
+// searches of later rounds would find nothing lighter than the component's best, so before one
+// the subtrees of p's component around p are ruled out with one box query each (rule_out).
+// Which of several equally light edges is taken depends on the order points are searched in
+// and children visited in; both are as in the first version of this code, and
+// tests/test_hdbscan_exact.cpp holds the edges to it.
 class Boruvka {
   public:
-    Boruvka(const Tree& tree, std::span<const double> core)
-        : tree_(tree), n_(tree.order().size()), uf_(tree.order().size()) {
+    Boruvka(const Tree& tree, std::span<const double> core, const Tree::Neighbours* nb = nullptr)
+        : tree_(tree), n_(tree.order().size()), uf_(tree.order().size()), nb_(nb) {
         const auto& order = tree_.order();
         core2_.resize(n_);
         for (std::size_t i = 0; i < n_; ++i) core2_[i] = core[order[i]] * core[order[i]];
         const auto& nodes = tree_.nodes();
         node_core2_.assign(nodes.size(), kInf);
-        node_comp_.assign(nodes.size(), -1);
+        node_comp_.assign(nodes.size(), kNone);
         for (std::size_t k = nodes.size(); k-- > 0;) {
             const auto& nd = nodes[k];
             if (nd.left < 0) {
@@ -193,6 +299,20 @@ class Boruvka {
                                           node_core2_[static_cast<std::size_t>(nd.right)]);
             }
         }
+        parent_.assign(nodes.size(), kNone);
+        leaf_of_.resize(n_);
+        for (std::size_t k = 0; k < nodes.size(); ++k) {
+            const auto& nd = nodes[k];
+            if (nd.left >= 0) {
+                parent_[static_cast<std::size_t>(nd.left)] = static_cast<std::uint32_t>(k);
+                parent_[static_cast<std::size_t>(nd.right)] = static_cast<std::uint32_t>(k);
+            } else {
+                for (std::uint32_t i = nd.begin; i < nd.end; ++i)
+                    leaf_of_[i] = static_cast<std::uint32_t>(k);
+            }
+        }
+        top_.assign(nodes.size(), kNone);
+        tested_.assign(nodes.size(), 0);
         comp_.resize(n_);
         lb_ = core2_;
         cand_.assign(n_, kNone);
@@ -209,6 +329,7 @@ class Boruvka {
         while (edges.size() + 1 < n_) {
             for (std::uint32_t i = 0; i < n_; ++i) comp_[i] = uf_.find(i);
             label_nodes();
+            ++round_;
             std::fill(best_w.begin(), best_w.end(), kInf);
             // First the points whose lightest edge out is still known: cheap, and it gives
             // each component a bound that spares most searches below.
@@ -227,11 +348,25 @@ class Boruvka {
                 const std::uint32_t c = comp_[p];
                 // Nothing from p can be lighter, or p's edge is already counted above.
                 if (lb_[p] >= best_w[c] || cand_[p] != kNone) continue;
+                double known = 0.0;
+                const std::uint32_t q = lightest_known(p, c, known);
+                lb_[p] = std::max(lb_[p], known);  // exact when q is known
+                if (lb_[p] >= best_w[c]) continue;
+                if (q != kNone) {
+                    best_w[c] = lb_[p];
+                    best_a[c] = p;
+                    best_b[c] = q;
+                    cand_[p] = q;
+                    continue;
+                }
+                if (rule_out(p, c, best_w[c])) continue;
                 p_ = p;
                 pc_ = c;
+                cp_ = core2_[p];
+                q_ = tree_.at(p);
                 bound_ = best_w[c];
                 found_ = kNone;
-                search(0, lower_bound(0, tree_.sorted(p)));
+                if (child_bound(0) < bound_) search(0);
                 if (found_ != kNone) {
                     best_w[c] = lb_[p] = bound_;
                     best_a[c] = p;
@@ -254,38 +389,164 @@ class Boruvka {
     }
 
   private:
+    // p's lightest edge out of c and its weight, when the k-NN pass shows them without a
+    // search: the lightest edge to one of p's k nearest outside c is p's lightest when no point
+    // left out is as near as its weight (every edge weighs at least the distance); then every
+    // edge of that weight is among the k, and of those the search would take the first in its
+    // order. Otherwise kNone, and weight a lower bound on that edge: the lighter of the two,
+    // which is what a search would have to beat; 0 without the k-NN pass.
+    std::uint32_t lightest_known(std::uint32_t p, std::uint32_t c, double& weight) const {
+        weight = 0.0;
+        if (!nb_) return kNone;
+        const double cp = core2_[p];
+        const std::size_t k = nb_->k;
+        double w = kInf;
+        for (std::size_t j = 0; j < k; ++j) {
+            const std::uint32_t q = nb_->id[p * k + j];
+            if (q == p || comp_[q] == c) continue;
+            w = std::min(w, std::max({cp, core2_[q], nb_->d2[p * k + j]}));
+        }
+        if (!(nb_->beyond[p] > w)) {
+            weight = nb_->beyond[p];  // at most w
+            return kNone;
+        }
+        std::uint32_t first = kNone;
+        for (std::size_t j = 0; j < k; ++j) {
+            const std::uint32_t q = nb_->id[p * k + j];
+            if (q == p || comp_[q] == c || std::max({cp, core2_[q], nb_->d2[p * k + j]}) != w)
+                continue;
+            if (first == kNone || searched_before(p, q, first)) first = q;
+        }
+        weight = w;
+        return first;
+    }
+
+    // Whether p's search meets a before b (both outside p's component, both of p's lightest
+    // weight, so no node above them is pruned before the first is found): in one leaf by
+    // position, else at the node where they part, the child with the smaller bound first, the
+    // left one on ties, as search() orders them.
+    bool searched_before(std::uint32_t p, std::uint32_t a, std::uint32_t b) const {
+        if (leaf_of_[a] == leaf_of_[b]) return a < b;
+        const auto& nodes = tree_.nodes();
+        const Tree::Query q = tree_.at(p);
+        const double cp = core2_[p];
+        std::size_t k = 0;
+        for (;;) {
+            const auto l = static_cast<std::size_t>(nodes[k].left);
+            const auto r = static_cast<std::size_t>(nodes[k].right);
+            const bool a_left = a < nodes[l].end, b_left = b < nodes[l].end;
+            if (a_left == b_left) {
+                k = a_left ? l : r;
+                continue;
+            }
+            const double lbl = std::max({cp, node_core2_[l], tree_.box_dist2(l, q)});
+            const double lbr = std::max({cp, node_core2_[r], tree_.box_dist2(r, q)});
+            return a_left == (lbl <= lbr);
+        }
+    }
+
+    // Tries to show, for whole subtrees of p's component around p, that none of their points
+    // has an edge out lighter than bound; such points fail their search this round whatever
+    // else happens, so they need none, and lb_ learns the bound. From the largest such subtree
+    // down to p's leaf, each tested once a round.
+    bool rule_out(std::uint32_t p, std::uint32_t c, double bound) {
+        std::uint32_t k = top_[leaf_of_[p]];
+        if (k == kNone) return false;
+        const auto& nodes = tree_.nodes();
+        for (;;) {
+            const auto& nd = nodes[k];
+            if (tested_[k] != round_) {
+                tested_[k] = round_;
+                if (!edge_below(k, c, bound)) {
+                    for (std::uint32_t i = nd.begin; i < nd.end; ++i)
+                        lb_[i] = std::max(lb_[i], bound);
+                    return true;
+                }
+            }
+            if (nd.left < 0) return false;
+            const auto l = static_cast<std::uint32_t>(nd.left);
+            k = p < nodes[l].end ? l : static_cast<std::uint32_t>(nd.right);
+        }
+    }
+
+    // Whether some point outside component c may be nearer than bound (in d_mreach^2) to some
+    // point of node n, which lies in c.
+    bool edge_below(std::uint32_t n, std::uint32_t c, double bound) const {
+        const double cn = node_core2_[n];
+        if (cn >= bound) return false;
+        stack_.assign(1, 0u);
+        const auto& nodes = tree_.nodes();
+        while (!stack_.empty()) {
+            const std::uint32_t k = stack_.back();
+            stack_.pop_back();
+            if (node_comp_[k] == c) continue;
+            const double ck = std::max(cn, node_core2_[k]);
+            if (ck >= bound || std::max(ck, tree_.box_box_dist2(n, k)) >= bound) continue;
+            const auto& nd = nodes[k];
+            if (nd.left >= 0) {
+                stack_.push_back(static_cast<std::uint32_t>(nd.left));
+                stack_.push_back(static_cast<std::uint32_t>(nd.right));
+                continue;
+            }
+            for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
+                if (comp_[i] == c) continue;
+                const double ci = std::max(cn, core2_[i]);
+                if (ci < bound && std::max(ci, tree_.box_dist2(n, tree_.at(i))) < bound)
+                    return true;
+            }
+        }
+        return false;
+    }
+
     void label_nodes() {
         const auto& nodes = tree_.nodes();
         for (std::size_t k = nodes.size(); k-- > 0;) {
             const auto& nd = nodes[k];
-            std::int64_t c;
+            std::uint32_t c;
             if (nd.left < 0) {
                 c = comp_[nd.begin];
-                for (std::uint32_t i = nd.begin + 1; i < nd.end && c >= 0; ++i)
-                    if (comp_[i] != comp_[nd.begin]) c = -1;
+                for (std::uint32_t i = nd.begin + 1; i < nd.end && c != kNone; ++i)
+                    if (comp_[i] != comp_[nd.begin]) c = kNone;
             } else {
                 const auto l = node_comp_[static_cast<std::size_t>(nd.left)];
                 const auto r = node_comp_[static_cast<std::size_t>(nd.right)];
-                c = (l == r) ? l : -1;
+                c = (l == r) ? l : kNone;
             }
             node_comp_[k] = c;
         }
+        // The largest subtree of one component above each node (preorder: parents first).
+        for (std::size_t k = 0; k < nodes.size(); ++k) {
+            if (node_comp_[k] == kNone) {
+                top_[k] = kNone;
+                continue;
+            }
+            const std::uint32_t up = parent_[k];
+            top_[k] = (up != kNone && node_comp_[up] == node_comp_[k])
+                          ? top_[up]
+                          : static_cast<std::uint32_t>(k);
+        }
     }
 
-    double lower_bound(std::size_t k, const Eigen::Vector3f& q) const {
-        return std::max({core2_[p_], node_core2_[k], Tree::box_dist2(tree_.nodes()[k], q)});
+    // Lower bound on d_mreach^2 from p_ to node k, kInf when the node can be skipped for the
+    // rest of this search: wholly in p_'s component, or its smallest core distance already no
+    // lighter than the bound (which only falls), so the box distance is not needed.
+    double child_bound(std::size_t k) const {
+        if (node_comp_[k] == pc_) return kInf;
+        const double c = std::max(cp_, node_core2_[k]);
+        if (c >= bound_) return kInf;
+        return std::max(c, tree_.box_dist2(k, q_));
     }
 
-    // Visits node k, whose lower bound is lb, for the query p_.
-    void search(std::size_t k, double lb) {
-        if (lb >= bound_ || node_comp_[k] == static_cast<std::int64_t>(pc_)) return;
+    // Visits node k (not in p_'s component, its bound below bound_) for the query p_. Children
+    // nearer by bound first, the left one on ties: this order decides which of several equally
+    // light edges is found, so it must stay as it is for results to stay the same.
+    void search(std::size_t k) {
         const auto& nd = tree_.nodes()[k];
-        const Eigen::Vector3f& q = tree_.sorted(p_);
         if (nd.left < 0) {
-            const double cp = core2_[p_];
             for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
-                if (comp_[i] == pc_) continue;
-                const double w = std::max({cp, core2_[i], dist2(q, tree_.sorted(i))});
+                const double c = std::max(cp_, core2_[i]);
+                if (comp_[i] == pc_ || c >= bound_) continue;
+                const double w = std::max(c, tree_.dist2(i, q_));
                 if (w < bound_) {
                     bound_ = w;
                     found_ = i;
@@ -295,30 +556,39 @@ class Boruvka {
         }
         const auto l = static_cast<std::size_t>(nd.left);
         const auto r = static_cast<std::size_t>(nd.right);
-        const double lbl = lower_bound(l, q), lbr = lower_bound(r, q);
+        const double lbl = child_bound(l), lbr = child_bound(r);
         if (lbl <= lbr) {
-            search(l, lbl);
-            search(r, lbr);
+            if (lbl < bound_) search(l);
+            if (lbr < bound_) search(r);
         } else {
-            search(r, lbr);
-            search(l, lbl);
+            if (lbr < bound_) search(r);
+            if (lbl < bound_) search(l);
         }
     }
 
     const Tree& tree_;
     std::size_t n_;
     UnionFind uf_;
-    std::vector<double> core2_;            // per tree position
-    std::vector<double> node_core2_;       // smallest squared core distance below each node
-    std::vector<std::int64_t> node_comp_;  // the one component below a node, or -1
-    std::vector<std::uint32_t> comp_;      // per tree position
+    const Tree::Neighbours* nb_;
+    std::vector<double> core2_;             // per tree position
+    std::vector<double> node_core2_;        // smallest squared core distance below each node
+    std::vector<std::uint32_t> node_comp_;  // the one component below a node, or kNone
+    std::vector<std::uint32_t> comp_;       // per tree position
     // Per point, across rounds: other components only merge, so the lightest edge out of p can
     // only get heavier. lb_ is a lower bound on it; cand_ the exact one while it stays valid.
     static constexpr std::uint32_t kNone = 0xffffffffu;
     std::vector<double> lb_;
     std::vector<std::uint32_t> cand_;
+    // Per node: its parent; the largest one-component subtree above it (this round); the round
+    // in which rule_out last tested it.
+    std::vector<std::uint32_t> parent_, top_, tested_;
+    std::vector<std::uint32_t> leaf_of_;  // per tree position
+    std::uint32_t round_ = 0;
+    mutable std::vector<std::uint32_t> stack_;
     // The current query.
     std::uint32_t p_ = 0, pc_ = 0, found_ = 0;
+    double cp_ = 0.0;  // core2_[p_]
+    Tree::Query q_{Eigen::Array4d::Zero()};
     double bound_ = kInf;
 };
 
@@ -371,22 +641,34 @@ std::string validate(const Config& config) {
 
 namespace {
 
-std::vector<double> core_from_tree(const Tree& tree, int min_samples, int threads) {
+std::vector<double> core_from_tree(const Tree& tree,
+                                   int min_samples,
+                                   int threads,
+                                   Tree::Neighbours* keep = nullptr) {
     const std::size_t n = tree.order().size();
     std::vector<double> core(n, 0.0);
     if (n == 0) return core;
     const std::size_t k =
         std::min<std::size_t>(static_cast<std::size_t>(std::max(min_samples, 1)), n);
-    // Queries in the tree's order: neighbouring queries touch the same nodes.
-    const auto& order = tree.order();
+    Tree::Neighbours none;
+    Tree::Neighbours& nb = keep ? *keep : none;
+    if (keep) {
+        nb.k = k;
+        nb.id.assign(n * k, 0u);
+        nb.d2.assign(n * k, kInf);
+        nb.beyond.assign(n, kInf);
+    }
+    const auto leaves = tree.leaves();
+    std::vector<double> kth(n);
     parallel_for_chunks(
-        n, threads,
+        leaves.size(), threads,
         [&](std::size_t begin, std::size_t end) {
-            std::vector<double> scratch;
-            for (std::size_t i = begin; i < end; ++i)
-                core[order[i]] = std::sqrt(tree.kth_dist2(tree.sorted(i), k, scratch));
+            Tree::Scratch scratch;
+            for (std::size_t i = begin; i < end; ++i) tree.leaf_kth(leaves[i], k, kth, nb, scratch);
         },
-        256);
+        16);
+    const auto& order = tree.order();
+    for (std::size_t i = 0; i < n; ++i) core[order[i]] = std::sqrt(kth[i]);
     return core;
 }
 
@@ -402,6 +684,15 @@ std::vector<MstEdge> mutual_reachability_mst(std::span<const Eigen::Vector3f> po
                                              std::span<const double> core_distances) {
     const Tree tree(points);
     return Boruvka(tree, core_distances).run();
+}
+
+std::vector<MstEdge> mutual_reachability_mst(std::span<const Eigen::Vector3f> points,
+                                             int min_samples,
+                                             int threads) {
+    const Tree tree(points);
+    Tree::Neighbours nb;
+    const auto core = core_from_tree(tree, min_samples, threads, &nb);
+    return Boruvka(tree, core, &nb).run();
 }
 
 CondensedTree condense(std::size_t n, std::span<const MstEdge> mst, int min_cluster_size) {
@@ -609,9 +900,7 @@ Expected<Result> cluster(std::span<const Eigen::Vector3f> points, const Config& 
     const std::span<const Eigen::Vector3f> use =
         all_finite ? points : std::span<const Eigen::Vector3f>(pts);
     const int min_samples = config.min_samples > 0 ? config.min_samples : config.min_cluster_size;
-    const Tree kd(use);  // one tree for both stages
-    const auto core = core_from_tree(kd, min_samples, config.threads);
-    const auto mst = Boruvka(kd, core).run();
+    const auto mst = mutual_reachability_mst(use, min_samples, config.threads);
     const auto tree = condense(use.size(), mst, config.min_cluster_size);
     Result sub = extract(tree, config);
     if (all_finite) return sub;
