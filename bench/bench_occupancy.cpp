@@ -273,6 +273,7 @@ const GoalScene& goal_scene() {
         }
         g.model.centre_groups = runs_by_block(g.model.map.occupied_keys(), centres);
         g.model.centres = std::make_shared<const std::vector<Eigen::Vector3f>>(std::move(centres));
+        g.model.beams = std::make_shared<const BeamIndex>(g.model.map);
         g.scan = goal_scan();
         return g;
     }();
@@ -309,12 +310,23 @@ void BM_GoalOursInsert(benchmark::State& state) {
     goal_counters(state);
 }
 
+// The ray casting's per-map part (free boxes, packed masks): built once with the model.
+void BM_GoalBeamIndex(benchmark::State& state) {
+    const GoalScene& g = goal_scene();
+    for (auto _ : state) {
+        const BeamIndex index(g.model.map);
+        benchmark::DoNotOptimize(&index);
+    }
+    goal_counters(state);
+}
+
 void BM_GoalRaycast(benchmark::State& state) {
     const GoalScene& g = goal_scene();
     std::uint64_t walked = 0;
     for (auto _ : state) {
-        const Visibility v = cast_visibility(g.model.map, g.model.occupied, g.scan.points, {},
-                                             kGoalSensor, 0.0, static_cast<int>(state.range(0)));
+        const Visibility v =
+            cast_visibility(g.model.map, g.model.occupied, g.scan.points, {}, kGoalSensor, 0.0,
+                            static_cast<int>(state.range(0)), g.model.beams.get());
         walked = v.voxels_walked;
         benchmark::DoNotOptimize(walked);
     }
@@ -377,6 +389,7 @@ BENCHMARK(BM_OccupancyDetect)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->Us
 
 BENCHMARK(BM_GoalOctomapInsert)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GoalOursInsert)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GoalBeamIndex)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GoalRaycast)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GoalDetect)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GoalDetectForest)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -407,6 +407,19 @@ TEST(OccupancyMapGrid, LookupsAndOccupiedKeysMatchAStdMap) {
     ASSERT_EQ(got.size(), expected.size());
     ASSERT_EQ(map.occupied_count(), expected.size());
     for (std::size_t i = 0; i < got.size(); ++i) ASSERT_TRUE(got[i] == expected[i]);
+    // The ray casting's packed copy: the same numbering (the hash over occupied_keys()) and the
+    // same observed voxels, at every voxel set and around them (blocks never created too).
+    const BeamIndex index(map);
+    const VoxelMap<std::uint8_t> occ = numbering(map);
+    for (const auto& [key, v] : oracle) {
+        const VoxelKey k{std::get<0>(key), std::get<1>(key), std::get<2>(key)};
+        for (const VoxelKey& d :
+             {VoxelKey{0, 0, 0}, VoxelKey{1, 0, 0}, VoxelKey{0, -1, 0}, VoxelKey{0, 0, 9}}) {
+            const VoxelKey q = k + d;
+            ASSERT_EQ(index.occupied_number(map, q), occ.index_of(q));
+            ASSERT_EQ(index.observed(map, q), map.observed(q));
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -445,6 +458,13 @@ TEST(OccupancyVisibilityFast, SameAsThePlainWalkOnRandomMaps) {
         const Visibility want = plain_visibility(map, some, points, sensor, 0.0);
         const Visibility got = cast_visibility(map, some, points, {}, sensor, 0.0, 2);
         ASSERT_EQ(got.voxel_crossed, want.voxel_crossed);
+        // With the map's index built beforehand (as the model keeps it): the same.
+        const BeamIndex index(map);
+        const Visibility with = cast_visibility(map, occ, points, {}, sensor, 0.0, 2, &index);
+        const Visibility without = cast_visibility(map, occ, points, {}, sensor, 0.0, 1);
+        ASSERT_EQ(with.voxel_crossed, without.voxel_crossed);
+        ASSERT_EQ(with.point_observed, without.point_observed);
+        ASSERT_EQ(with.voxels_walked, without.voxels_walked);
     }
 }
 

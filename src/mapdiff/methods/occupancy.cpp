@@ -39,6 +39,7 @@ void index_occupied(Model& m) {
     }
     m.centre_groups = runs_by_block(keys, centres);
     m.centres = std::make_shared<const std::vector<Eigen::Vector3f>>(std::move(centres));
+    m.beams = std::make_shared<const BeamIndex>(m.map);
 }
 
 Field byte_field(const std::string& name, const std::vector<std::uint8_t>& v) {
@@ -309,8 +310,13 @@ Hits hits_of(const Model& model,
     const std::size_t n = points.size();
     std::vector<std::int64_t> voxel(n, -1);
     parallel_for_chunks(n, threads, [&](std::size_t begin, std::size_t end) {
-        for (std::size_t i = begin; i < end; ++i)
-            if (observed[i]) voxel[i] = model.occupied.index_of(model.map.key_of(points[i]));
+        for (std::size_t i = begin; i < end; ++i) {
+            if (!observed[i]) continue;
+            const VoxelKey k = model.map.key_of(points[i]);
+            // The index numbers the voxels as `occupied` does (both in occupied_keys() order).
+            voxel[i] = model.beams ? model.beams->occupied_number(model.map, k)
+                                   : model.occupied.index_of(k);
+        }
     });
     Hits h{std::vector<std::uint8_t>(n, 0), std::vector<std::uint8_t>(model.centres->size(), 0)};
     for (std::size_t i = 0; i < n; ++i) {
@@ -408,7 +414,7 @@ Expected<ChangeResult> detect(const Model& model,
     std::vector<std::uint8_t> use = near_sensor(scan.points, sensor, c.min_range_m);
     for (auto& u : use) u = !u;
     Visibility vis = cast_visibility(model.map, model.occupied, scan.points, use, sensor,
-                                     c.max_range_m, ctx.threads);
+                                     c.max_range_m, ctx.threads, model.beams.get());
     const Hits hits = c.zero_inside_voxels
                           ? hits_of(model, scan.points, vis.point_observed, ctx.threads)
                           : Hits{std::vector<std::uint8_t>(n, 0), {}};

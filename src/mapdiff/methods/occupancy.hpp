@@ -114,9 +114,14 @@ struct Config {
     std::string forest_model;           // XGBoost model file ("": the model shipped in models/)
 };
 
+class BeamIndex;  // occupancy_visibility.hpp
+
 struct Model {
     OccupancyMap map;
     VoxelMap<std::uint8_t> occupied{0.075};  // numbering of the occupied voxels
+    // What the ray casting reads of the map, built with the numbering (the map does not change
+    // after).
+    std::shared_ptr<const BeamIndex> beams;
     // Their centres, in that order; shared with every result (ChangeResult::reference_points).
     std::shared_ptr<const std::vector<Eigen::Vector3f>> centres =
         std::make_shared<const std::vector<Eigen::Vector3f>>();

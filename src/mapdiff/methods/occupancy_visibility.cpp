@@ -3,8 +3,11 @@
 #include <tsl/hopscotch_set.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <bit>
+#include <cmath>
+#include <optional>
 
 #include "mapdiff/core/parallel.hpp"
 #include "mapdiff/core/point_cloud.hpp"
@@ -180,30 +183,96 @@ class OccupiedCells {
     FreeBoxes cells_, blocks_;
 };
 
-// Marks, per block and in its occupied-mask layout, the occupied voxels the beam from `sensor` to
-// `stop` passes through. Cells and blocks without occupied voxels (most of the way: free space)
-// and unobserved ones are crossed without visiting their voxels; the voxels visited are those of
-// the plain walk (voxel_traversal.hpp).
+}  // namespace
+
+struct BeamIndex::Impl {
+    using Mask = std::array<std::uint64_t, kWords>;
+    explicit Impl(const OccupancyMap& map) : cells(map) {
+        const auto& blocks = map.blocks();
+        busy_rank.assign(blocks.size(), -1);
+        observed.resize(blocks.size());
+        for (std::size_t b = 0; b < blocks.size(); ++b) {
+            Mask seen{};
+            for (int i = 0; i < OccupancyMap::kBlockVoxels; ++i)
+                if (!std::isnan(blocks[b].log_odds[static_cast<std::size_t>(i)]))
+                    seen[static_cast<std::size_t>(i >> 6)] |= std::uint64_t{1} << (i & 63);
+            observed[b] = seen;
+            if (!blocks[b].any_occupied()) continue;
+            busy_rank[b] = static_cast<std::int32_t>(busy_block.size());
+            busy_block.push_back(static_cast<std::uint32_t>(b));
+            occupied.push_back(blocks[b].occupied);
+            first_number.push_back(count);
+            for (std::uint64_t w : blocks[b].occupied) count += std::popcount(w);
+        }
+    }
+    // The rank among the busy blocks of the block holding key k, or -1.
+    std::int64_t rank_of(const OccupancyMap& map, const VoxelKey& k) const {
+        const std::int64_t b = map.block_index(OccupancyMap::block_of(k));
+        return b < 0 ? -1 : busy_rank[static_cast<std::size_t>(b)];
+    }
+
+    OccupiedCells cells;
+    std::vector<std::int32_t> busy_rank;      // per map block: its rank among the busy ones, or -1
+    std::vector<std::uint32_t> busy_block;    // per rank: the map block (map order)
+    std::vector<Mask> occupied;               // per rank: the block's occupied mask
+    std::vector<std::uint32_t> first_number;  // per rank: occupied voxels in the blocks before it
+    std::vector<Mask> observed;               // per map block: voxels with a log-odds
+    std::uint32_t count = 0;                  // occupied voxels
+};
+
+BeamIndex::BeamIndex(const OccupancyMap& map) : impl_(std::make_shared<const Impl>(map)) {}
+
+std::int64_t BeamIndex::occupied_number(const OccupancyMap& map, const VoxelKey& k) const {
+    const Impl& x = *impl_;
+    const std::int64_t r = x.rank_of(map, k);
+    if (r < 0) return -1;
+    const int i = OccupancyMap::local_index(k);
+    const Impl::Mask& m = x.occupied[static_cast<std::size_t>(r)];
+    const auto w = static_cast<std::size_t>(i >> 6);
+    const std::uint64_t bit = std::uint64_t{1} << (i & 63);
+    if (!(m[w] & bit)) return -1;
+    std::int64_t n = x.first_number[static_cast<std::size_t>(r)] + std::popcount(m[w] & (bit - 1));
+    for (std::size_t j = 0; j < w; ++j) n += std::popcount(m[j]);
+    return n;
+}
+
+bool BeamIndex::observed(const OccupancyMap& map, const VoxelKey& k) const {
+    const std::int64_t b = map.block_index(OccupancyMap::block_of(k));
+    if (b < 0) return false;
+    const int i = OccupancyMap::local_index(k);
+    return (impl_->observed[static_cast<std::size_t>(b)][static_cast<std::size_t>(i >> 6)] >>
+            (i & 63)) &
+           1u;
+}
+
+namespace {
+
+// Marks, per busy block (by rank) and in its occupied-mask layout, the occupied voxels the beam
+// from `sensor` to `stop` passes through. Cells and blocks without occupied voxels (most of the
+// way: free space) and unobserved ones are crossed without visiting their voxels; the voxels
+// visited are those of the plain walk (voxel_traversal.hpp).
 std::uint32_t mark_beam(const OccupancyMap& map,
-                        const OccupiedCells& any,
+                        const BeamIndex::Impl& x,
                         const Eigen::Vector3f& sensor,
                         const Eigen::Vector3f& stop,
                         std::vector<std::uint64_t>& crossed) {
-    const OccupancyMap::Block* block = nullptr;
+    const BeamIndex::Impl::Mask* mask = nullptr;
     std::uint64_t* marks = nullptr;
     return traverse_segment_boxes<OccupancyMap::kBlockBits, kCellBits>(
         sensor, stop, map.inv_resolution(),
-        [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) { return any.free_cell(c, lo, hi); },
+        [&](const VoxelKey& c, VoxelKey& lo, VoxelKey& hi) { return x.cells.free_cell(c, lo, hi); },
         [&](const VoxelKey& b, VoxelKey& lo, VoxelKey& hi) {
-            if (any.free_block(b, lo, hi)) return true;
-            const auto index = static_cast<std::size_t>(map.block_index(b));  // busy: it exists
-            block = &map.blocks()[index];
-            marks = &crossed[index * kWords];
+            if (x.cells.free_block(b, lo, hi)) return true;
+            // Busy: it exists and holds an occupied voxel.
+            const auto rank =
+                static_cast<std::size_t>(x.busy_rank[static_cast<std::size_t>(map.block_index(b))]);
+            mask = &x.occupied[rank];
+            marks = &crossed[rank * kWords];
             return false;
         },
         [&](const VoxelKey& k) {
             const int i = OccupancyMap::local_index(k);
-            if (block->is_occupied(i)) {
+            if (((*mask)[static_cast<std::size_t>(i >> 6)] >> (i & 63)) & 1u) {
                 std::atomic_ref<std::uint64_t> word(marks[i >> 6]);
                 const std::uint64_t bit = std::uint64_t{1} << (i & 63);
                 // Many beams cross the same voxel: a read costs less than an atomic update.
@@ -217,26 +286,25 @@ std::uint32_t mark_beam(const OccupancyMap& map,
 // The crossed marks in `occupied`'s numbering: the map's occupied_keys() order, or, should the
 // caller number the voxels otherwise, through its hash.
 std::vector<std::uint8_t> crossed_in_order(const OccupancyMap& map,
+                                           const BeamIndex::Impl& x,
                                            const VoxelMap<std::uint8_t>& occupied,
                                            const std::vector<std::uint64_t>& crossed) {
     std::vector<std::uint8_t> out(occupied.size(), 0);
-    auto hit = [&](std::size_t b, int i) {
-        return (crossed[b * kWords + static_cast<std::size_t>(i >> 6)] >> (i & 63)) & 1u;
+    auto hit = [&](std::size_t rank, int i) {
+        return (crossed[rank * kWords + static_cast<std::size_t>(i >> 6)] >> (i & 63)) & 1u;
     };
-    // In the map's order, counting the occupied voxels on the way (rather than with
-    // occupied_count(), a pass over every block's masks): `occupied` numbers them all in that
-    // order if the count comes out at its size.
-    std::size_t rank = 0;
-    for (std::size_t b = 0; b < map.blocks().size(); ++b)
-        map.for_each_occupied(b, [&](int i, const VoxelKey&) {
-            if (rank < out.size()) out[rank] = static_cast<std::uint8_t>(hit(b, i));
-            ++rank;
-        });
-    if (rank == out.size()) return out;
-    std::fill(out.begin(), out.end(), 0);
-    for (std::size_t b = 0; b < map.blocks().size(); ++b)
-        map.for_each_occupied(b, [&](int i, const VoxelKey& k) {
-            if (!hit(b, i)) return;
+    if (x.count == out.size()) {  // occupied_keys() order: busy blocks in map order, bits up
+        std::size_t n = 0;
+        for (std::size_t r = 0; r < x.occupied.size(); ++r)
+            for (int w = 0; w < kWords; ++w)
+                for (std::uint64_t bits = x.occupied[r][static_cast<std::size_t>(w)]; bits != 0;
+                     bits &= bits - 1)
+                    out[n++] = static_cast<std::uint8_t>(hit(r, w * 64 + std::countr_zero(bits)));
+        return out;
+    }
+    for (std::size_t r = 0; r < x.busy_block.size(); ++r)
+        map.for_each_occupied(x.busy_block[r], [&](int i, const VoxelKey& k) {
+            if (!hit(r, i)) return;
             const std::int64_t index = occupied.index_of(k);
             if (index >= 0) out[static_cast<std::size_t>(index)] = 1;
         });
@@ -251,13 +319,16 @@ Visibility cast_visibility(const OccupancyMap& map,
                            std::span<const std::uint8_t> use,
                            const Eigen::Vector3f& sensor,
                            double max_range_m,
-                           int threads) {
+                           int threads,
+                           const BeamIndex* index) {
+    std::optional<BeamIndex> own;
+    if (!index) index = &own.emplace(map);
+    const BeamIndex::Impl& x = index->impl();
     Visibility v;
     v.point_observed.assign(points.size(), 0);
-    std::vector<std::uint64_t> crossed(map.blocks().size() * kWords, 0);
+    std::vector<std::uint64_t> crossed(x.occupied.size() * kWords, 0);
     const auto max_range = static_cast<float>(max_range_m);
     std::atomic<std::uint64_t> walked{0};
-    const OccupiedCells any(map);
     parallel_for_chunks(
         points.size(), threads,
         [&](std::size_t begin, std::size_t end) {
@@ -269,14 +340,14 @@ Visibility cast_visibility(const OccupancyMap& map,
                 const float r = d.norm();
                 const bool cut = max_range > 0 && r > max_range;
                 if (cut) stop = sensor + d * (max_range / r);
-                steps += mark_beam(map, any, sensor, stop, crossed);
+                steps += mark_beam(map, x, sensor, stop, crossed);
                 // The walk's last voxel is the point's own (the same float key).
-                v.point_observed[i] = !cut && map.observed(map.key_of(stop));
+                v.point_observed[i] = !cut && index->observed(map, map.key_of(stop));
             }
             walked.fetch_add(steps, std::memory_order_relaxed);
         },
         256);
-    v.voxel_crossed = crossed_in_order(map, occupied, crossed);
+    v.voxel_crossed = crossed_in_order(map, x, occupied, crossed);
     v.voxels_walked = walked.load();
     return v;
 }
