@@ -201,8 +201,13 @@ struct BeamIndex::Impl {
             busy_rank[b] = static_cast<std::int32_t>(busy_block.size());
             busy_block.push_back(static_cast<std::uint32_t>(b));
             occupied.push_back(blocks[b].occupied);
-            first_number.push_back(count);
-            for (std::uint64_t w : blocks[b].occupied) count += std::popcount(w);
+            std::array<std::uint32_t, kWords> first{};
+            for (int w = 0; w < kWords; ++w) {
+                first[static_cast<std::size_t>(w)] = count;
+                count += static_cast<std::uint32_t>(
+                    std::popcount(blocks[b].occupied[static_cast<std::size_t>(w)]));
+            }
+            first_number.push_back(first);
         }
     }
     // The rank among the busy blocks of the block holding key k, or -1.
@@ -212,12 +217,13 @@ struct BeamIndex::Impl {
     }
 
     OccupiedCells cells;
-    std::vector<std::int32_t> busy_rank;      // per map block: its rank among the busy ones, or -1
-    std::vector<std::uint32_t> busy_block;    // per rank: the map block (map order)
-    std::vector<Mask> occupied;               // per rank: the block's occupied mask
-    std::vector<std::uint32_t> first_number;  // per rank: occupied voxels in the blocks before it
-    std::vector<Mask> observed;               // per map block: voxels with a log-odds
-    std::uint32_t count = 0;                  // occupied voxels
+    std::vector<std::int32_t> busy_rank;    // per map block: its rank among the busy ones, or -1
+    std::vector<std::uint32_t> busy_block;  // per rank: the map block (map order)
+    std::vector<Mask> occupied;             // per rank: the block's occupied mask
+    // Per rank and mask word: occupied voxels before the word's (map order).
+    std::vector<std::array<std::uint32_t, kWords>> first_number;
+    std::vector<Mask> observed;  // per map block: voxels with a log-odds
+    std::uint32_t count = 0;     // occupied voxels
 };
 
 BeamIndex::BeamIndex(const OccupancyMap& map) : impl_(std::make_shared<const Impl>(map)) {}
@@ -231,9 +237,8 @@ std::int64_t BeamIndex::occupied_number(const OccupancyMap& map, const VoxelKey&
     const auto w = static_cast<std::size_t>(i >> 6);
     const std::uint64_t bit = std::uint64_t{1} << (i & 63);
     if (!(m[w] & bit)) return -1;
-    std::int64_t n = x.first_number[static_cast<std::size_t>(r)] + std::popcount(m[w] & (bit - 1));
-    for (std::size_t j = 0; j < w; ++j) n += std::popcount(m[j]);
-    return n;
+    return std::int64_t{x.first_number[static_cast<std::size_t>(r)][w]} +
+           std::popcount(m[w] & (bit - 1));
 }
 
 bool BeamIndex::observed(const OccupancyMap& map, const VoxelKey& k) const {
