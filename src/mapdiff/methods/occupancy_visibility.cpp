@@ -149,7 +149,8 @@ class FreeBoxes {
     tsl::hopscotch_set<VoxelKey, VoxelKeyHash> sparse_busy_;
 };
 
-// What the walk asks of the map, precomputed once per scan: free boxes of cells of kCellBits and
+// What the walk asks of the map, precomputed once per map (BeamIndex): free boxes of cells of
+// kCellBits and
 // of blocks, each level's keys busy where they hold an occupied voxel.
 class OccupiedCells {
   public:
@@ -187,6 +188,10 @@ class OccupiedCells {
 
 struct BeamIndex::Impl {
     using Mask = std::array<std::uint64_t, kWords>;
+    // Bit i of a block's mask (i a local index), as OccupancyMap::Block::is_occupied reads it.
+    static bool has(const Mask& m, int i) {
+        return (m[static_cast<std::size_t>(i >> 6)] >> (i & 63)) & 1u;
+    }
     explicit Impl(const OccupancyMap& map) : cells(map) {
         const auto& blocks = map.blocks();
         busy_rank.assign(blocks.size(), -1);
@@ -244,10 +249,7 @@ std::int64_t BeamIndex::occupied_number(const OccupancyMap& map, const VoxelKey&
 bool BeamIndex::observed(const OccupancyMap& map, const VoxelKey& k) const {
     const std::int64_t b = map.block_index(OccupancyMap::block_of(k));
     if (b < 0) return false;
-    const int i = OccupancyMap::local_index(k);
-    return (impl_->observed[static_cast<std::size_t>(b)][static_cast<std::size_t>(i >> 6)] >>
-            (i & 63)) &
-           1u;
+    return Impl::has(impl_->observed[static_cast<std::size_t>(b)], OccupancyMap::local_index(k));
 }
 
 namespace {
@@ -277,7 +279,7 @@ std::uint32_t mark_beam(const OccupancyMap& map,
         },
         [&](const VoxelKey& k) {
             const int i = OccupancyMap::local_index(k);
-            if (((*mask)[static_cast<std::size_t>(i >> 6)] >> (i & 63)) & 1u) {
+            if (BeamIndex::Impl::has(*mask, i)) {
                 std::atomic_ref<std::uint64_t> word(marks[i >> 6]);
                 const std::uint64_t bit = std::uint64_t{1} << (i & 63);
                 // Many beams cross the same voxel: a read costs less than an atomic update.

@@ -9,7 +9,7 @@
 // blocks, voxel by voxel only in blocks that hold an occupied voxel: the others (free space,
 // unobserved space) are crossed in a few multiply-adds per axis, exactly as the plain walk would
 // cross them, and not one at a time but a box of them at once (boxes of such cells of 32 voxels
-// and of such blocks, grown once per scan: in a hall, the air between the pillars). Parallel over
+// and of such blocks, grown once per map: in a hall, the air between the pillars). Parallel over
 // beams; marks only ever go from 0 to 1, so the result does not depend on the thread count.
 
 #include <Eigen/Core>
